@@ -1,0 +1,35 @@
+"""hysfuzz: adaptive fuzzy control of nonlinear systems with backlash-like hysteresis.
+
+The package follows the block diagram of the paper (Figs 1 and 3); imports flow one way:
+
+hysteresis -> plant -> fuzzy approximators -> controllers -> closed-loop simulation -> analysis,
+reproduction, code generation.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+from . import design, examples
+from .controllers import IAFC, Controller, Modification, Projection
+from .design import Design, check_hurwitz, companion, gains_from_poles, lyapunov_P
+from .errors import DesignError, HysfuzzError, OutputExistsError, ParameterError, SimulationError
+from .fuzzy import FuzzyApproximator, FuzzyBasis, gaussian
+from .hysteresis import BacklashLike, HysteresisModel
+from .plant import Plant
+from .reference import Reference, sinusoid
+from .scenario import Scenario
+from .simulate import SimulationResult, simulate
+
+try:
+    __version__ = version("hysfuzz")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0.1.0"
+
+__all__ = [
+    "BacklashLike", "Controller", "Design", "DesignError", "FuzzyApproximator", "FuzzyBasis",
+    "HysfuzzError", "HysteresisModel", "IAFC", "Modification", "OutputExistsError", "ParameterError",
+    "Plant", "Projection", "Reference", "Scenario", "SimulationError", "SimulationResult", "check_hurwitz",
+    "companion", "design", "examples", "gains_from_poles", "gaussian", "lyapunov_P", "simulate", "sinusoid",
+    "__version__",
+]

@@ -1,0 +1,55 @@
+"""Dispatch between CasADi symbols and numpy arrays, so a law is written once (house rule)."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+_CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
+
+
+def is_symbolic(*args: object) -> bool:
+    """True when any argument is a CasADi SX, MX or DM."""
+    return any(isinstance(a, _CASADI_TYPES) for a in args)
+
+
+def ops(*args: object):
+    """Return the casadi module when any argument is a CasADi type, numpy otherwise.
+
+    The returned namespace provides ``fabs``/``abs``, ``exp``, ``sign``, ``tanh``, ``sin``, ``cos``.
+    """
+    return _CA if is_symbolic(*args) else _NP
+
+
+class _CaOps:
+    fabs = staticmethod(ca.fabs)
+    exp = staticmethod(ca.exp)
+    sign = staticmethod(ca.sign)
+    tanh = staticmethod(ca.tanh)
+    sin = staticmethod(ca.sin)
+    cos = staticmethod(ca.cos)
+    sqrt = staticmethod(ca.sqrt)
+    log = staticmethod(ca.log)
+
+    @staticmethod
+    def if_else(c, a, b):
+        return ca.if_else(c, a, b)
+
+
+class _NpOps:
+    fabs = staticmethod(np.abs)
+    exp = staticmethod(np.exp)
+    sign = staticmethod(np.sign)
+    tanh = staticmethod(np.tanh)
+    sin = staticmethod(np.sin)
+    cos = staticmethod(np.cos)
+    sqrt = staticmethod(np.sqrt)
+    log = staticmethod(np.log)
+
+    @staticmethod
+    def if_else(c, a, b):
+        return np.where(c, a, b)
+
+
+_CA = _CaOps()
+_NP = _NpOps()

@@ -1,0 +1,6 @@
+"""Controllers: the IAFC of the paper and the adaptive backstepping baseline, behind one interface."""
+
+from .base import Controller, smooth_sign
+from .iafc import IAFC, Modification, Projection
+
+__all__ = ["Controller", "IAFC", "Modification", "Projection", "smooth_sign"]

@@ -1,0 +1,199 @@
+"""What every controller exposes to the simulator and the code generator.
+
+A controller of an order-n plant has a state ``z`` (its adaptive parameters, stacked in named blocks), a
+control law and an adaptation law, both written once in CasADi symbols of
+
+- ``x``: the measured plant state, a column of n;
+- ``z``: the controller state;
+- ``r``: the reference and its derivatives ``[y_m, y_m', ..., y_m^(n)]``, a column of n + 1;
+- ``s``: the controller's estimate of sgn(du/dt), the direction the hysteresis input is moving.
+
+The simulator (continuous and sampled modes) and the C code generator use only this interface.
+
+How sgn(du/dt) is resolved (``controllers.md`` section 2): the law depends on ``s`` and ``s`` on the law (an
+algebraic loop). :meth:`Controller.command` breaks it consistently: ``v = law(x, z, r, 0)`` is the command
+without the hysteresis compensation, ``s = sgn(v - u_prev)`` (or a smooth sign in continuous time), and
+``u = law(x, z, r, s)``. For laws of the paper's form ``u = v + s d / c`` (d >= 0), ``u - u_prev`` then has
+the sign ``s``, so ``s`` is exactly the sign of the increment the hysteresis sees.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from functools import cached_property
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .._validate import finite_vector, positive
+from ..errors import ParameterError
+
+__all__ = ["Controller", "smooth_sign"]
+
+SX = ca.SX
+
+
+def smooth_sign(v: Any, eps: float) -> Any:
+    """``tanh(v / eps)`` for ``eps > 0``, ``sign(v)`` for ``eps == 0`` (CasADi or numpy)."""
+    if eps == 0:
+        return ca.sign(v)
+    return ca.tanh(v / eps)
+
+
+class Controller(ABC):
+    """Abstract controller of an order-n plant (see the module docstring for the signals)."""
+
+    #: short name used by the CLI and the reports ("iafc", "abc")
+    name: str = "controller"
+
+    # -- what a concrete controller provides ------------------------------------------------------------
+    @property
+    @abstractmethod
+    def n(self) -> int:
+        """Order of the plant the controller is designed for."""
+
+    @property
+    @abstractmethod
+    def blocks(self) -> dict[str, int]:
+        """Names and sizes of the blocks of the controller state, in order (e.g. theta_f: 25, theta_g: 9)."""
+
+    @abstractmethod
+    def initial_state(self) -> np.ndarray:
+        """The controller state at t = 0, a vector of :attr:`n_states`."""
+
+    @abstractmethod
+    def law(self, x: SX, z: SX, r: SX, s: SX) -> SX:
+        """The control law: the command u (units of u) as a CasADi expression."""
+
+    @abstractmethod
+    def rate(self, x: SX, z: SX, r: SX, s: SX) -> SX:
+        """The adaptation law: dz/dt as a CasADi column of :attr:`n_states`."""
+
+    def diagnostics(self, x: SX, z: SX, r: SX, s: SX) -> dict[str, SX]:
+        """Named scalar signals worth recording (e.g. the estimates f-hat, g-hat). Default: none."""
+        return {}
+
+    def failure(self, diag: dict[str, np.ndarray]) -> tuple[np.ndarray, str] | None:
+        """Given recorded diagnostics, a boolean mask of samples where the controller has failed and a hint.
+
+        Default: never fails on its own (non-finite states are caught by the simulator).
+        """
+        return None
+
+    @property
+    def parameters(self) -> dict[str, Any]:
+        """The design parameters, for reports and generated files."""
+        return {}
+
+    # -- derived, shared by every controller --------------------------------------------------------------
+    @property
+    def n_states(self) -> int:
+        """Length of the controller state z."""
+        return int(sum(self.blocks.values()))
+
+    def split(self, z: Any) -> dict[str, Any]:
+        """Split a controller state (vector or (N, n_states) history) into its named blocks."""
+        out: dict[str, Any] = {}
+        i = 0
+        for nm, size in self.blocks.items():
+            out[nm] = z[i : i + size] if getattr(z, "ndim", 2) == 1 or isinstance(z, SX) else z[:, i : i + size]
+            i += size
+        return out
+
+    def _symbols(self) -> tuple[SX, SX, SX, SX]:
+        return SX.sym("x", self.n), SX.sym("z", self.n_states), SX.sym("r", self.n + 1), SX.sym("s")
+
+    @cached_property
+    def law_function(self) -> ca.Function:
+        """CasADi Function ``(x, z, r, s) -> u`` of :meth:`law`."""
+        x, z, r, s = self._symbols()
+        return ca.Function(f"{self.name}_law", [x, z, r, s], [self.law(x, z, r, s)], ["x", "z", "r", "s"], ["u"])
+
+    @cached_property
+    def rate_function(self) -> ca.Function:
+        """CasADi Function ``(x, z, r, s) -> zdot`` of :meth:`rate`."""
+        x, z, r, s = self._symbols()
+        return ca.Function(
+            f"{self.name}_rate", [x, z, r, s], [self.rate(x, z, r, s)], ["x", "z", "r", "s"], ["zdot"]
+        )
+
+    @cached_property
+    def diagnostics_function(self) -> ca.Function:
+        """CasADi Function ``(x, z, r, s) -> diag`` stacking :meth:`diagnostics` (possibly empty)."""
+        x, z, r, s = self._symbols()
+        d = self.diagnostics(x, z, r, s)
+        out = ca.vertcat(*d.values()) if d else SX(0, 1)
+        return ca.Function(f"{self.name}_diagnostics", [x, z, r, s], [out], ["x", "z", "r", "s"], ["diag"])
+
+    @property
+    def diagnostic_names(self) -> tuple[str, ...]:
+        """Names of the diagnostics, in the order of :attr:`diagnostics_function`'s output."""
+        x, z, r, s = self._symbols()
+        return tuple(self.diagnostics(x, z, r, s).keys())
+
+    def command(
+        self, x: SX, z: SX, r: SX, u_prev: SX, sign: Callable[[SX], SX] = ca.sign
+    ) -> tuple[SX, SX]:
+        """The command u and the direction s it moves in, resolved consistently (module docstring).
+
+        Parameters
+        ----------
+        x, z, r : CasADi columns
+            Plant state, controller state, reference vector.
+        u_prev : CasADi scalar
+            The hysteresis input the command moves from (the last held value, or the actuator state).
+        sign : callable
+            The sign function: ``casadi.sign`` (sampled mode, C code) or a smooth sign (continuous mode).
+
+        Returns
+        -------
+        (u, s)
+        """
+        v = self.law(x, z, r, SX(0) if isinstance(x, SX) else 0.0)
+        s = sign(v - u_prev)
+        return self.law(x, z, r, s), s
+
+    def step_function(self, sample_time: float) -> ca.Function:
+        r"""The sampled controller: ``(z, x, r, u_prev) -> (z_next, u)`` for one sample period.
+
+        The command is :meth:`command` with ``s = sgn(v - u_prev)``; the adaptation law is integrated over the
+        period by explicit Euler, :math:`z_{k+1} = z_k + T_s\,\dot z(x_k, z_k, r_k, s_k)`, the scheme of the
+        simulator's ``sampled`` mode and of the generated C code.
+
+        Parameters
+        ----------
+        sample_time : float
+            Ts > 0 (s).
+        """
+        Ts = positive("sample_time", sample_time)
+        x, z, r, _ = self._symbols()
+        u_prev = SX.sym("u_prev")
+        u, s = self.command(x, z, r, u_prev)
+        z_next = z + Ts * self.rate(x, z, r, s)
+        return ca.Function(
+            f"{self.name}_step", [z, x, r, u_prev], [z_next, u], ["z", "x", "r", "u_prev"], ["z_next", "u"]
+        )
+
+    # -- conveniences -----------------------------------------------------------------------------------------
+    def check_state(self, z: Any, name: str = "z0") -> np.ndarray:
+        """Return ``z`` as a finite vector of :attr:`n_states`, or raise ParameterError."""
+        return finite_vector(name, z, self.n_states)
+
+    def replace(self, **changes: Any) -> Controller:
+        """A copy with some constructor arguments changed, validated again (e.g. ``ctrl.replace(gamma1=50)``)."""
+        args = dict(self._init_args)
+        unknown = set(changes) - set(args)
+        if unknown:
+            raise ParameterError(
+                f"{type(self).__name__}.replace got unknown parameter(s) {sorted(unknown)}; "
+                f"known: {sorted(args)}"
+            )
+        args.update(changes)
+        return type(self)(**args)
+
+    _init_args: dict[str, Any] = {}
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(n={self.n}, blocks={self.blocks})"

@@ -1,0 +1,329 @@
+"""The indirect adaptive fuzzy controller (IAFC) of the paper, (20)-(21) and (26)-(28)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .._validate import finite_scalar, finite_vector, nonnegative, positive
+from ..design import as_Q, check_hurwitz, check_positive_definite, feedback_gains, lyapunov_P
+from ..errors import ParameterError
+from ..fuzzy import FuzzyBasis
+from .base import Controller
+
+__all__ = ["IAFC", "Projection", "Modification"]
+
+SX = ca.SX
+
+
+@dataclass(frozen=True)
+class Projection:
+    r"""Wang's parameter projection for the IAFC (Wang 1994; ``controllers.md`` section 3).
+
+    Keeps :math:`\theta_g` in :math:`\{|\theta_g| \le M_g,\ \theta_{g,i} \ge \epsilon\}` (so that
+    :math:`\hat g = \theta_g^T\eta \ge \epsilon`, the basis being non-negative and summing to one) and, when
+    ``M_f`` is given, :math:`|\theta_f| \le M_f`.
+
+    Parameters
+    ----------
+    eps : float
+        Lower bound :math:`\epsilon > 0` on every element of :math:`\theta_g` (so on :math:`\hat g`).
+    M_g : float or None
+        Bound on :math:`|\theta_g|` (None: no norm bound).
+    M_f : float or None
+        Bound on :math:`|\theta_f|` (None: no norm bound).
+
+    Notes
+    -----
+    Element-wise rule: where :math:`\theta_{g,i} \le \epsilon` and the unprojected rate is negative, the
+    rate is 0. Norm rule: where :math:`|\theta| \ge M` and the unprojected rate :math:`\rho` points outward
+    (:math:`\theta^T\rho > 0`), its radial part is removed: :math:`\rho - \theta\,(\theta^T\rho)/|\theta|^2`.
+    In the sampled mode (explicit Euler) a step may overshoot a bound by at most one step's change.
+    """
+
+    eps: float = 0.05
+    M_g: float | None = None
+    M_f: float | None = None
+
+    def __post_init__(self) -> None:
+        positive("projection eps", self.eps)
+        if self.M_g is not None:
+            positive("projection M_g", self.M_g)
+        if self.M_f is not None:
+            positive("projection M_f", self.M_f)
+
+
+@dataclass(frozen=True)
+class Modification:
+    r"""Robust modifications of the adaptive laws (26)-(27) (Ioannou and Sun, *Robust Adaptive Control*, ch. 8).
+
+    Parameters
+    ----------
+    sigma : float
+        :math:`\sigma`-modification: adds :math:`-\gamma\,\sigma\,\theta` to each law (leakage), ``>= 0``.
+    e_mod : float
+        e-modification (Narendra-Annaswamy): adds :math:`-\gamma\,\nu\,|e^T P b|\,\theta`, ``>= 0``.
+    dead_zone : float
+        Adaptation stops while :math:`|e^T P b| <` ``dead_zone`` (units of :math:`e^T P b`), ``>= 0``.
+
+    Notes
+    -----
+    None of these is in the paper; all are off by default. They trade a small bias for bounded parameters
+    when the ideal assumption (E small) fails, e.g. under a bounded disturbance.
+    """
+
+    sigma: float = 0.0
+    e_mod: float = 0.0
+    dead_zone: float = 0.0
+
+    def __post_init__(self) -> None:
+        nonnegative("sigma", self.sigma)
+        nonnegative("e_mod", self.e_mod)
+        nonnegative("dead_zone", self.dead_zone)
+
+
+class IAFC(Controller):
+    r"""Indirect adaptive fuzzy controller, paper (20)-(21), (26)-(28).
+
+    Control law (20) with feed-forward (21):
+
+    .. math::
+        u_{IAFC} = \frac{1}{c\,\hat g(x|\theta_g)}\left[-\hat f(x|\theta_f) + y_m^{(n)} + k^T e\right]
+                   + \frac{\mathrm{sgn}(\dot u)\,d}{c}, \qquad u = u_{IAFC} + \beta\,y_m,
+
+    where :math:`-d(u)/c` of (20) is written with Assumption 2, :math:`d(u) = -\mathrm{sgn}(\dot u)\,d`;
+    :math:`\hat f = \theta_f^T\xi(x)` (18), :math:`\hat g = \theta_g^T\eta(x)` (19), :math:`e = y_m - y`
+    (the vector of the error and its n - 1 derivatives) and :math:`k^T e = k_n e + \dots + k_1 e^{(n-1)}`
+    (the error polynomial :math:`s^n + k_1 s^{n-1} + \dots + k_n`, paper (15)). Adaptive laws:
+
+    .. math::
+        \dot\theta_f = -\gamma_1\,e^T P b\,\xi(x) \quad (26), \qquad
+        \dot\theta_g = -\gamma_2\,e^T P b\,\eta(x)\,(c\,u_{IAFC} + c\,\beta\,y_m - \mathrm{sgn}(\dot u)\,d)
+        \quad (27),
+
+    with P from :math:`\Lambda^T P + P\Lambda = -Q` (28).
+
+    Parameters
+    ----------
+    basis_f : FuzzyBasis
+        The basis :math:`\xi(x)` of :math:`\hat f` (n inputs).
+    basis_g : FuzzyBasis
+        The basis :math:`\eta(x)` of :math:`\hat g` (n inputs).
+    k : array_like
+        ``[k1, ..., kn]``, Hurwitz (the error polynomial above).
+    c : float
+        Slope of the hysteresis (3), > 0.
+    d : float
+        The constant of Assumption 2, ``>= 0`` (units of w); the natural value is the Lemma 1 bound
+        :math:`(c - B)/\alpha` (see :meth:`for_plant`).
+    gamma1, gamma2 : float
+        Learning rates of (26) and (27), > 0.
+    theta_f0, theta_g0 : array_like
+        Initial parameters, of lengths ``basis_f.size`` and ``basis_g.size``.
+    Q : float or array_like, optional
+        The Q of (28) (a scalar means Q I); default 50 I (which gives the paper's P for k = [10, 1]).
+    P : array_like, optional
+        Give P directly instead of Q (checked symmetric positive definite).
+    beta : float
+        Feed-forward gain of (21) (the paper: 1).
+    projection : Projection, optional
+        Wang's projection (off by default: the paper as printed). Needed when :math:`\theta_g(0) = 0`
+        (example 3), where (20) divides by zero.
+    modification : Modification, optional
+        Robust modifications of the adaptive laws (off by default).
+
+    Notes
+    -----
+    The paper writes :math:`\mathrm{sgn}(\dot u_{IAFC})` in (27) and :math:`\mathrm{sgn}(\dot u_{ideal})` in
+    (13); the displacement of Assumption 2 is driven by the hysteresis input, so hysfuzz uses the sign of
+    :math:`\dot u`, the motion of the total input (21), resolved as described in
+    :mod:`hysfuzz.controllers.base`.
+    """
+
+    name = "iafc"
+
+    def __init__(
+        self,
+        basis_f: FuzzyBasis,
+        basis_g: FuzzyBasis,
+        k: Any,
+        *,
+        c: float,
+        d: float,
+        gamma1: float,
+        gamma2: float,
+        theta_f0: Any,
+        theta_g0: Any,
+        Q: Any = None,
+        P: Any = None,
+        beta: float = 1.0,
+        projection: Projection | None = None,
+        modification: Modification | None = None,
+    ) -> None:
+        self._init_args = dict(
+            basis_f=basis_f, basis_g=basis_g, k=k, c=c, d=d, gamma1=gamma1, gamma2=gamma2,
+            theta_f0=theta_f0, theta_g0=theta_g0, Q=Q, P=P, beta=beta, projection=projection,
+            modification=modification,
+        )
+        for nm, b in (("basis_f", basis_f), ("basis_g", basis_g)):
+            if not isinstance(b, FuzzyBasis):
+                raise ParameterError(f"{nm} must be a FuzzyBasis (got {type(b).__name__})")
+        self.k = check_hurwitz(k)
+        n = self.k.size
+        for nm, b in (("basis_f", basis_f), ("basis_g", basis_g)):
+            if b.n_inputs != n:
+                raise ParameterError(
+                    f"{nm} must have {n} inputs, one per plant state (got {b.n_inputs}); k has {n} gains"
+                )
+        self.basis_f = basis_f
+        self.basis_g = basis_g
+        self.c = positive("c", c)
+        self.d = nonnegative("d", d)
+        self.gamma1 = positive("gamma1", gamma1)
+        self.gamma2 = positive("gamma2", gamma2)
+        self.beta = finite_scalar("beta", beta)
+        self.theta_f0 = finite_vector("theta_f0", theta_f0, basis_f.size)
+        self.theta_g0 = finite_vector("theta_g0", theta_g0, basis_g.size)
+        if P is not None and Q is not None:
+            raise ParameterError("give Q or P, not both")
+        if P is not None:
+            P = np.asarray(P, dtype=float)
+            if P.shape != (n, n):
+                raise ParameterError(f"P must be {n} x {n} (got shape {P.shape})")
+            check_positive_definite("P", P)
+            self.P = P
+            self.Q = None
+        else:
+            self.Q = as_Q(50.0 if Q is None else Q, n)
+            self.P = lyapunov_P(self.k, self.Q)
+        if projection is not None and not isinstance(projection, Projection):
+            raise ParameterError(f"projection must be a Projection or None (got {projection!r})")
+        if modification is not None and not isinstance(modification, Modification):
+            raise ParameterError(f"modification must be a Modification or None (got {modification!r})")
+        self.projection = projection
+        self.modification = modification
+        if projection is not None and np.any(self.theta_g0 < projection.eps):
+            # Projection needs a feasible start: raise theta_g0 to eps (documented; (20) would divide by 0)
+            self.theta_g0 = np.maximum(self.theta_g0, projection.eps)
+        if projection is None and float(self.basis_g(np.zeros(n)) @ self.theta_g0) <= 0:
+            raise ParameterError(
+                "theta_g0 gives g-hat <= 0 at x = 0, where the law (20) divides by c*g-hat; "
+                "use projection=Projection(eps=...) (example 3 starts from theta_g(0) = 0)"
+            )
+        self._Kfb = feedback_gains(self.k)
+        self._Pb = self.P[:, -1].copy()  # P b with b = e_n
+
+    @classmethod
+    def for_plant(cls, plant: Any, basis_f: FuzzyBasis, basis_g: FuzzyBasis, k: Any, **kw: Any) -> IAFC:
+        """An IAFC whose c and d come from the plant's hysteresis: c its slope, d its Lemma 1 bound (c - B)/alpha."""
+        kw.setdefault("c", plant.hysteresis.slope)
+        kw.setdefault("d", plant.hysteresis.displacement_bound)
+        return cls(basis_f, basis_g, k, **kw)
+
+    # -- interface -------------------------------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        return int(self.k.size)
+
+    @property
+    def blocks(self) -> dict[str, int]:
+        return {"theta_f": self.basis_f.size, "theta_g": self.basis_g.size}
+
+    @property
+    def parameters(self) -> dict[str, Any]:
+        return {
+            "k": self.k.tolist(), "c": self.c, "d": self.d, "gamma1": self.gamma1, "gamma2": self.gamma2,
+            "beta": self.beta, "P": self.P.tolist(), "Q": None if self.Q is None else self.Q.tolist(),
+            "basis_f": [c.tolist() for c in self.basis_f.centres],
+            "basis_g": [c.tolist() for c in self.basis_g.centres],
+            "projection": None if self.projection is None else vars(self.projection),
+            "modification": None if self.modification is None else vars(self.modification),
+        }
+
+    def initial_state(self) -> np.ndarray:
+        return np.concatenate([self.theta_f0, self.theta_g0])
+
+    def _pieces(self, x: SX, z: SX, r: SX) -> dict[str, SX]:
+        n = self.n
+        th = self.split(z)
+        xi = self.basis_f.symbolic(x)
+        eta = self.basis_g.symbolic(x)
+        e = r[:n] - x  # e = y_m - y and its derivatives (y = x1, y^(i) = x_{i+1})
+        return {
+            "xi": xi, "eta": eta, "theta_f": th["theta_f"], "theta_g": th["theta_g"], "e": e,
+            "f_hat": ca.dot(th["theta_f"], xi), "g_hat": ca.dot(th["theta_g"], eta),
+            "p": ca.dot(e, ca.DM(self._Pb)),  # e^T P b
+        }
+
+    def u_iafc(self, x: SX, z: SX, r: SX, s: SX) -> SX:
+        """The feedback part (20) alone (units of u)."""
+        q = self._pieces(x, z, r)
+        n = self.n
+        kte = ca.dot(ca.DM(self._Kfb), q["e"])
+        return (-q["f_hat"] + r[n] + kte) / (self.c * q["g_hat"]) + s * self.d / self.c
+
+    def law(self, x: SX, z: SX, r: SX, s: SX) -> SX:
+        """u = u_IAFC + beta y_m, (20)-(21)."""
+        return self.u_iafc(x, z, r, s) + self.beta * r[0]
+
+    def rate(self, x: SX, z: SX, r: SX, s: SX) -> SX:
+        """[theta_f'; theta_g'] of (26)-(27), with the optional projection and modifications."""
+        q = self._pieces(x, z, r)
+        p = q["p"]
+        ui = self.u_iafc(x, z, r, s)
+        mult = self.c * ui + self.c * self.beta * r[0] - s * self.d  # (27): c u_IAFC + c beta y_m - sgn d
+        rf = -self.gamma1 * p * q["xi"]
+        rg = -self.gamma2 * p * q["eta"] * mult
+        mod = self.modification
+        if mod is not None:
+            if mod.dead_zone > 0:
+                active = ca.fabs(p) >= mod.dead_zone
+                rf = ca.if_else(active, rf, ca.DM.zeros(rf.shape))
+                rg = ca.if_else(active, rg, ca.DM.zeros(rg.shape))
+            leak = mod.sigma + mod.e_mod * ca.fabs(p)
+            if mod.sigma > 0 or mod.e_mod > 0:
+                rf = rf - self.gamma1 * leak * q["theta_f"]
+                rg = rg - self.gamma2 * leak * q["theta_g"]
+        proj = self.projection
+        if proj is not None:
+            th_g = q["theta_g"]
+            if proj.M_g is not None:
+                rg = _norm_projection(th_g, rg, proj.M_g)
+            # element-wise floor: theta_g,i <= eps with a decreasing rate -> 0
+            rg = ca.if_else(ca.logic_and(th_g <= proj.eps, rg < 0), 0, rg)
+            if proj.M_f is not None:
+                rf = _norm_projection(q["theta_f"], rf, proj.M_f)
+        return ca.vertcat(rf, rg)
+
+    def diagnostics(self, x: SX, z: SX, r: SX, s: SX) -> dict[str, SX]:
+        q = self._pieces(x, z, r)
+        return {"f_hat": q["f_hat"], "g_hat": q["g_hat"], "ePb": q["p"], "u_iafc": self.u_iafc(x, z, r, s)}
+
+    def failure(self, diag: dict[str, np.ndarray]) -> tuple[np.ndarray, str] | None:
+        g = diag.get("g_hat")
+        if g is None:
+            return None
+        limit = 1e-6
+        return (
+            g <= limit,
+            f"g-hat fell to {limit:g} or below: the IAFC law (20) divides by c*g-hat; "
+            "enable parameter projection (projection=Projection(eps=...)) or start from a larger theta_g0",
+        )
+
+    def lyapunov_error_part(self, e: np.ndarray) -> np.ndarray:
+        """The tracking part 1/2 e^T P e of the Lyapunov function (29), for error vectors e of shape (N, n)."""
+        e = np.atleast_2d(e)
+        return 0.5 * np.einsum("ti,ij,tj->t", e, self.P, e)
+
+
+def _norm_projection(theta: SX, rate: SX, M: float) -> SX:
+    """Remove the outward radial part of ``rate`` on and outside the ball |theta| = M (Wang's norm rule)."""
+    nrm2 = ca.dot(theta, theta)
+    radial = ca.dot(theta, rate)
+    projected = rate - theta * radial / ca.fmax(nrm2, 1e-300)
+    return ca.if_else(ca.logic_and(nrm2 >= M * M, radial > 0), projected, rate)
+
+

@@ -1,0 +1,74 @@
+"""Exceptions raised by hysfuzz.
+
+Every error a user can meet is a :class:`HysfuzzError`; its subclasses say what kind of thing went wrong.
+Messages name the parameter, the value and the rule it broke, e.g. ``c must exceed B (got c=0.3, B=0.345)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["HysfuzzError", "ParameterError", "DesignError", "SimulationError", "OutputExistsError"]
+
+
+class HysfuzzError(Exception):
+    """Base class of every error raised by hysfuzz."""
+
+
+class ParameterError(HysfuzzError, ValueError):
+    """A parameter given by the user breaks a rule (a range, a shape, a type)."""
+
+
+class DesignError(ParameterError):
+    """A design condition fails: k not Hurwitz, Q or P not symmetric positive definite (paper (15), (28))."""
+
+
+class OutputExistsError(HysfuzzError, FileExistsError):
+    """An output file or directory exists and overwriting it was not asked for (``force=False``)."""
+
+
+class SimulationError(HysfuzzError, RuntimeError):
+    """A closed-loop simulation failed.
+
+    Attributes
+    ----------
+    time : float
+        Simulation time (s) at which the failure was detected.
+    state : dict
+        The closed-loop state at (or just before) the failure, by name.
+    hint : str
+        The likely cause and what to change.
+    partial : object or None
+        The :class:`hysfuzz.SimulationResult` computed up to the failure, or None.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        time: float,
+        state: dict[str, Any] | None = None,
+        hint: str = "",
+        partial: Any = None,
+    ) -> None:
+        self.time = float(time)
+        self.state = dict(state or {})
+        self.hint = hint
+        self.partial = partial
+        parts = [f"{message} at t = {self.time:.6g} s"]
+        if self.state:
+            parts.append("state: " + ", ".join(f"{k}={_fmt(v)}" for k, v in self.state.items()))
+        if hint:
+            parts.append("hint: " + hint)
+        super().__init__("; ".join(parts))
+
+
+def _fmt(v: Any) -> str:
+    a = np.asarray(v, dtype=float)
+    if a.size == 1:
+        return f"{float(a.ravel()[0]):.6g}"
+    if a.size > 6:
+        return f"[{', '.join(f'{x:.4g}' for x in a.ravel()[:6])}, ...] (|.|max={np.nanmax(np.abs(a)):.4g})"
+    return "[" + ", ".join(f"{x:.6g}" for x in a.ravel()) + "]"

@@ -1,0 +1,214 @@
+"""The paper's three examples as ready scenarios (Section 4).
+
+Each function returns a :class:`hysfuzz.Scenario`, a plain object that can be copied and changed
+(``sc.replace(T=5)``, ``sc.controller("iafc").replace(gamma1=50)``). Choices the paper leaves open are
+arguments with documented defaults; ``docs/modelling-choices.md`` lists them and their effect.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ._validate import nonnegative, positive
+from .controllers.iafc import IAFC, Projection
+from .errors import ParameterError
+from .fuzzy import FuzzyBasis
+from .hysteresis import BacklashLike
+from .plant import Plant
+from .reference import sinusoid
+from .scenario import Scenario
+
+__all__ = ["example1", "example2", "example3", "EXAMPLES", "get", "paper_hysteresis"]
+
+#: the paper's hysteresis parameters of examples 1-3 (Section 4, Example 1)
+PAPER_HYSTERESIS = {"alpha": 1.0, "B": 0.345, "c": 3.1635}
+#: the error-polynomial gains k = [k1, k2] of all three examples (s^2 + 10 s + 1)
+PAPER_K = (10.0, 1.0)
+#: Table 3: theta_g(0) of example 2, the same row for every x2 membership, one value per x1 membership
+TABLE3_ROW = (0.126, 0.136, 0.146, 0.136, 0.126)
+
+
+def paper_hysteresis() -> BacklashLike:
+    """The backlash-like hysteresis of all three examples: alpha = 1, B = 0.345, c = 3.1635."""
+    return BacklashLike(**PAPER_HYSTERESIS)
+
+
+def example1(seed: int = 0, *, a: float = 1.0) -> Scenario:
+    r"""Example 1, paper (31): :math:`\dot x_2 = a\,\frac{1 - e^{-x_2}}{1 + e^{-x_2}} + (2 + \sin(x_1 x_2))\,w(u)`.
+
+    :math:`x(0) = [0.3, 0]`, :math:`y_m = 0.5\sin(2.3 t)`, hysteresis alpha = 1, B = 0.345, c = 3.1635.
+    IAFC: f-basis centres [-10, -5, 0, 5, 10] on both inputs (25 rules), g-basis [1, 1.5, 3] (9 rules),
+    width 1; gamma1 = 35, gamma2 = 1, k = [10, 1], P = [[255, 25], [25, 5]] (Q = 50 I);
+    :math:`\theta_f(0)`, :math:`\theta_g(0)` uniform in [0, 1].
+
+    Parameters
+    ----------
+    seed : int
+        Seed of ``numpy.random.default_rng`` drawing theta_f(0) (25 values) then theta_g(0) (9 values); the
+        paper's draw is unknown.
+    a : float
+        The plant parameter a (the paper: 1).
+    """
+    if not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"seed must be a non-negative integer (got {seed!r})")
+    hyst = paper_hysteresis()
+    plant = Plant(
+        2,
+        F=lambda x, t: a * (1 - ca.exp(-x[1])) / (1 + ca.exp(-x[1])),
+        g=lambda x, t: 2 + ca.sin(x[0] * x[1]),
+        hysteresis=hyst,
+        name="example1",
+    )
+    rng = np.random.default_rng(seed)
+    theta_f0 = rng.uniform(0.0, 1.0, 25)
+    theta_g0 = rng.uniform(0.0, 1.0, 9)
+    cf = [-10.0, -5.0, 0.0, 5.0, 10.0]
+    cg = [1.0, 1.5, 3.0]
+    iafc = IAFC.for_plant(
+        plant, FuzzyBasis([cf, cf], name="xi"), FuzzyBasis([cg, cg], name="eta"), PAPER_K,
+        gamma1=35.0, gamma2=1.0, P=[[255.0, 25.0], [25.0, 5.0]], theta_f0=theta_f0, theta_g0=theta_g0,
+    )
+    return Scenario(
+        name="example1", plant=plant, reference=sinusoid(0.5, 2.3), x0=[0.3, 0.0],
+        controllers={"iafc": iafc}, T=20.0,
+        paper={"mse": {"iafc": 3.4384e-4, "abc": 7.5602e-4}, "table": "Table 1", "figures": "Figs 5-7"},
+        description=(
+            "Paper (31): a = 1, g = 2 + sin(x1 x2), x(0) = [0.3, 0], y_m = 0.5 sin(2.3 t). "
+            f"theta_f(0), theta_g(0) uniform in [0, 1] from default_rng({seed}) (the paper's draw is unknown)."
+        ),
+    )
+
+
+def _pendulum_terms(x, g0=9.8, mc=1.0, m=0.1, l=0.5):
+    den = l * (4.0 / 3.0 - m * ca.cos(x[0]) ** 2 / (mc + m))
+    F = (g0 * ca.sin(x[0]) - m * x[1] ** 2 * ca.cos(x[0]) * ca.sin(x[0]) / (mc + m)) / den
+    G = (ca.cos(x[0]) / (mc + m)) / den
+    return F, G
+
+
+def example2(theta_f0: str | np.ndarray = "zeros", seed: int = 0) -> Scenario:
+    r"""Example 2, paper (35): the inverted pendulum with backlash-like hysteresis.
+
+    g = 9.8 m/s^2, m_c = 1 kg, m = 0.1 kg, l = 0.5 m; :math:`x(0) = [\pi/12, 0]`,
+    :math:`y_m = (\pi/30)\sin t`. IAFC: centres [-pi/6, -pi/12, 0, pi/12, pi/6] on both inputs for both bases
+    (25 rules each), gamma1 = 50, gamma2 = 0.1, k = [10, 1], Q = 50 I; theta_g(0) from Table 3.
+
+    Parameters
+    ----------
+    theta_f0 : {"zeros", "uniform"} or array_like
+        Table 2 (theta_f(0)) is missing from the paper's text. Default ``"zeros"``: no prior knowledge of F,
+        the neutral choice; ``"uniform"``: uniform in [0, 1] from ``default_rng(seed)`` like example 1; or 25
+        values.
+    seed : int
+        Seed for ``theta_f0="uniform"``.
+    """
+    hyst = paper_hysteresis()
+    plant = Plant(
+        2,
+        F=lambda x, t: _pendulum_terms(x)[0],
+        g=lambda x, t: _pendulum_terms(x)[1],
+        hysteresis=hyst,
+        name="example2",
+        state_names=("angle", "angular_velocity"),
+    )
+    cs = [-np.pi / 6, -np.pi / 12, 0.0, np.pi / 12, np.pi / 6]
+    if isinstance(theta_f0, str):
+        if theta_f0 == "zeros":
+            tf0 = np.zeros(25)
+        elif theta_f0 == "uniform":
+            tf0 = np.random.default_rng(seed).uniform(0.0, 1.0, 25)
+        else:
+            raise ParameterError(f"theta_f0 must be 'zeros', 'uniform' or 25 values (got {theta_f0!r})")
+    else:
+        tf0 = np.asarray(theta_f0, dtype=float)
+    # Table 3: rows are x2's memberships, columns x1's; every row is TABLE3_ROW. C order (x1 slow, x2 fast):
+    theta_g0 = np.repeat(np.asarray(TABLE3_ROW), 5)
+    iafc = IAFC.for_plant(
+        plant, FuzzyBasis([cs, cs], name="xi"), FuzzyBasis([cs, cs], name="eta"), PAPER_K,
+        gamma1=50.0, gamma2=0.1, Q=50.0, theta_f0=tf0, theta_g0=theta_g0,
+    )
+    return Scenario(
+        name="example2", plant=plant, reference=sinusoid(np.pi / 30, 1.0), x0=[np.pi / 12, 0.0],
+        controllers={"iafc": iafc}, T=20.0,
+        paper={"mse": {"iafc": 8.5397e-5, "abc": 1.697e-4}, "table": "Table 4", "figures": "Figs 8-9"},
+        description=(
+            "Paper (35): inverted pendulum, g = 9.8, m_c = 1, m = 0.1, l = 0.5, x(0) = [pi/12, 0], "
+            "y_m = (pi/30) sin t. theta_g(0) from Table 3; Table 2 (theta_f(0)) is missing from the paper: "
+            f"theta_f0 = {theta_f0 if isinstance(theta_f0, str) else 'given'}."
+        ),
+    )
+
+
+def example3(projection_eps: float = 0.5, friction_eps: float = 1e-3, g_v: float = 9.8) -> Scenario:
+    r"""Example 3, paper (36)-(37): a single-link manipulator with Coulomb and viscous friction.
+
+    :math:`J\ddot q = -d_r\dot q - m_r g_v l_r\cos q + w - (\mathrm{sgn}(\dot q) c_r + v_r\dot q)`,
+    :math:`m_r = 5 + 4\sin t`, :math:`l_r = 0.25`, :math:`d_r = 2`, :math:`v_r = 0.3`, :math:`c_r = 1.5`,
+    :math:`J = 1.33\,m_r l_r^2`, :math:`x(0) = [\pi/6, 0]`, :math:`y_m = \sin t`. IAFC: centres as in example
+    2, gamma1 = 50, gamma2 = 1 (the paper prints "gamma1 = 1", a typo), theta_f(0) = theta_g(0) = 0.
+
+    Parameters
+    ----------
+    projection_eps : float
+        theta_g(0) = 0 makes g-hat = 0 and (20) divide by zero: Wang's projection keeps every theta_g,i
+        >= projection_eps (so g-hat >= projection_eps) and theta_g starts there. The paper does not say which
+        safeguard it used.
+    friction_eps : float
+        sgn(x2) in (37) is smoothed to tanh(x2 / friction_eps) (rad/s) so that CVODES can integrate it;
+        0 keeps the exact sign (fine for the sampled mode, hard for the variable-step solver).
+    g_v : float
+        Gravity in (36) (m/s^2); the paper does not print its value.
+    """
+    projection_eps = positive("projection_eps", projection_eps)
+    friction_eps = nonnegative("friction_eps", friction_eps)
+    hyst = paper_hysteresis()
+    l_r, d_r, v_r, c_r = 0.25, 2.0, 0.3, 1.5
+
+    def m_r(t):
+        return 5.0 + 4.0 * ca.sin(t)
+
+    def J(t):
+        return 1.33 * m_r(t) * l_r**2
+
+    def sgn(v):
+        return ca.sign(v) if friction_eps == 0 else ca.tanh(v / friction_eps)
+
+    plant = Plant(
+        2,
+        F=lambda x, t: -(d_r * x[1] + m_r(t) * g_v * l_r * ca.cos(x[0])) / J(t),
+        g=lambda x, t: 1.0 / J(t),
+        disturbance=lambda x, t: -(sgn(x[1]) * c_r + v_r * x[1]) / J(t),
+        hysteresis=hyst,
+        name="example3",
+        state_names=("angle", "angular_velocity"),
+    )
+    cs = [-np.pi / 6, -np.pi / 12, 0.0, np.pi / 12, np.pi / 6]
+    iafc = IAFC.for_plant(
+        plant, FuzzyBasis([cs, cs], name="xi"), FuzzyBasis([cs, cs], name="eta"), PAPER_K,
+        gamma1=50.0, gamma2=1.0, Q=50.0, theta_f0=np.zeros(25), theta_g0=np.zeros(25),
+        projection=Projection(eps=projection_eps),
+    )
+    return Scenario(
+        name="example3", plant=plant, reference=sinusoid(1.0, 1.0), x0=[np.pi / 6, 0.0],
+        controllers={"iafc": iafc}, T=20.0,
+        paper={"mse": {"iafc": None, "abc": None}, "table": "Table 5 (no numbers in the text)",
+               "figures": "Figs 10-11"},
+        description=(
+            "Paper (36)-(37): single-link manipulator, m_r = 5 + 4 sin t, l_r = 0.25, d_r = 2, v_r = 0.3, "
+            "c_r = 1.5, J = 1.33 m_r l_r^2, x(0) = [pi/6, 0], y_m = sin t. theta_f(0) = theta_g(0) = 0 with "
+            f"projection eps = {projection_eps:g}; sgn(x2) smoothed by tanh(x2/{friction_eps:g})."
+        ),
+    )
+
+
+EXAMPLES = {"example1": example1, "example2": example2, "example3": example3}
+
+
+def get(name: str, **kwargs) -> Scenario:
+    """The example called ``name`` (``example1``, ``example2``, ``example3``)."""
+    try:
+        fn = EXAMPLES[name]
+    except KeyError:
+        raise ParameterError(f"example must be one of {sorted(EXAMPLES)} (got {name!r})") from None
+    return fn(**kwargs)

@@ -1,0 +1,419 @@
+"""Fuzzy logic systems of the IAFC: Gaussian memberships and grid fuzzy basis functions.
+
+The paper (section 3.2) uses a singleton fuzzifier, product inference and a centre-average
+defuzzifier, (16)-(19)::
+
+    y(x) = sum_l ybar^l prod_i mu_i^{l_i}(x_i) / sum_l prod_i mu_i^{l_i}(x_i) = theta^T xi(x)
+
+with Gaussian memberships (32) ``mu(x) = exp(-(x - c)^2 / 2)``. Equation (33) of the paper lost the
+minus sign in the exponent (a typo, see ``paper-notes.md``): Gaussians are used everywhere.
+
+The rule base is the full grid of the per-input centre lists, so the denominator of (17)
+factorises and ``xi^l(x) = prod_i mu_i^{l_i}(x_i) / sum_j mu_i^j(x_i)``. Each factor is computed
+stably, by shifting the exponents of one input by their maximum (log-sum-exp style), so that a
+point far outside the centres (``1e3``, ``1e150``) still gives a finite basis that sums to 1
+instead of ``0/0``.
+
+Every function here works on numpy arrays; :meth:`FuzzyBasis.symbolic`,
+:meth:`FuzzyApproximator.symbolic` and :func:`gaussian` also accept CasADi ``SX``/``MX`` expressions
+(for code generation and derivatives).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import cached_property
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ._validate import finite_vector, positive
+from .errors import ParameterError
+
+__all__ = ["gaussian", "FuzzyBasis", "FuzzyApproximator"]
+
+_CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
+
+
+def _is_casadi(*values: Any) -> bool:
+    return any(isinstance(v, _CASADI_TYPES) for v in values)
+
+
+def gaussian(x: Any, centre: Any, width: Any = 1.0) -> Any:
+    """Gaussian membership function, paper (32) (and (33) with its minus sign restored).
+
+    ``mu(x) = exp(-(x - centre)^2 / (2 width^2))``
+
+    Parameters
+    ----------
+    x : float, array_like, casadi.SX or casadi.MX
+        Input value(s), in the units of the input variable.
+    centre : float, array_like or casadi expression
+        Centre of the membership (same units as ``x``); broadcast against ``x``.
+    width : float, array_like or casadi expression, optional
+        Standard deviation of the Gaussian (same units as ``x``), > 0. Default 1, as in the paper.
+
+    Returns
+    -------
+    numpy.ndarray or casadi expression
+        Membership grade(s) in (0, 1]; a CasADi expression if any argument is a CasADi type.
+
+    Raises
+    ------
+    ParameterError
+        If a numeric ``width`` is not finite and > 0.
+    """
+    if _is_casadi(x, centre, width):
+        if not _is_casadi(width):
+            w = np.asarray(width, dtype=float)
+            if w.size != 1:
+                raise ParameterError(
+                    f"width must be a scalar for CasADi inputs (got shape {w.shape})"
+                )
+            positive("width", float(w.ravel()[0]))
+        return ca.exp(-((x - centre) ** 2) / (2 * width**2))
+    w = np.asarray(width, dtype=float)
+    if not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise ParameterError(f"width must be finite and > 0 (got width={w.tolist()})")
+    d = np.asarray(x, dtype=float) - np.asarray(centre, dtype=float)
+    return np.exp(-(d**2) / (2 * w**2))
+
+
+class FuzzyBasis:
+    """Fuzzy basis functions xi(x) of a grid rule base, paper (17) (and eta(x) of (19)).
+
+    Input ``i`` has the Gaussian memberships ``exp(-(x_i - c_i^j)^2 / (2 w_i^2))``,
+    ``j = 1..p_i`` (paper (32)); the rules are all the combinations of one membership per input
+    (product inference), so there are ``size = p_1 * ... * p_n`` rules.
+
+    **Rule order.** Rules are numbered in C order over the grid, the last input varying fastest
+    (the order of :func:`numpy.ndindex`): rule ``l`` with multi-index ``(l_1, ..., l_n)`` has flat
+    index ``np.ravel_multi_index((l_1, ..., l_n), (p_1, ..., p_n))``. For two inputs with centres
+    ``[-10, -5, 0, 5, 10]`` rule 0 is ``(-10, -10)``, rule 1 is ``(-10, -5)`` and rule 5 is
+    ``(-5, -10)``.
+    The entries of ``theta`` in :class:`FuzzyApproximator` follow the same order.
+
+    Parameters
+    ----------
+    centres : sequence of sequences of float
+        One list of membership centres per input (units of that input), each non-empty, finite and
+        strictly increasing.
+    widths : float or sequence of float, optional
+        Gaussian width (standard deviation) of every membership of each input, a scalar for all
+        inputs or one value per input; finite and > 0. Default 1, as in the paper's (32)-(33).
+    name : str, optional
+        Name of the CasADi function built by :attr:`function` (a valid identifier).
+        Default ``"xi"``.
+
+    Raises
+    ------
+    ParameterError
+        If a rule above is broken; the message names ``centres``, ``widths`` or ``name``.
+
+    Notes
+    -----
+    The denominator of (17) factorises over a grid, so
+    ``xi^l(x) = prod_i mu_i^{l_i}(x_i) / sum_j mu_i^j(x_i)``. Each factor is a softmax over the
+    exponents ``a_j = -(x_i - c_j)^2 / (2 w_i^2)`` and is computed after subtracting
+    ``max_j a_j``; the shift cancels exactly, so the values (and CasADi derivatives) are those of
+    (17), but far-away points no longer underflow to ``0/0``. The exponents are evaluated up to a
+    common constant as ``d_j = a_j - a_1 = (c_j - c_1)(2 x - c_j - c_1) / (2 w^2)`` (``c_1`` the
+    first centre of the input), which is exact in exact arithmetic, linear in ``x`` and keeps the
+    centres apart in floating point even for ``|x| ~ 1e150`` (where ``(x - c_j)^2`` would round to
+    the same number for every ``j``); the maximum is subtracted with ``numpy.max`` or CasADi's
+    ``mmax``. Non-finite inputs give NaN.
+    """
+
+    def __init__(
+        self,
+        centres: Sequence[Sequence[float]],
+        widths: float | Sequence[float] = 1.0,
+        name: str = "xi",
+    ) -> None:
+        if isinstance(centres, (str, bytes)) or not isinstance(centres, Sequence | np.ndarray):
+            raise ParameterError(
+                f"centres must be a sequence of centre lists, one per input (got {centres!r})"
+            )
+        if len(centres) == 0:
+            raise ParameterError("centres must list the centres of at least one input (got [])")
+        cs: list[np.ndarray] = []
+        for i, ci in enumerate(centres):
+            a = finite_vector(f"centres[{i}]", ci)
+            if a.size == 0:
+                raise ParameterError(f"centres[{i}] must be non-empty (got [])")
+            if a.size > 1 and not np.all(np.diff(a) > 0):
+                raise ParameterError(
+                    f"centres[{i}] must be strictly increasing (got {a.tolist()})"
+                )
+            a.setflags(write=False)
+            cs.append(a)
+        n = len(cs)
+        w = np.asarray(widths, dtype=float) if not isinstance(widths, str) else None
+        if w is None:
+            raise ParameterError(
+                f"widths must be a number or one number per input (got {widths!r})"
+            )
+        if w.ndim == 0:
+            w = np.full(n, float(w))
+        if w.ndim != 1 or w.size != n:
+            raise ParameterError(
+                f"widths must be a scalar or have one value per input, {n} "
+                f"(got {np.asarray(widths).tolist()})"
+            )
+        if not np.all(np.isfinite(w)) or np.any(w <= 0):
+            raise ParameterError(f"widths must be finite and > 0 (got widths={w.tolist()})")
+        if not isinstance(name, str) or not name.isidentifier():
+            raise ParameterError(f"name must be a valid identifier (got name={name!r})")
+        w = w.copy()
+        w.setflags(write=False)
+        self._centres = tuple(cs)
+        self._widths = w
+        self._name = name
+        self._shape = tuple(c.size for c in cs)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs ``n``."""
+        return len(self._centres)
+
+    @property
+    def size(self) -> int:
+        """Number of rules (basis functions), ``p_1 * ... * p_n`` (25 for 5x5, 9 for 3x3)."""
+        return int(np.prod(self._shape))
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Grid shape ``(p_1, ..., p_n)``."""
+        return self._shape
+
+    @property
+    def centres(self) -> tuple[np.ndarray, ...]:
+        """Centre lists, one read-only array per input (units of the input)."""
+        return self._centres
+
+    @property
+    def widths(self) -> np.ndarray:
+        """Gaussian width of each input, shape ``(n,)`` (units of the input)."""
+        return self._widths
+
+    @property
+    def name(self) -> str:
+        """Name of the CasADi function."""
+        return self._name
+
+    @cached_property
+    def rule_centres(self) -> np.ndarray:
+        """Centres of the rules, shape ``(size, n)``, in C order (last input fastest)."""
+        grids = np.meshgrid(*self._centres, indexing="ij")
+        return np.stack([g.ravel() for g in grids], axis=1)
+
+    # ------------------------------------------------------------------ numpy
+    def _factor(self, i: int, xi: np.ndarray) -> np.ndarray:
+        """Normalised memberships of input ``i`` at points ``xi`` (N,), shape (N, p_i)."""
+        c = self._centres[i]
+        w2 = 2.0 * self._widths[i] ** 2
+        c0 = c[0]
+        with np.errstate(over="ignore", invalid="ignore"):
+            # a_j - a_0 in a linear form of x that keeps the centres apart for huge |x|
+            d = (c[None, :] - c0) * (2.0 * xi[:, None] - c[None, :] - c0) / w2
+            e = np.exp(d - d.max(axis=1, keepdims=True))
+            return e / e.sum(axis=1, keepdims=True)
+
+    def __call__(self, x: Any) -> np.ndarray:
+        """Evaluate xi(x), paper (17).
+
+        Parameters
+        ----------
+        x : array_like, shape (n,) or (N, n)
+            One point or ``N`` points of the input space.
+
+        Returns
+        -------
+        numpy.ndarray, shape (size,) or (N, size)
+            Non-negative basis values summing to 1 over the rules (rule order: see the class).
+
+        Raises
+        ------
+        ParameterError
+            If ``x`` does not have shape ``(n,)`` or ``(N, n)``.
+        """
+        try:
+            a = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"x must be an array of real numbers (got {x!r})") from None
+        n = self.n_inputs
+        single = a.ndim == 1 or (a.ndim == 0 and n == 1)
+        if a.ndim == 0 and n == 1:
+            a = a.reshape(1, 1)
+        elif a.ndim == 1 and a.size == n:
+            a = a.reshape(1, n)
+        elif not (a.ndim == 2 and a.shape[1] == n):
+            raise ParameterError(
+                f"x must have shape ({n},) or (N, {n}) for a basis of {n} input(s) (got {a.shape})"
+            )
+        out = self._factor(0, a[:, 0])
+        for i in range(1, n):
+            f = self._factor(i, a[:, i])
+            out = (out[:, :, None] * f[:, None, :]).reshape(a.shape[0], -1)
+        return out[0] if single else out
+
+    # ------------------------------------------------------------------ casadi
+    def symbolic(self, x: Any) -> Any:
+        """CasADi expression of xi(x), paper (17).
+
+        Parameters
+        ----------
+        x : casadi.SX or casadi.MX
+            Input vector with ``n`` elements (column or row).
+
+        Returns
+        -------
+        casadi.SX or casadi.MX
+            Column ``(size, 1)``, same rule order as :meth:`__call__`.
+
+        Raises
+        ------
+        ParameterError
+            If ``x`` is not a CasADi SX/MX with ``n`` elements.
+        """
+        if not isinstance(x, (ca.SX, ca.MX)):
+            raise ParameterError(f"x must be a casadi SX or MX vector (got {type(x).__name__})")
+        n = self.n_inputs
+        if x.numel() != n or not (x.is_column() or x.is_row()):
+            raise ParameterError(f"x must be a vector with {n} elements (got shape {x.shape})")
+        x = ca.vec(x)
+        out = None
+        for i in range(n):
+            c = ca.DM(self._centres[i].tolist())
+            c0 = float(self._centres[i][0])
+            w2 = 2.0 * float(self._widths[i]) ** 2
+            # d_j = a_j - a_0 with a_j = -(x_i - c_j)^2 / (2 w^2), written linearly in x_i
+            d = (c - c0) * (2.0 * x[i] - c - c0) / w2
+            mu = ca.exp(d - ca.mmax(d))  # the shift cancels exactly in the ratio
+            f = mu / ca.sum1(mu)
+            out = f if out is None else ca.kron(out, f)
+        return out
+
+    @cached_property
+    def function(self) -> ca.Function:
+        """``casadi.Function(name, [x], [xi])``: x is ``(n, 1)``, xi is ``(size, 1)``."""
+        x = ca.SX.sym("x", self.n_inputs)
+        return ca.Function(self._name, [x], [self.symbolic(x)], ["x"], [self._name])
+
+    def __repr__(self) -> str:
+        cs = ", ".join("[" + ", ".join(f"{v:g}" for v in c) + "]" for c in self._centres)
+        ws = ", ".join(f"{v:g}" for v in self._widths)
+        return f"FuzzyBasis(centres=[{cs}], widths=[{ws}], name={self._name!r}, size={self.size})"
+
+
+class FuzzyApproximator:
+    """Fuzzy logic system ``theta^T xi(x)``, paper (16), (18)-(19).
+
+    Used for ``f_hat(x | theta_f) = theta_f^T xi(x)`` (18) and
+    ``g_hat(x | theta_g) = theta_g^T eta(x)`` (19).
+
+    Parameters
+    ----------
+    basis : FuzzyBasis
+        The fuzzy basis functions.
+    theta : array_like, shape (basis.size,), optional
+        Default parameter vector (output centres ``ybar^l``, in the units of the approximated
+        function), rule order of the basis. If None, ``theta`` must be passed at each call.
+
+    Raises
+    ------
+    ParameterError
+        If ``basis`` is not a FuzzyBasis or ``theta`` has the wrong length or is not finite.
+    """
+
+    def __init__(self, basis: FuzzyBasis, theta: Any = None) -> None:
+        if not isinstance(basis, FuzzyBasis):
+            raise ParameterError(f"basis must be a FuzzyBasis (got {type(basis).__name__})")
+        self._basis = basis
+        self._theta = None if theta is None else self._check_theta(theta)
+
+    def _check_theta(self, theta: Any) -> np.ndarray:
+        m = self._basis.size
+        try:
+            a = np.asarray(theta, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(
+                f"theta must be a vector of real numbers (got {theta!r})"
+            ) from None
+        if a.ndim == 2 and 1 in a.shape:
+            a = a.reshape(-1)
+        if a.ndim != 1:
+            raise ParameterError(f"theta must be a vector of length {m} (got shape {a.shape})")
+        if a.size != m:
+            raise ParameterError(f"theta must have length {m} (got {a.size})")
+        if not np.all(np.isfinite(a)):
+            raise ParameterError(f"theta must be finite (got {a.tolist()})")
+        return a
+
+    @property
+    def basis(self) -> FuzzyBasis:
+        """The fuzzy basis functions."""
+        return self._basis
+
+    @property
+    def size(self) -> int:
+        """Number of parameters (= number of rules)."""
+        return self._basis.size
+
+    @property
+    def theta(self) -> np.ndarray | None:
+        """Default parameter vector (a copy), or None."""
+        return None if self._theta is None else self._theta.copy()
+
+    def _resolve(self, theta: Any) -> np.ndarray:
+        if theta is None:
+            if self._theta is None:
+                raise ParameterError(
+                    "theta must be given (got theta=None and no default theta was set)"
+                )
+            return self._theta
+        return self._check_theta(theta)
+
+    def __call__(self, x: Any, theta: Any = None) -> float | np.ndarray:
+        """Evaluate ``theta^T xi(x)``.
+
+        Parameters
+        ----------
+        x : array_like, shape (n,) or (N, n)
+            Point(s) of the input space.
+        theta : array_like, shape (size,), optional
+            Parameter vector; the default one if None.
+
+        Returns
+        -------
+        float or numpy.ndarray of shape (N,)
+        """
+        th = self._resolve(theta)
+        xi = self._basis(x)
+        out = xi @ th
+        return float(out) if np.ndim(out) == 0 else out
+
+    def symbolic(self, x: Any, theta: Any = None) -> Any:
+        """CasADi expression of ``theta^T xi(x)`` (1x1).
+
+        Parameters
+        ----------
+        x : casadi.SX or casadi.MX
+            Input vector with ``n`` elements.
+        theta : casadi.SX, casadi.MX or array_like, optional
+            Parameter vector with ``size`` elements (symbolic or numeric); the default one if None.
+        """
+        xi = self._basis.symbolic(x)
+        if isinstance(theta, (ca.SX, ca.MX)):
+            m = self._basis.size
+            if theta.numel() != m or not (theta.is_column() or theta.is_row()):
+                raise ParameterError(f"theta must have length {m} (got shape {theta.shape})")
+            return ca.dot(ca.vec(theta), xi)
+        th = self._resolve(theta)
+        return ca.dot(ca.DM(th.tolist()), xi)
+
+    def __repr__(self) -> str:
+        t = "None" if self._theta is None else f"<{self._theta.size} values>"
+        return f"FuzzyApproximator(basis={self._basis!r}, theta={t})"

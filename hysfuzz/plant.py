@@ -1,0 +1,180 @@
+"""n-th order SISO plants in companion form with a hysteresis input stage, paper (1)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from functools import cached_property
+from typing import Any
+
+import casadi as ca
+import control
+import numpy as np
+
+from ._validate import finite_scalar, finite_vector
+from .errors import ParameterError
+from .hysteresis import HysteresisModel
+
+__all__ = ["Plant"]
+
+Expr = Any  # a CasADi SX expression
+
+
+class Plant:
+    r"""The plant (1): :math:`\dot x_i = x_{i+1}` (i < n), :math:`\dot x_n = F(x, t) + g(x, t)\,w(u) + d(x, t)`,
+    :math:`y = x_1`, with :math:`w(u)` the output of a hysteresis model.
+
+    Parameters
+    ----------
+    n : int
+        Order of the plant (number of states), ``n >= 1``.
+    F : callable
+        ``F(x, t)``: the drift, built from a CasADi column ``x`` (n x 1) and a scalar ``t`` with CasADi
+        operations (units of x_n per s).
+    g : callable
+        ``g(x, t)``: the control gain, > 0 (Assumption 1), built the same way.
+    hysteresis : HysteresisModel
+        The input stage ``u -> w`` (e.g. :class:`hysfuzz.BacklashLike`).
+    disturbance : callable, optional
+        ``d(x, t)``: an additive term in the last state's equation (e.g. friction, (37)).
+    name : str
+        Label.
+    state_names : sequence of str, optional
+        Names of the states (default ``x1, ..., xn``).
+
+    Notes
+    -----
+    The callables are evaluated once on CasADi symbols; the resulting expressions are what the simulator,
+    the linearisation and the checks use. They must therefore be written with CasADi functions
+    (``casadi.sin``), not numpy ones.
+    """
+
+    def __init__(
+        self,
+        n: int,
+        F: Callable[[Expr, Expr], Expr],
+        g: Callable[[Expr, Expr], Expr],
+        hysteresis: HysteresisModel,
+        disturbance: Callable[[Expr, Expr], Expr] | None = None,
+        *,
+        name: str = "plant",
+        state_names: Sequence[str] | None = None,
+    ) -> None:
+        if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
+            raise ParameterError(f"n must be a positive integer (got n={n!r})")
+        if not isinstance(hysteresis, HysteresisModel):
+            raise ParameterError(f"hysteresis must be a HysteresisModel (got {type(hysteresis).__name__})")
+        for nm, fn in (("F", F), ("g", g)):
+            if not callable(fn):
+                raise ParameterError(f"{nm} must be a callable F(x, t) (got {fn!r})")
+        if disturbance is not None and not callable(disturbance):
+            raise ParameterError(f"disturbance must be a callable d(x, t) or None (got {disturbance!r})")
+        self.n = int(n)
+        self.name = name
+        self.hysteresis = hysteresis
+        names = list(state_names) if state_names is not None else [f"x{i + 1}" for i in range(self.n)]
+        if len(names) != self.n:
+            raise ParameterError(f"state_names must have {self.n} names (got {len(names)})")
+        self.state_names = tuple(names)
+        self._x = ca.SX.sym("x", self.n)
+        self._t = ca.SX.sym("t")
+        self._w = ca.SX.sym("w")
+        self._F = self._expr("F", F)
+        self._g = self._expr("g", g)
+        self._d = self._expr("disturbance", disturbance) if disturbance is not None else ca.SX(0)
+
+    def _expr(self, what: str, fn: Callable[[Expr, Expr], Expr]) -> ca.SX:
+        try:
+            e = ca.SX(fn(self._x, self._t))
+        except Exception as exc:
+            raise ParameterError(
+                f"{what} must build a scalar CasADi expression from x (n x 1) and t "
+                f"(use casadi functions, not numpy ones): {exc}"
+            ) from None
+        if e.shape != (1, 1):
+            raise ParameterError(f"{what} must be scalar (got shape {e.shape})")
+        return e
+
+    # -- symbolic pieces -----------------------------------------------------------------------------------
+    def F(self, x: Expr, t: Expr = 0.0) -> Expr:
+        """F(x, t) of (1) evaluated at ``x``, ``t`` (CasADi or numeric)."""
+        return self.F_function(x, t)
+
+    def g(self, x: Expr, t: Expr = 0.0) -> Expr:
+        """g(x, t) of (1) evaluated at ``x``, ``t`` (CasADi or numeric)."""
+        return self.g_function(x, t)
+
+    @cached_property
+    def F_function(self) -> ca.Function:
+        """CasADi Function ``(x, t) -> F`` (the disturbance excluded)."""
+        return ca.Function("F", [self._x, self._t], [self._F], ["x", "t"], ["F"])
+
+    @cached_property
+    def g_function(self) -> ca.Function:
+        """CasADi Function ``(x, t) -> g``."""
+        return ca.Function("g", [self._x, self._t], [self._g], ["x", "t"], ["g"])
+
+    @cached_property
+    def disturbance_function(self) -> ca.Function:
+        """CasADi Function ``(x, t) -> d``."""
+        return ca.Function("d", [self._x, self._t], [self._d], ["x", "t"], ["d"])
+
+    def rhs(self, x: Expr, w: Expr, t: Expr) -> Expr:
+        """Right-hand side of (1) for hysteresis output ``w``: a column of n derivatives."""
+        return self.rhs_function(x, w, t)
+
+    @cached_property
+    def rhs_function(self) -> ca.Function:
+        """CasADi Function ``(x, w, t) -> xdot`` of (1)."""
+        xdot = ca.vertcat(self._x[1:], self._F + self._g * self._w + self._d)
+        return ca.Function("plant_rhs", [self._x, self._w, self._t], [xdot], ["x", "w", "t"], ["xdot"])
+
+    # -- checks ----------------------------------------------------------------------------------------------
+    def check_state(self, x0: Any, name: str = "x0") -> np.ndarray:
+        """Return ``x0`` as a finite vector of length n, or raise ParameterError naming ``name``."""
+        return finite_vector(name, x0, self.n)
+
+    # -- linear analysis -----------------------------------------------------------------------------------
+    def linearize(
+        self, x0: Any | None = None, w0: float = 0.0, t0: float = 0.0, *, input: str = "w"
+    ) -> control.StateSpace:
+        r"""Linearisation of (1) at ``(x0, w0, t0)`` by CasADi Jacobians, as a python-control StateSpace.
+
+        Parameters
+        ----------
+        x0 : array_like, optional
+            Operating point (default the origin).
+        w0 : float
+            Hysteresis output at the operating point.
+        t0 : float
+            Time at which a time-varying plant is frozen (s).
+        input : {"w", "u"}
+            ``"w"``: the input is the hysteresis output w; ``"u"``: the input is u through the linear part
+            :math:`w \approx c u` of (3) (B scaled by the hysteresis slope c).
+
+        Returns
+        -------
+        control.StateSpace
+            :math:`\delta\dot x = A\,\delta x + B\,\delta w`, :math:`y = x_1`; the disturbance term
+            is included in A.
+        """
+        x0 = np.zeros(self.n) if x0 is None else self.check_state(x0)
+        w0 = finite_scalar("w0", w0)
+        t0 = finite_scalar("t0", t0)
+        if input not in ("w", "u"):
+            raise ParameterError(f"input must be 'w' or 'u' (got {input!r})")
+        xdot = self.rhs_function(self._x, self._w, self._t)
+        jac = ca.Function(
+            "plant_jacobians", [self._x, self._w, self._t], [ca.jacobian(xdot, self._x), ca.jacobian(xdot, self._w)]
+        )
+        A, Bw = (np.asarray(m, dtype=float) for m in jac(x0, w0, t0))
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(Bw))):
+            raise ParameterError(f"the plant is not differentiable at x0={x0.tolist()} (non-finite Jacobian)")
+        if input == "u":
+            Bw = Bw * self.hysteresis.slope
+        C = np.zeros((1, self.n))
+        C[0, 0] = 1.0
+        return control.ss(A, Bw, C, np.zeros((1, 1)), inputs=[input], outputs=["y"],
+                          states=list(self.state_names), name=f"{self.name}_lin")
+
+    def __repr__(self) -> str:
+        return f"Plant(name={self.name!r}, n={self.n}, hysteresis={self.hysteresis!r})"

@@ -1,0 +1,520 @@
+"""Closed-loop simulation in two modes, continuous (CVODES) and sampled (zero-order hold), and its result.
+
+Both modes are honest about du/dt, which (2), (20) and (27) need (``controllers.md`` section 2):
+
+- ``continuous``: the hysteresis input is an actuator state, ``tau du/dt = u_cmd - u``, so du/dt is a function
+  of the state; the controller's sgn(du/dt) is a smooth sign ``tanh((v - u) / sign_eps)`` of the direction the
+  command moves (see :meth:`hysfuzz.controllers.Controller.command`). Plant, hysteresis state, actuator and
+  adaptive parameters form one CasADi ODE integrated by CVODES (BDF, Newton) on an output grid.
+- ``sampled``: the controller runs every Ts with a zero-order hold; sgn(du/dt) is the sign of the increment
+  u_k - u_{k-1}; the hysteresis jumps by its exact update over that increment; the plant is integrated between
+  samples by fixed-step RK4 with the hysteresis output held; the adaptive laws advance by explicit Euler. The
+  whole run is one CasADi ``mapaccum`` of the step; this is exactly what the exported C code runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ._validate import finite_vector, nonnegative, positive
+from .controllers.base import Controller, smooth_sign
+from .errors import OutputExistsError, ParameterError, SimulationError
+from .scenario import Scenario
+
+__all__ = ["simulate", "SimulationResult", "MODES"]
+
+MODES = ("continuous", "sampled")
+SX = ca.SX
+
+
+@dataclass
+class SimulationResult:
+    """One closed-loop run: time series on the output grid, parameter histories and metrics.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Time (s).
+    x : ndarray, shape (N, n)
+        Plant state.
+    u : ndarray, shape (N,)
+        The hysteresis input (continuous mode: the actuator state; sampled mode: the value held from t_k).
+    u_cmd : ndarray, shape (N,)
+        The controller's command (equal to ``u`` in sampled mode).
+    s : ndarray, shape (N,)
+        The controller's sgn(du/dt).
+    omega : ndarray, shape (N,)
+        Hysteresis output w (units of w).
+    r : ndarray, shape (N, n + 1)
+        Reference and its derivatives.
+    z : ndarray, shape (N, n_z)
+        Controller state (adaptive parameters); :attr:`params` splits it by name.
+    diagnostics : dict of str to ndarray
+        Controller signals (IAFC: ``f_hat``, ``g_hat``, ``ePb``, ``u_iafc``).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    u_cmd: np.ndarray
+    s: np.ndarray
+    omega: np.ndarray
+    r: np.ndarray
+    z: np.ndarray
+    diagnostics: dict[str, np.ndarray]
+    blocks: dict[str, int]
+    scenario: str = ""
+    controller: str = ""
+    mode: str = ""
+    settings: dict[str, Any] = field(default_factory=dict)
+    wall_s: float = float("nan")
+    status: str = "ok"
+    message: str = ""
+
+    # -- signals --------------------------------------------------------------------------------------------
+    @property
+    def y(self) -> np.ndarray:
+        """Output y = x1."""
+        return self.x[:, 0]
+
+    @property
+    def y_ref(self) -> np.ndarray:
+        """Reference y_m."""
+        return self.r[:, 0]
+
+    @property
+    def e(self) -> np.ndarray:
+        """Tracking error e1 = y_m - y (paper's sign convention)."""
+        return self.y_ref - self.y
+
+    @property
+    def error_vector(self) -> np.ndarray:
+        """The error vector e = [e, e', ..., e^(n-1)] of (22), shape (N, n)."""
+        n = self.x.shape[1]
+        return self.r[:, :n] - self.x
+
+    @property
+    def params(self) -> dict[str, np.ndarray]:
+        """Parameter histories by block name (e.g. ``theta_f``: (N, 25))."""
+        out, i = {}, 0
+        for nm, size in self.blocks.items():
+            out[nm] = self.z[:, i : i + size]
+            i += size
+        return out
+
+    def __getattr__(self, name: str) -> Any:
+        # theta_f, theta_g, ... as attributes
+        blocks = self.__dict__.get("blocks", {})
+        if name in blocks:
+            return self.params[name]
+        raise AttributeError(name)
+
+    # -- metrics --------------------------------------------------------------------------------------------
+    def mse(self, after: float = 0.0, until: float | None = None) -> float:
+        """Mean square tracking error (34) over the output grid points with ``after <= t <= until``."""
+        mask = self.t >= after - 1e-12
+        if until is not None:
+            mask &= self.t <= until + 1e-12
+        if not np.any(mask):
+            raise ParameterError(f"no samples with {after} <= t <= {until} (the run spans 0-{self.t[-1]:g} s)")
+        return float(np.mean(self.e[mask] ** 2))
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary: names, MSE (whole run and after 1 s), wall time, status."""
+        return {
+            "example": self.scenario, "controller": self.controller, "mode": self.mode,
+            "mse": self.mse(), "mse_after_1s": self.mse(after=1.0) if self.t[-1] >= 1.0 else None,
+            "wall_s": self.wall_s, "status": self.status, "T": float(self.t[-1]),
+        }
+
+    # -- files ----------------------------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike, *, force: bool = False) -> Path:
+        """Write the result to an ``.npz`` file atomically (temporary file, then rename).
+
+        Loads back bit-identical with :meth:`load`. An existing file is not overwritten unless ``force``.
+        """
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_suffix(".npz")
+        if path.exists() and not force:
+            raise OutputExistsError(f"{path} exists; pass force=True (CLI: --force) to overwrite it")
+        arrays = {k: getattr(self, k) for k in ("t", "x", "u", "u_cmd", "s", "omega", "r", "z")}
+        arrays.update({f"diag_{k}": v for k, v in self.diagnostics.items()})
+        meta = {
+            "blocks": self.blocks, "scenario": self.scenario, "controller": self.controller,
+            "mode": self.mode, "settings": self.settings, "wall_s": self.wall_s, "status": self.status,
+            "message": self.message, "diagnostics": list(self.diagnostics),
+        }
+        arrays["meta"] = np.array(json.dumps(meta, default=str))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> SimulationResult:
+        """Read a result written by :meth:`save`."""
+        with np.load(Path(path), allow_pickle=False) as f:
+            meta = json.loads(str(f["meta"]))
+            diag = {k: f[f"diag_{k}"] for k in meta["diagnostics"]}
+            return cls(
+                t=f["t"], x=f["x"], u=f["u"], u_cmd=f["u_cmd"], s=f["s"], omega=f["omega"], r=f["r"],
+                z=f["z"], diagnostics=diag, blocks=meta["blocks"], scenario=meta["scenario"],
+                controller=meta["controller"], mode=meta["mode"], settings=meta["settings"],
+                wall_s=meta["wall_s"], status=meta["status"], message=meta["message"],
+            )
+
+    def to_csv(self, path: str | os.PathLike, *, force: bool = False) -> Path:
+        """Write t, y, y_ref, e, u, u_cmd, omega, the states, diagnostics and parameters as CSV (atomically)."""
+        path = Path(path)
+        if path.exists() and not force:
+            raise OutputExistsError(f"{path} exists; pass force=True (CLI: --force) to overwrite it")
+        cols = {"t": self.t, "y": self.y, "y_ref": self.y_ref, "e": self.e, "u": self.u, "u_cmd": self.u_cmd,
+                "s": self.s, "omega": self.omega}
+        for i in range(self.x.shape[1]):
+            cols[f"x{i + 1}"] = self.x[:, i]
+        cols.update(self.diagnostics)
+        for nm, arr in self.params.items():
+            for j in range(arr.shape[1]):
+                cols[f"{nm}_{j}"] = arr[:, j]
+        data = np.column_stack(list(cols.values()))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                np.savetxt(fh, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+
+# ------------------------------------------------------------------------------------------------------------
+def _resolve(scenario: Scenario, controller: str | Controller) -> Controller:
+    if not isinstance(scenario, Scenario):
+        raise ParameterError(f"scenario must be a Scenario (got {type(scenario).__name__})")
+    if isinstance(controller, Controller):
+        if controller.n != scenario.plant.n:
+            raise ParameterError(
+                f"controller is designed for order {controller.n} but the plant has order {scenario.plant.n}"
+            )
+        return controller
+    if not isinstance(controller, str):
+        raise ParameterError(f"controller must be a name or a Controller (got {controller!r})")
+    return scenario.controller(controller)
+
+
+def simulate(
+    scenario: Scenario,
+    controller: str | Controller = "iafc",
+    *,
+    mode: str = "continuous",
+    T: float | None = None,
+    dt: float = 1e-3,
+    x0: Any = None,
+    z0: Any = None,
+    tau: float = 1e-3,
+    sign_eps: float = 1e-4,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_num_steps: int = 200_000,
+    max_step: float | None = None,
+    chunk: float = 1.0,
+    substeps: int = 4,
+    state_bound: float = 1e8,
+    raise_on_failure: bool = True,
+) -> SimulationResult:
+    """Simulate the closed loop of ``scenario`` with one of its controllers.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Plant, reference, initial state, horizon and controllers (e.g. ``hysfuzz.examples.example1()``).
+    controller : str or Controller
+        A name in ``scenario.controllers`` (``"iafc"``, ``"abc"``) or a Controller for the same plant order.
+    mode : {"continuous", "sampled"}
+        See the module docstring.
+    T : float, optional
+        Horizon (s); default ``scenario.T``.
+    dt : float
+        Output grid step (continuous) or sample time Ts (sampled), s; ``0 < dt <= T``.
+    x0, z0 : array_like, optional
+        Initial plant and controller states (default the scenario's and the controller's).
+    tau : float
+        Continuous mode: actuator time constant (s), ``tau du/dt = u_cmd - u``.
+    sign_eps : float
+        Continuous mode: width of the smooth sign ``tanh(./sign_eps)`` (units of u); 0 for the exact sign.
+    rtol, atol : float
+        Continuous mode: CVODES tolerances.
+    max_num_steps : int
+        Continuous mode: CVODES step limit per output chunk.
+    max_step : float, optional
+        Continuous mode: largest CVODES step (s).
+    chunk : float
+        Continuous mode: length (s) of each integrator call; failures are located to a chunk and what was
+        computed before it is kept.
+    substeps : int
+        Sampled mode: RK4 steps of the plant per sample.
+    state_bound : float
+        A state whose magnitude exceeds this is a failure (blow-up).
+    raise_on_failure : bool
+        When False, a failed run returns its partial result with ``status = "failed"`` instead of raising.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ParameterError
+        Bad arguments, before any integration.
+    SimulationError
+        The run failed; ``err.time``, ``err.state``, ``err.hint`` say when, where and why, and
+        ``err.partial`` holds the result up to the failure.
+    """
+    ctrl = _resolve(scenario, controller)
+    if mode not in MODES:
+        raise ParameterError(f"mode must be one of {MODES} (got {mode!r})")
+    T = positive("T", scenario.T if T is None else T)
+    dt = positive("dt", dt)
+    if dt > T:
+        raise ParameterError(f"dt must not exceed T (got dt={dt:g}, T={T:g})")
+    x0 = scenario.plant.check_state(scenario.x0 if x0 is None else x0, "x0")
+    z0 = ctrl.check_state(ctrl.initial_state() if z0 is None else z0, "z0")
+    N = int(round(T / dt))
+    if abs(N * dt - T) > 1e-9 * T:
+        raise ParameterError(f"T must be a whole number of dt steps (got T={T:g}, dt={dt:g})")
+    state_bound = positive("state_bound", state_bound)
+    t_grid = dt * np.arange(N + 1)
+    if mode == "continuous":
+        tau = positive("tau", tau)
+        sign_eps = nonnegative("sign_eps", sign_eps)
+        positive("rtol", rtol)
+        positive("atol", atol)
+        chunk = positive("chunk", chunk)
+        if not isinstance(max_num_steps, int) or max_num_steps < 1:
+            raise ParameterError(f"max_num_steps must be a positive integer (got {max_num_steps!r})")
+        if max_step is not None:
+            positive("max_step", max_step)
+        settings = dict(dt=dt, tau=tau, sign_eps=sign_eps, rtol=rtol, atol=atol, max_num_steps=max_num_steps,
+                        max_step=max_step, chunk=chunk)
+        runner = _Continuous(scenario, ctrl, settings)
+    else:
+        if not isinstance(substeps, int) or substeps < 1:
+            raise ParameterError(f"substeps must be a positive integer (got {substeps!r})")
+        settings = dict(dt=dt, substeps=substeps)
+        runner = _Sampled(scenario, ctrl, settings)
+    settings["T"] = T
+    t0 = time.perf_counter()
+    X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0])
+    X, failure = runner.run(X0, t_grid)
+    wall = time.perf_counter() - t0
+    res = runner.result(X, t_grid[: X.shape[0]], settings, wall)
+    # controller-specific failures (e.g. g-hat reaching zero) and blow-ups, located to the first bad sample
+    bad = ~np.all(np.isfinite(X), axis=1) | (np.max(np.abs(X), axis=1) > state_bound)
+    hint_blowup = "the closed loop diverged: check the gains, the initial state, or enable projection"
+    mask_hint = ctrl.failure(res.diagnostics)
+    if failure is None and (np.any(bad) or (mask_hint is not None and np.any(mask_hint[0]))):
+        i_bad = int(np.argmax(bad)) if np.any(bad) else X.shape[0]
+        i_ctrl = int(np.argmax(mask_hint[0])) if mask_hint is not None and np.any(mask_hint[0]) else X.shape[0]
+        i = min(i_bad, i_ctrl)
+        if i == i_ctrl and i < i_bad:
+            failure = (i, "the controller failed", mask_hint[1])
+        else:
+            failure = (i, "a state became non-finite or exceeded state_bound", hint_blowup)
+    if failure is None:
+        return res
+    i, what, hint = failure
+    i = max(i, 1)
+    partial = _truncate(res, i)
+    partial.status = "failed"
+    names = list(scenario.plant.state_names) + [f"h_{nm}" for nm in scenario.plant.hysteresis.state_names]
+    state = {nm: X[i - 1, j] for j, nm in enumerate(names)}
+    state["u"] = X[i - 1, len(names)]
+    for nm, blk in ctrl.split(X[i - 1, len(names) + 1 :]).items():
+        state[nm] = blk
+    for nm, v in res.diagnostics.items():
+        state[nm] = v[min(i, v.size - 1)]
+    err = SimulationError(f"{mode} simulation of {scenario.name} with {ctrl.name}: {what}",
+                          time=float(t_grid[min(i, N)]), state=state, hint=hint, partial=partial)
+    partial.message = str(err)
+    if raise_on_failure:
+        raise err
+    return partial
+
+
+def _truncate(res: SimulationResult, i: int) -> SimulationResult:
+    cut = {k: getattr(res, k)[:i] for k in ("t", "x", "u", "u_cmd", "s", "omega", "r", "z")}
+    return SimulationResult(**cut, diagnostics={k: v[:i] for k, v in res.diagnostics.items()},
+                            blocks=res.blocks, scenario=res.scenario, controller=res.controller, mode=res.mode,
+                            settings=res.settings, wall_s=res.wall_s)
+
+
+class _Loop:
+    """Shared symbols and the output map of both modes."""
+
+    def __init__(self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> None:
+        self.sc, self.ctrl, self.settings = scenario, ctrl, settings
+        pl = scenario.plant
+        self.n, self.nh, self.nz = pl.n, pl.hysteresis.n_states, ctrl.n_states
+        self.nX = self.n + self.nh + 1 + self.nz
+        self.ref = scenario.reference.function(pl.n)
+        self.X = SX.sym("X", self.nX)
+        self.t = SX.sym("t")
+
+    def split(self, X: SX) -> tuple[SX, SX, SX, SX]:
+        n, nh = self.n, self.nh
+        return X[:n], X[n : n + nh], X[n + nh], X[n + nh + 1 :]
+
+    def result(self, X: np.ndarray, t: np.ndarray, settings: dict[str, Any], wall: float) -> SimulationResult:
+        out = np.asarray(self.output_map.map(t.size)(X.T, t.reshape(1, -1)))
+        u_cmd, s, w = out[0], out[1], out[2]
+        r = out[3 : 4 + self.n].T
+        diag = {nm: out[4 + self.n + j] for j, nm in enumerate(self.ctrl.diagnostic_names)}
+        n, nh = self.n, self.nh
+        x, ua, z = X[:, :n], X[:, n + nh], X[:, n + nh + 1 :]
+        return SimulationResult(
+            t=t, x=x, u=self.recorded_u(ua, u_cmd), u_cmd=u_cmd, s=s, omega=w, r=r, z=z, diagnostics=diag,
+            blocks=dict(self.ctrl.blocks), scenario=self.sc.name, controller=self.ctrl.name,
+            mode=self.mode, settings=settings, wall_s=wall,
+        )
+
+
+class _Continuous(_Loop):
+    mode = "continuous"
+
+    def __init__(self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> None:
+        super().__init__(scenario, ctrl, settings)
+        pl, hy = scenario.plant, scenario.plant.hysteresis
+        x, h, ua, z = self.split(self.X)
+        t = self.t
+        r = self.ref(t)
+        eps = settings["sign_eps"]
+        u, s = ctrl.command(x, z, r, ua, sign=lambda v: smooth_sign(v, eps))
+        uadot = (u - ua) / settings["tau"]
+        w = hy.output(ua, h)
+        Xdot = ca.vertcat(pl.rhs(x, w, t), hy.state_rate(ua, uadot, h), uadot, ctrl.rate(x, z, r, s))
+        self.rhs = ca.Function("closed_loop_rhs", [self.X, t], [Xdot])
+        diag = ctrl.diagnostics(x, z, r, s)
+        self.output_map = ca.Function(
+            "closed_loop_outputs", [self.X, t], [ca.vertcat(u, s, w, r, *diag.values())]
+        )
+        # the integrator takes the chunk's start time as a parameter p, so one integrator serves every chunk
+        p = SX.sym("t_start")
+        tl = SX.sym("t_local")
+        dae = {"x": self.X, "p": p, "t": tl, "ode": self.rhs(self.X, tl + p)}
+        dt = settings["dt"]
+        self.m = max(1, int(round(settings["chunk"] / dt)))
+        opts: dict[str, Any] = {
+            "abstol": settings["atol"], "reltol": settings["rtol"], "max_num_steps": settings["max_num_steps"],
+        }
+        if settings["max_step"] is not None:
+            opts["max_step_size"] = settings["max_step"]
+        self._dae, self._opts, self._dt = dae, opts, dt
+        self._integrators: dict[int, ca.Function] = {}
+
+    def _integrator(self, m: int) -> ca.Function:
+        if m not in self._integrators:
+            grid = self._dt * np.arange(1, m + 1)
+            self._integrators[m] = ca.integrator("closed_loop", "cvodes", self._dae, 0.0, grid, self._opts)
+        return self._integrators[m]
+
+    def recorded_u(self, ua: np.ndarray, u_cmd: np.ndarray) -> np.ndarray:
+        return ua
+
+    def run(self, X0: np.ndarray, t_grid: np.ndarray):
+        N = t_grid.size - 1
+        out = np.empty((N + 1, self.nX))
+        out[0] = X0
+        k = 0
+        Xk = X0
+        while k < N:
+            m = min(self.m, N - k)
+            try:
+                sol = self._integrator(m)(x0=Xk, p=t_grid[k])
+            except RuntimeError as exc:
+                msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else repr(exc)
+                hint = (
+                    "CVODES could not advance "
+                    f"between t = {t_grid[k]:g} and {t_grid[k + m]:g} s ({msg}); the loop may be diverging "
+                    "(see the state), or stiff beyond the step limit: raise max_num_steps, loosen rtol/atol, "
+                    "increase tau or sign_eps, or try mode='sampled'"
+                )
+                return out[: k + 1], (k + 1, "the integrator failed", hint)
+            Xs = np.asarray(sol["xf"]).T
+            out[k + 1 : k + m + 1] = Xs
+            if not np.all(np.isfinite(Xs)):
+                bad = int(np.argmax(~np.all(np.isfinite(Xs), axis=1)))
+                return out[: k + bad + 1], (k + bad + 1, "a state became non-finite",
+                                            "the closed loop diverged: check the gains or enable projection")
+            k += m
+            Xk = Xs[-1]
+        return out, None
+
+
+class _Sampled(_Loop):
+    mode = "sampled"
+
+    def __init__(self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> None:
+        super().__init__(scenario, ctrl, settings)
+        pl, hy = scenario.plant, scenario.plant.hysteresis
+        Ts = settings["dt"]
+        M = settings["substeps"]
+        x, h, u_prev, z = self.split(self.X)
+        t = self.t
+        r = self.ref(t)
+        step = ctrl.step_function(Ts)
+        z_next, u = step(z, x, r, u_prev)
+        s = ca.sign(u - u_prev)
+        h_new = hy.exact_step(u_prev, u, h)
+        w = hy.output(u, h_new)
+        # fixed-step RK4 of the plant over [t, t + Ts] with w held
+        hstep = Ts / M
+        xk = x
+        for j in range(M):
+            tj = t + j * hstep
+            k1 = pl.rhs(xk, w, tj)
+            k2 = pl.rhs(xk + hstep / 2 * k1, w, tj + hstep / 2)
+            k3 = pl.rhs(xk + hstep / 2 * k2, w, tj + hstep / 2)
+            k4 = pl.rhs(xk + hstep * k3, w, tj + hstep)
+            xk = xk + hstep / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        X_next = ca.vertcat(xk, h_new, u, z_next)
+        diag = ctrl.diagnostics(x, z, r, s)
+        outs = ca.vertcat(u, s, w, r, *diag.values())
+        self.output_map = ca.Function("sampled_outputs", [self.X, t], [outs])
+        self.sample = ca.Function("closed_loop_sample", [self.X, t], [X_next], ["X", "t"], ["X_next"])
+        self._cache: dict[int, ca.Function] = {}
+
+    def recorded_u(self, ua: np.ndarray, u_cmd: np.ndarray) -> np.ndarray:
+        return u_cmd  # the value held over [t_k, t_k + Ts)
+
+    def run(self, X0: np.ndarray, t_grid: np.ndarray):
+        N = t_grid.size - 1
+        if N not in self._cache:
+            self._cache[N] = self.sample.mapaccum("closed_loop_run", N)
+        Xs = np.asarray(self._cache[N](X0, t_grid[:-1].reshape(1, -1))).T
+        return np.vstack([X0, Xs]), None
+
+
+def check_grid(name: str, t: Any) -> np.ndarray:
+    """Validate an output grid: finite, starting at 0 or later, strictly increasing."""
+    a = finite_vector(name, t)
+    if a.size < 2 or np.any(np.diff(a) <= 0):
+        raise ParameterError(f"{name} must be strictly increasing with at least two points")
+    return a
