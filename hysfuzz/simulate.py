@@ -3,13 +3,16 @@
 Both modes are honest about du/dt, which (2), (20) and (27) need (``controllers.md`` section 2):
 
 - ``continuous``: the hysteresis input is an actuator state, ``tau du/dt = u_cmd - u``, so du/dt is a function
-  of the state; the controller's sgn(du/dt) is a smooth sign ``tanh((v - u) / sign_eps)`` of the direction the
-  command moves (see :meth:`hysfuzz.controllers.Controller.command`). Plant, hysteresis state, actuator and
-  adaptive parameters form one CasADi ODE integrated by CVODES (BDF, Newton) on an output grid.
+  of the state. The controller's sgn(du/dt) is the continuous form of the sampled direction detector: a play
+  operator p of half-width ``direction_band`` on the uncompensated command v, relaxed with time constant
+  ``tau_s`` (``tau_s p' = clip(p, v - band, v + band) - p``), and ``s = tanh((v - p) / sign_eps)`` (see
+  :mod:`hysfuzz.controllers.base`). Plant, hysteresis state, actuator, adaptive parameters and the filter form
+  one CasADi ODE integrated by CVODES (BDF, Newton) on an output grid.
 - ``sampled``: the controller runs every Ts with a zero-order hold; sgn(du/dt) is the sign of the increment
-  u_k - u_{k-1}; the hysteresis jumps by its exact update over that increment; the plant is integrated between
-  samples by fixed-step RK4 with the hysteresis output held; the adaptive laws advance by explicit Euler. The
-  whole run is one CasADi ``mapaccum`` of the step; this is exactly what the exported C code runs.
+  v_k - v_{k-1} of the uncompensated command, which is also the sign of u_k - u_{k-1}; the hysteresis jumps by
+  its exact update over that increment; the plant is integrated between samples by fixed-step RK4 with the
+  hysteresis output held; the adaptive laws advance by explicit Euler. The whole run is one CasADi
+  ``mapaccum`` of the step; this is exactly what the exported C code runs.
 """
 
 from __future__ import annotations
@@ -230,7 +233,8 @@ def simulate(
     x0: Any = None,
     z0: Any = None,
     tau: float = 1e-3,
-    sign_eps: float = 1e-4,
+    tau_s: float | None = None,
+    sign_eps: float = 0.03,
     rtol: float = 1e-8,
     atol: float = 1e-10,
     max_num_steps: int = 200_000,
@@ -258,8 +262,12 @@ def simulate(
         Initial plant and controller states (default the scenario's and the controller's).
     tau : float
         Continuous mode: actuator time constant (s), ``tau du/dt = u_cmd - u``.
+    tau_s : float, optional
+        Continuous mode: time constant (s) with which the direction detector's play operator follows the
+        uncompensated command; default ``tau``.
     sign_eps : float
-        Continuous mode: width of the smooth sign ``tanh(./sign_eps)`` (units of u); 0 for the exact sign.
+        Continuous mode: width (units of u) of the smooth sign ``tanh((v - p) / sign_eps)``; 0 for the exact
+        sign (hard for CVODES). Keep it below the controller's ``direction_band``.
     rtol, atol : float
         Continuous mode: CVODES tolerances.
     max_num_steps : int
@@ -304,6 +312,7 @@ def simulate(
     t_grid = dt * np.arange(N + 1)
     if mode == "continuous":
         tau = positive("tau", tau)
+        tau_s = tau if tau_s is None else positive("tau_s", tau_s)
         sign_eps = nonnegative("sign_eps", sign_eps)
         positive("rtol", rtol)
         positive("atol", atol)
@@ -312,8 +321,8 @@ def simulate(
             raise ParameterError(f"max_num_steps must be a positive integer (got {max_num_steps!r})")
         if max_step is not None:
             positive("max_step", max_step)
-        settings = dict(dt=dt, tau=tau, sign_eps=sign_eps, rtol=rtol, atol=atol, max_num_steps=max_num_steps,
-                        max_step=max_step, chunk=chunk)
+        settings = dict(dt=dt, tau=tau, tau_s=tau_s, sign_eps=sign_eps, rtol=rtol, atol=atol,
+                        max_num_steps=max_num_steps, max_step=max_step, chunk=chunk)
         runner = _Continuous(scenario, ctrl, settings)
     else:
         if not isinstance(substeps, int) or substeps < 1:
@@ -322,7 +331,7 @@ def simulate(
         runner = _Sampled(scenario, ctrl, settings)
     settings["T"] = T
     t0 = time.perf_counter()
-    X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0])
+    X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0, runner.initial_aux(scenario.u0)])
     X, failure = runner.run(X0, t_grid)
     wall = time.perf_counter() - t0
     res = runner.result(X, t_grid[: X.shape[0]], settings, wall)
@@ -373,14 +382,16 @@ class _Loop:
         self.sc, self.ctrl, self.settings = scenario, ctrl, settings
         pl = scenario.plant
         self.n, self.nh, self.nz = pl.n, pl.hysteresis.n_states, ctrl.n_states
-        self.nX = self.n + self.nh + 1 + self.nz
+        self.nX = self.n + self.nh + 1 + self.nz + self.n_aux
         self.ref = scenario.reference.function(pl.n)
         self.X = SX.sym("X", self.nX)
         self.t = SX.sym("t")
 
-    def split(self, X: SX) -> tuple[SX, SX, SX, SX]:
-        n, nh = self.n, self.nh
-        return X[:n], X[n : n + nh], X[n + nh], X[n + nh + 1 :]
+    def split(self, X: SX) -> tuple[SX, SX, SX, SX, SX]:
+        """x, hysteresis state, hysteresis input, controller state, auxiliary (direction) states."""
+        n, nh, nz = self.n, self.nh, self.nz
+        i = n + nh + 1
+        return X[:n], X[n : n + nh], X[n + nh], X[i : i + nz], X[i + nz :]
 
     def result(self, X: np.ndarray, t: np.ndarray, settings: dict[str, Any], wall: float) -> SimulationResult:
         out = np.asarray(self.output_map.map(t.size)(X.T, t.reshape(1, -1)))
@@ -388,7 +399,7 @@ class _Loop:
         r = out[3 : 4 + self.n].T
         diag = {nm: out[4 + self.n + j] for j, nm in enumerate(self.ctrl.diagnostic_names)}
         n, nh = self.n, self.nh
-        x, ua, z = X[:, :n], X[:, n + nh], X[:, n + nh + 1 :]
+        x, ua, z = X[:, :n], X[:, n + nh], X[:, n + nh + 1 : n + nh + 1 + self.nz]
         return SimulationResult(
             t=t, x=x, u=self.recorded_u(ua, u_cmd), u_cmd=u_cmd, s=s, omega=w, r=r, z=z, diagnostics=diag,
             blocks=dict(self.ctrl.blocks), scenario=self.sc.name, controller=self.ctrl.name,
@@ -398,18 +409,27 @@ class _Loop:
 
 class _Continuous(_Loop):
     mode = "continuous"
+    n_aux = 1  # p, the direction detector's play operator on the uncompensated command
+
+    @staticmethod
+    def initial_aux(u0: float) -> np.ndarray:
+        return np.array([float(u0)])
 
     def __init__(self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> None:
         super().__init__(scenario, ctrl, settings)
         pl, hy = scenario.plant, scenario.plant.hysteresis
-        x, h, ua, z = self.split(self.X)
+        x, h, ua, z, vf = self.split(self.X)
         t = self.t
         r = self.ref(t)
-        eps = settings["sign_eps"]
-        u, s = ctrl.command(x, z, r, ua, sign=lambda v: smooth_sign(v, eps))
+        v = ctrl.uncompensated(x, z, r)
+        band = float(ctrl.direction_band)
+        # play operator of half-width `band` on v, relaxed with time constant tau_s; s is the side v is on
+        pdot = (ca.fmin(ca.fmax(vf, v - band), v + band) - vf) / settings["tau_s"]
+        s = smooth_sign(v - vf, settings["sign_eps"])
+        u = ctrl.law(x, z, r, s)
         uadot = (u - ua) / settings["tau"]
         w = hy.output(ua, h)
-        Xdot = ca.vertcat(pl.rhs(x, w, t), hy.state_rate(ua, uadot, h), uadot, ctrl.rate(x, z, r, s))
+        Xdot = ca.vertcat(pl.rhs(x, w, t), hy.state_rate(ua, uadot, h), uadot, ctrl.rate(x, z, r, s), pdot)
         self.rhs = ca.Function("closed_loop_rhs", [self.X, t], [Xdot])
         diag = ctrl.diagnostics(x, z, r, s)
         self.output_map = ca.Function(
@@ -470,18 +490,23 @@ class _Continuous(_Loop):
 
 class _Sampled(_Loop):
     mode = "sampled"
+    n_aux = 2  # the controller's direction memory m = [v_ext, s_prev]
+
+    @staticmethod
+    def initial_aux(u0: float) -> np.ndarray:
+        return Controller.initial_memory(u0)
 
     def __init__(self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> None:
         super().__init__(scenario, ctrl, settings)
         pl, hy = scenario.plant, scenario.plant.hysteresis
         Ts = settings["dt"]
         M = settings["substeps"]
-        x, h, u_prev, z = self.split(self.X)
+        x, h, u_prev, z, mem = self.split(self.X)
         t = self.t
         r = self.ref(t)
         step = ctrl.step_function(Ts)
-        z_next, u = step(z, x, r, u_prev)
-        s = ca.sign(u - u_prev)
+        z_next, u, mem_next = step(z, x, r, mem)
+        s = mem_next[1]
         h_new = hy.exact_step(u_prev, u, h)
         w = hy.output(u, h_new)
         # fixed-step RK4 of the plant over [t, t + Ts] with w held
@@ -494,7 +519,7 @@ class _Sampled(_Loop):
             k3 = pl.rhs(xk + hstep / 2 * k2, w, tj + hstep / 2)
             k4 = pl.rhs(xk + hstep * k3, w, tj + hstep)
             xk = xk + hstep / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        X_next = ca.vertcat(xk, h_new, u, z_next)
+        X_next = ca.vertcat(xk, h_new, u, z_next, mem_next)
         diag = ctrl.diagnostics(x, z, r, s)
         outs = ca.vertcat(u, s, w, r, *diag.values())
         self.output_map = ca.Function("sampled_outputs", [self.X, t], [outs])

@@ -10,17 +10,25 @@ control law and an adaptation law, both written once in CasADi symbols of
 
 The simulator (continuous and sampled modes) and the C code generator use only this interface.
 
-How sgn(du/dt) is resolved (``controllers.md`` section 2): the law depends on ``s`` and ``s`` on the law (an
-algebraic loop). :meth:`Controller.command` breaks it consistently: ``v = law(x, z, r, 0)`` is the command
-without the hysteresis compensation, ``s = sgn(v - u_prev)`` (or a smooth sign in continuous time), and
-``u = law(x, z, r, s)``. For laws of the paper's form ``u = v + s d / c`` (d >= 0), ``u - u_prev`` then has
-the sign ``s``, so ``s`` is exactly the sign of the increment the hysteresis sees.
+How sgn(du/dt) is resolved (``controllers.md`` section 2): the law depends on ``s`` and ``s`` on the motion of
+the law's output (an algebraic loop). hysfuzz breaks it with the *uncompensated command* ``v = law(x, z, r, 0)``,
+which does not depend on ``s``: the controller's ``s`` is the direction in which ``v`` moves,
+
+- sampled: ``s_k = sgn(v_k - v_{k-1})`` (and ``s_k = s_{k-1}`` when ``v`` does not move) in the bare form; with a
+  dead band the direction flips only when v retreats from its last extreme by more than the band, see
+  :meth:`Controller.direction`; the controller keeps ``m = [v_ext, s_prev]`` as a small memory;
+- continuous: ``s = tanh((v - p) / sign_eps)`` with p a play operator of half-width ``direction_band`` on v
+  (p lags v by the band in the direction v moves, so ``v - p`` changes sign when v retreats by the band).
+
+For laws of the paper's form ``u = v + s d / c`` with ``d >= 0`` this is self-consistent: when ``s`` keeps its
+sign, ``u_k - u_{k-1} = v_k - v_{k-1}`` has the sign ``s_k``; when it flips, ``u_k - u_{k-1} = (v_k - v_{k-1}) +
+2 s_k d / c`` has it too. So ``s_k`` is exactly the sign of the increment the hysteresis sees. (Taking instead
+``s = sgn(v_k - u_{k-1})`` makes the compensation flip every sample: a limit cycle of amplitude 2 d / c.)
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 from functools import cached_property
 from typing import Any
 
@@ -133,34 +141,52 @@ class Controller(ABC):
         x, z, r, s = self._symbols()
         return tuple(self.diagnostics(x, z, r, s).keys())
 
-    def command(
-        self, x: SX, z: SX, r: SX, u_prev: SX, sign: Callable[[SX], SX] = ca.sign
-    ) -> tuple[SX, SX]:
-        """The command u and the direction s it moves in, resolved consistently (module docstring).
+    def uncompensated(self, x: SX, z: SX, r: SX) -> SX:
+        """The command without the hysteresis compensation, ``v = law(x, z, r, 0)`` (module docstring)."""
+        return self.law(x, z, r, SX(0) if isinstance(x, SX) else 0.0)
 
-        Parameters
-        ----------
-        x, z, r : CasADi columns
-            Plant state, controller state, reference vector.
-        u_prev : CasADi scalar
-            The hysteresis input the command moves from (the last held value, or the actuator state).
-        sign : callable
-            The sign function: ``casadi.sign`` (sampled mode, C code) or a smooth sign (continuous mode).
+    #: dead band (units of u) of the direction detector, see :meth:`direction`; 0 for the bare sign rule
+    direction_band: float = 0.0
+
+    def direction(self, v: SX, m: SX) -> tuple[SX, SX]:
+        """Sampled sgn(du/dt) from the uncompensated command ``v`` and the memory ``m = [v_ext, s_prev]``.
+
+        ``s`` keeps its sign while ``v`` moves on in that direction (``v_ext`` follows the running extreme) and
+        flips when ``v`` retreats from ``v_ext`` by more than :attr:`direction_band` (a play operator of width
+        2 * band on v, so the compensation does not chatter on reversals the closed loop itself causes).
+        With a zero band and a monotone v this is ``sgn(v_k - v_{k-1})``. At start (``s_prev = 0``) ``s`` becomes
+        +-1 once ``v`` leaves ``v_ext +- band``.
 
         Returns
         -------
-        (u, s)
+        (s, m_next)
         """
-        v = self.law(x, z, r, SX(0) if isinstance(x, SX) else 0.0)
-        s = sign(v - u_prev)
-        return self.law(x, z, r, s), s
+        band = float(self.direction_band)
+        v_ext, s_prev = m[0], m[1]
+        flip_down = v < v_ext - band
+        flip_up = v > v_ext + band
+        s_up = ca.if_else(flip_down, -1, 1)
+        e_up = ca.if_else(flip_down, v, ca.fmax(v_ext, v))
+        s_dn = ca.if_else(flip_up, 1, -1)
+        e_dn = ca.if_else(flip_up, v, ca.fmin(v_ext, v))
+        s_0 = ca.if_else(flip_up, 1, ca.if_else(flip_down, -1, 0))
+        e_0 = ca.if_else(ca.logic_or(flip_up, flip_down), v, v_ext)
+        s = ca.if_else(s_prev > 0, s_up, ca.if_else(s_prev < 0, s_dn, s_0))
+        e = ca.if_else(s_prev > 0, e_up, ca.if_else(s_prev < 0, e_dn, e_0))
+        return s, ca.vertcat(e, s)
+
+    @staticmethod
+    def initial_memory(u0: float = 0.0) -> np.ndarray:
+        """The sampled controller's memory ``m = [v_ext, s_prev]`` at start: the input at rest at ``u0``."""
+        return np.array([float(u0), 0.0])
 
     def step_function(self, sample_time: float) -> ca.Function:
-        r"""The sampled controller: ``(z, x, r, u_prev) -> (z_next, u)`` for one sample period.
+        r"""The sampled controller: ``(z, x, r, m) -> (z_next, u, m_next)`` for one sample period.
 
-        The command is :meth:`command` with ``s = sgn(v - u_prev)``; the adaptation law is integrated over the
-        period by explicit Euler, :math:`z_{k+1} = z_k + T_s\,\dot z(x_k, z_k, r_k, s_k)`, the scheme of the
-        simulator's ``sampled`` mode and of the generated C code.
+        ``m = [v_{k-1}, s_{k-1}]`` is the direction memory; the command is ``u_k = law(x_k, z_k, r_k, s_k)`` with
+        ``s_k`` from :meth:`direction`; the adaptation law is integrated over the period by explicit Euler,
+        :math:`z_{k+1} = z_k + T_s\,\dot z(x_k, z_k, r_k, s_k)`: the scheme of the simulator's ``sampled``
+        mode and of the generated C code.
 
         Parameters
         ----------
@@ -169,11 +195,14 @@ class Controller(ABC):
         """
         Ts = positive("sample_time", sample_time)
         x, z, r, _ = self._symbols()
-        u_prev = SX.sym("u_prev")
-        u, s = self.command(x, z, r, u_prev)
+        m = SX.sym("m", 2)
+        v = self.uncompensated(x, z, r)
+        s, m_next = self.direction(v, m)
+        u = self.law(x, z, r, s)
         z_next = z + Ts * self.rate(x, z, r, s)
         return ca.Function(
-            f"{self.name}_step", [z, x, r, u_prev], [z_next, u], ["z", "x", "r", "u_prev"], ["z_next", "u"]
+            f"{self.name}_step", [z, x, r, m], [z_next, u, m_next],
+            ["z", "x", "r", "m"], ["z_next", "u", "m_next"],
         )
 
     # -- conveniences -----------------------------------------------------------------------------------------

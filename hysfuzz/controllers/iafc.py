@@ -134,6 +134,12 @@ class IAFC(Controller):
         (example 3), where (20) divides by zero.
     modification : Modification, optional
         Robust modifications of the adaptive laws (off by default).
+    direction_band : float
+        Dead band (units of u) of the detector of sgn(du/dt) (:meth:`Controller.direction`): the
+        compensation's direction flips only when the uncompensated command retreats by more than this from its
+        last extreme. The paper says nothing of how sgn(du/dt) is obtained; without a band the sampled
+        compensation +-d/c flips almost every sample (the closed loop's own reaction to each flip reverses the
+        command), a chattering of amplitude 2 d / c. Default 0.1.
 
     Notes
     -----
@@ -162,11 +168,12 @@ class IAFC(Controller):
         beta: float = 1.0,
         projection: Projection | None = None,
         modification: Modification | None = None,
+        direction_band: float = 0.1,
     ) -> None:
         self._init_args = dict(
             basis_f=basis_f, basis_g=basis_g, k=k, c=c, d=d, gamma1=gamma1, gamma2=gamma2,
             theta_f0=theta_f0, theta_g0=theta_g0, Q=Q, P=P, beta=beta, projection=projection,
-            modification=modification,
+            modification=modification, direction_band=direction_band,
         )
         for nm, b in (("basis_f", basis_f), ("basis_g", basis_g)):
             if not isinstance(b, FuzzyBasis):
@@ -205,6 +212,7 @@ class IAFC(Controller):
             raise ParameterError(f"modification must be a Modification or None (got {modification!r})")
         self.projection = projection
         self.modification = modification
+        self.direction_band = nonnegative("direction_band", direction_band)
         if projection is not None and np.any(self.theta_g0 < projection.eps):
             # Projection needs a feasible start: raise theta_g0 to eps (documented; (20) would divide by 0)
             self.theta_g0 = np.maximum(self.theta_g0, projection.eps)
@@ -241,6 +249,7 @@ class IAFC(Controller):
             "basis_g": [c.tolist() for c in self.basis_g.centres],
             "projection": None if self.projection is None else vars(self.projection),
             "modification": None if self.modification is None else vars(self.modification),
+            "direction_band": self.direction_band,
         }
 
     def initial_state(self) -> np.ndarray:
