@@ -11,7 +11,7 @@ from __future__ import annotations
 from importlib.metadata import PackageNotFoundError, version
 
 from . import design, examples
-from .controllers import IAFC, Controller, Modification, Projection
+from .controllers import IAFC, AdaptiveBackstepping, Controller, Modification, Projection
 from .design import Design, check_hurwitz, companion, gains_from_poles, lyapunov_P
 from .errors import DesignError, HysfuzzError, OutputExistsError, ParameterError, SimulationError
 from .fuzzy import FuzzyApproximator, FuzzyBasis, gaussian
@@ -27,7 +27,7 @@ except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.1.0"
 
 __all__ = [
-    "BacklashLike", "Controller", "Design", "DesignError", "FuzzyApproximator", "FuzzyBasis",
+    "AdaptiveBackstepping", "BacklashLike", "Controller", "Design", "DesignError", "FuzzyApproximator", "FuzzyBasis",
     "HysfuzzError", "HysteresisModel", "IAFC", "Modification", "OutputExistsError", "ParameterError",
     "Plant", "Projection", "Reference", "Scenario", "SimulationError", "SimulationResult", "check_hurwitz",
     "companion", "design", "examples", "gains_from_poles", "gaussian", "lyapunov_P", "simulate", "sinusoid",
