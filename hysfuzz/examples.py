@@ -11,6 +11,7 @@ import casadi as ca
 import numpy as np
 
 from ._validate import nonnegative, positive
+from .controllers.backstepping import AdaptiveBackstepping
 from .controllers.iafc import IAFC, Projection
 from .errors import ParameterError
 from .fuzzy import FuzzyBasis
@@ -71,7 +72,7 @@ def example1(seed: int = 0, *, a: float = 1.0) -> Scenario:
     )
     return Scenario(
         name="example1", plant=plant, reference=sinusoid(0.5, 2.3), x0=[0.3, 0.0],
-        controllers={"iafc": iafc}, T=20.0,
+        controllers={"iafc": iafc, "abc": _abc_example1(plant)}, T=20.0,
         paper={"mse": {"iafc": 3.4384e-4, "abc": 7.5602e-4}, "table": "Table 1", "figures": "Figs 5-7"},
         description=(
             "Paper (31): a = 1, g = 2 + sin(x1 x2), x(0) = [0.3, 0], y_m = 0.5 sin(2.3 t). "
@@ -130,7 +131,7 @@ def example2(theta_f0: str | np.ndarray = "zeros", seed: int = 0) -> Scenario:
     )
     return Scenario(
         name="example2", plant=plant, reference=sinusoid(np.pi / 30, 1.0), x0=[np.pi / 12, 0.0],
-        controllers={"iafc": iafc}, T=20.0,
+        controllers={"iafc": iafc, "abc": _abc_example2(plant)}, T=20.0,
         paper={"mse": {"iafc": 8.5397e-5, "abc": 1.697e-4}, "table": "Table 4", "figures": "Figs 8-9"},
         description=(
             "Paper (35): inverted pendulum, g = 9.8, m_c = 1, m = 0.1, l = 0.5, x(0) = [pi/12, 0], "
@@ -191,7 +192,7 @@ def example3(projection_eps: float = 0.5, friction_eps: float = 1e-3, g_v: float
     )
     return Scenario(
         name="example3", plant=plant, reference=sinusoid(1.0, 1.0), x0=[np.pi / 6, 0.0],
-        controllers={"iafc": iafc}, T=20.0,
+        controllers={"iafc": iafc, "abc": _abc_example3(plant, sgn)}, T=20.0,
         paper={"mse": {"iafc": None, "abc": None}, "table": "Table 5 (no numbers in the text)",
                "figures": "Figs 10-11"},
         description=(
@@ -199,6 +200,46 @@ def example3(projection_eps: float = 0.5, friction_eps: float = 1e-3, g_v: float
             "c_r = 1.5, J = 1.33 m_r l_r^2, x(0) = [pi/6, 0], y_m = sin t. theta_f(0) = theta_g(0) = 0 with "
             f"projection eps = {projection_eps:g}; sgn(x2) smoothed by tanh(x2/{friction_eps:g})."
         ),
+    )
+
+
+# -- the adaptive backstepping baseline (ABC) of each example: the paper's gains, a documented regressor -----
+# The paper gives only c_1 and gamma = Gamma = eta for the ABC of [20]; every c_i is c_1, theta_hat(0) = 0,
+# D_hat(0) = 0 and rho_hat(0) = 1/(g(x0, 0) c) (the plant's gain at the initial state as a nominal b).
+# See docs/abc.md for why each regressor is what it is.
+
+
+def _abc_example1(plant: Plant) -> AdaptiveBackstepping:
+    """ABC of example 1: phi = (1 - e^-x2)/(1 + e^-x2), the drift of (31) exactly (theta = a = 1)."""
+    return AdaptiveBackstepping.for_plant(
+        plant, lambda x: (1 - ca.exp(-x[1])) / (1 + ca.exp(-x[1])), 15.0, x0=[0.3, 0.0],
+        gamma=0.5, Gamma=0.5, eta=0.5,
+    )
+
+
+def _abc_example2(plant: Plant) -> AdaptiveBackstepping:
+    """ABC of example 2: phi = [sin x1, x2^2 cos x1 sin x1 / (m_c + m)], the numerator terms of F in (35).
+
+    The denominator l (4/3 - m cos^2 x1 / (m_c + m)) varies by about 7 % over all x1 and is absorbed into theta;
+    the gain b = cos x1 / ((m_c + m) l (4/3 - ...)) is not constant, so [20]'s constant-b assumption holds
+    only approximately (b varies by < 4 % for |x1| <= pi/12).
+    """
+    return AdaptiveBackstepping.for_plant(
+        plant, lambda x: ca.vertcat(ca.sin(x[0]), x[1] ** 2 * ca.cos(x[0]) * ca.sin(x[0]) / 1.1), 35.0,
+        x0=[np.pi / 12, 0.0], gamma=0.6, Gamma=0.6, eta=0.6,
+    )
+
+
+def _abc_example3(plant: Plant, sgn) -> AdaptiveBackstepping:
+    """ABC of example 3: phi = [x2, cos x1, sgn(x2)] (sgn smoothed as in the plant), the structure of (36)-(37).
+
+    The gravity term's coefficient g_v / (1.33 l_r) is constant (m_r cancels); the viscous and Coulomb terms'
+    coefficients and the gain b = 1/J carry 1/m_r(t), m_r = 5 + 4 sin t, so they vary by a factor 9 in time:
+    [20]'s constant-parameter assumption does not hold and the adaptation has to track them.
+    """
+    return AdaptiveBackstepping.for_plant(
+        plant, lambda x: ca.vertcat(x[1], ca.cos(x[0]), sgn(x[1])), 35.0, x0=[np.pi / 6, 0.0],
+        gamma=0.7, Gamma=0.7, eta=0.7,
     )
 
 
