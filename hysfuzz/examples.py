@@ -141,7 +141,7 @@ def example2(theta_f0: str | np.ndarray = "zeros", seed: int = 0) -> Scenario:
     )
 
 
-def example3(projection_eps: float = 0.5, friction_eps: float = 1e-3, g_v: float = 9.8) -> Scenario:
+def example3(projection_eps: float = 0.1, friction_eps: float = 1e-3, g_v: float = 9.8) -> Scenario:
     r"""Example 3, paper (36)-(37): a single-link manipulator with Coulomb and viscous friction.
 
     :math:`J\ddot q = -d_r\dot q - m_r g_v l_r\cos q + w - (\mathrm{sgn}(\dot q) c_r + v_r\dot q)`,

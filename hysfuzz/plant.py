@@ -92,6 +92,11 @@ class Plant:
             ) from None
         if e.shape != (1, 1):
             raise ParameterError(f"{what} must be scalar (got shape {e.shape})")
+        if e.is_constant() and not np.isfinite(float(e)):
+            raise ParameterError(
+                f"{what} must build a CasADi expression from x and t; it gave the constant {float(e)} "
+                "(float() or numpy on a CasADi symbol gives nan: use casadi functions)"
+            )
         return e
 
     # -- symbolic pieces -----------------------------------------------------------------------------------
