@@ -30,7 +30,7 @@ from .controllers.base import Controller, smooth_sign
 from .errors import OutputExistsError, ParameterError, SimulationError
 from .scenario import Scenario
 
-__all__ = ["simulate", "SimulationResult", "MODES"]
+__all__ = ["simulate", "sampled_plant_step", "SimulationResult", "MODES"]
 
 MODES = ("continuous", "sampled")
 SX = ca.SX
@@ -468,12 +468,49 @@ class _Continuous(_Loop):
         return out, None
 
 
+def sampled_plant_step(scenario: Scenario, sample_time: float, substeps: int = 4) -> ca.Function:
+    """The plant-and-hysteresis part of one sample of the ``sampled`` mode, as a CasADi Function.
+
+    ``(x, h, u_prev, u, t) -> (x_next, h_new, w)``: the hysteresis jumps by its exact update over the
+    increment ``u - u_prev`` (``h_new``, output ``w`` held over the sample), then the plant is integrated over
+    ``[t, t + Ts]`` by ``substeps`` fixed RK4 steps with ``w`` held. The ``sampled`` mode of :func:`simulate`
+    and the code generator's closed-loop checks share this one definition.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gives the plant (1) and its hysteresis.
+    sample_time : float
+        Ts > 0 (s).
+    substeps : int
+        RK4 steps per sample (>= 1).
+    """
+    Ts = positive("sample_time", sample_time)
+    if not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        raise ParameterError(f"substeps must be a positive integer (got {substeps!r})")
+    pl, hy = scenario.plant, scenario.plant.hysteresis
+    x, h = SX.sym("x", pl.n), SX.sym("h", hy.n_states)
+    u_prev, u, t = SX.sym("u_prev"), SX.sym("u"), SX.sym("t")
+    h_new = hy.exact_step(u_prev, u, h)
+    w = hy.output(u, h_new)
+    hstep = Ts / int(substeps)
+    xk = x
+    for j in range(int(substeps)):
+        tj = t + j * hstep
+        k1 = pl.rhs(xk, w, tj)
+        k2 = pl.rhs(xk + hstep / 2 * k1, w, tj + hstep / 2)
+        k3 = pl.rhs(xk + hstep / 2 * k2, w, tj + hstep / 2)
+        k4 = pl.rhs(xk + hstep * k3, w, tj + hstep)
+        xk = xk + hstep / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("plant_sample", [x, h, u_prev, u, t], [xk, h_new, w],
+                       ["x", "h", "u_prev", "u", "t"], ["x_next", "h_new", "w"])
+
+
 class _Sampled(_Loop):
     mode = "sampled"
 
     def __init__(self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> None:
         super().__init__(scenario, ctrl, settings)
-        pl, hy = scenario.plant, scenario.plant.hysteresis
         Ts = settings["dt"]
         M = settings["substeps"]
         x, h, u_prev, z = self.split(self.X)
@@ -482,18 +519,7 @@ class _Sampled(_Loop):
         step = ctrl.step_function(Ts)
         z_next, u = step(z, x, r, u_prev)
         s = ca.sign(u - u_prev)
-        h_new = hy.exact_step(u_prev, u, h)
-        w = hy.output(u, h_new)
-        # fixed-step RK4 of the plant over [t, t + Ts] with w held
-        hstep = Ts / M
-        xk = x
-        for j in range(M):
-            tj = t + j * hstep
-            k1 = pl.rhs(xk, w, tj)
-            k2 = pl.rhs(xk + hstep / 2 * k1, w, tj + hstep / 2)
-            k3 = pl.rhs(xk + hstep / 2 * k2, w, tj + hstep / 2)
-            k4 = pl.rhs(xk + hstep * k3, w, tj + hstep)
-            xk = xk + hstep / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        xk, h_new, w = sampled_plant_step(scenario, Ts, M)(x, h, u_prev, u, t)
         X_next = ca.vertcat(xk, h_new, u, z_next)
         diag = ctrl.diagnostics(x, z, r, s)
         outs = ca.vertcat(u, s, w, r, *diag.values())
