@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import design, examples
+from . import codegen, design, examples
 from .controllers import IAFC, Controller, Modification, Projection
 from .design import Design, check_hurwitz, companion, gains_from_poles, lyapunov_P
 from .errors import DesignError, HysfuzzError, OutputExistsError, ParameterError, SimulationError
@@ -30,6 +30,6 @@ __all__ = [
     "BacklashLike", "Controller", "Design", "DesignError", "FuzzyApproximator", "FuzzyBasis",
     "HysfuzzError", "HysteresisModel", "IAFC", "Modification", "OutputExistsError", "ParameterError",
     "Plant", "Projection", "Reference", "Scenario", "SimulationError", "SimulationResult", "check_hurwitz",
-    "companion", "design", "examples", "gains_from_poles", "gaussian", "lyapunov_P", "simulate", "sinusoid",
+    "codegen", "companion", "design", "examples", "gains_from_poles", "gaussian", "lyapunov_P", "simulate", "sinusoid",
     "__version__",
 ]

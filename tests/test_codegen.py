@@ -1,0 +1,243 @@
+"""C export (#5): the generated code compiles with -Wall -Wextra -Werror and matches the CasADi Functions.
+
+Every test is parametrised over every controller of every example's ``scenario.controllers``. The C code is
+compiled once per module (fixtures) into tmp directories with the system's C compiler; without one the tests
+skip.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import hysfuzz
+from hysfuzz import codegen
+from hysfuzz.cli import main
+from hysfuzz.errors import OutputExistsError, ParameterError
+
+PAIRS = [(ex, c) for ex, fn in hysfuzz.examples.EXAMPLES.items() for c in fn().controllers]
+TS = 1e-3
+
+
+@pytest.fixture(scope="module")
+def compiler():
+    cc = codegen.find_compiler()
+    if cc is None:
+        pytest.skip("no C compiler found (gcc/cc/$CC)")
+    return cc
+
+
+@pytest.fixture(scope="module")
+def built(compiler, tmp_path_factory):
+    """(scenario, controller, export result, compiled double-precision wrapper) per (example, controller)."""
+    out = {}
+    for ex, cname in PAIRS:
+        sc = hysfuzz.examples.get(ex)
+        ctrl = sc.controller(cname)
+        d = tmp_path_factory.mktemp(f"{ex}_{cname}")
+        res = codegen.export(ctrl, d / "gen", TS, scenario=sc)
+        lib = codegen.compile_library(res, d / "lib.so", cc=compiler)
+        out[(ex, cname)] = (sc, ctrl, res, codegen.CompiledController(lib, res.name, ctrl.n, ctrl.n_states))
+    return out
+
+
+def _compare_points(ctrl, compiled, n_points=300, seed=1):
+    """Largest relative difference C vs CasADi of law u, step u and step z_next at random points."""
+    p = codegen.random_points(ctrl, n_points, seed)
+    law = np.asarray(ctrl.law_function.map(n_points)(p["x"].T, p["z"].T, p["r"].T, p["s"].reshape(1, -1))).ravel()
+    zn, u = ctrl.step_function(TS).map(n_points)(p["z"].T, p["x"].T, p["r"].T, p["u_prev"].reshape(1, -1))
+    zn, u = np.asarray(zn).T, np.asarray(u).ravel()
+    worst = 0.0
+    n_ok = 0
+    for i in range(n_points):
+        if not (np.isfinite(law[i]) and np.isfinite(u[i]) and np.all(np.isfinite(zn[i]))):
+            continue
+        n_ok += 1
+        compiled.z = p["z"][i]
+        rc, lc = compiled.law(p["x"][i], p["r"][i], p["s"][i])
+        assert rc == 0
+        compiled.u_prev = p["u_prev"][i]
+        rc, uc = compiled.step(p["x"][i], p["r"][i])
+        assert rc == 0
+        for a, b in ((lc, law[i]), (uc, u[i]), (compiled.z, zn[i])):
+            worst = max(worst, float(np.max(np.abs(np.asarray(a) - b) / np.maximum(1.0, np.abs(b)))))
+    assert n_ok > 0.9 * n_points
+    return worst
+
+
+@pytest.mark.parametrize("pair", PAIRS, ids=[f"{e}-{c}" for e, c in PAIRS])
+def test_compiled_matches_casadi_at_random_points(built, pair):
+    sc, ctrl, res, compiled = built[pair]
+    # same expression graph, IEEE double both ways: agreement at the level of the last bit
+    assert _compare_points(ctrl, compiled) <= 4 * np.finfo(float).eps
+
+
+@pytest.mark.parametrize("pair", PAIRS, ids=[f"{e}-{c}" for e, c in PAIRS])
+def test_closed_loop_with_compiled_step_matches_sampled_mode(built, pair):
+    sc, ctrl, res, compiled = built[pair]
+    T = sc.T if pair[0] == "example1" else 2.0  # the whole run for example 1, the start of the others
+    d, det = codegen.closed_loop_difference(sc, ctrl, compiled, TS, T, res.manifest)
+    assert det["closed_loop_samples"] == int(round(T / TS)) + 1
+    assert det["closed_loop_status"] == "ok"
+    assert d <= 1e-9
+
+
+@pytest.mark.parametrize("pair", PAIRS, ids=[f"{e}-{c}" for e, c in PAIRS])
+def test_invalid_measurement_holds_u_and_parameters(built, pair):
+    sc, ctrl, res, compiled = built[pair]
+    compiled.init()
+    np.testing.assert_array_equal(compiled.z, ctrl.initial_state())  # init sets the scenario's z(0)
+    assert compiled.u_prev == sc.u0
+    r = np.asarray(sc.reference.function(ctrl.n)(0.0)).ravel()
+    rc, u1 = compiled.step(sc.x0, r)
+    assert rc == 0
+    z1 = compiled.z
+    for x, rr in (([np.nan, 0.0], r), (sc.x0, np.r_[r[:-1], np.inf]), ([0.0, -np.inf], r)):
+        rc, u = compiled.step(x, rr)
+        assert rc == 2  # <NAME>_ERR_INPUT
+        assert u == u1 and compiled.u_prev == u1
+        np.testing.assert_array_equal(compiled.z, z1)
+    assert compiled.state.n_rejected == 3 and compiled.state.n_steps == 1
+    rc, u2 = compiled.step(sc.x0, r)  # a valid sample after the invalid ones continues from the held state
+    zn, u_ref = ctrl.step_function(TS)(z1, sc.x0, r, u1)
+    assert rc == 0 and u2 == float(u_ref)
+    np.testing.assert_array_equal(compiled.z, np.asarray(zn).ravel())
+
+
+@pytest.mark.skipif("iafc" not in hysfuzz.examples.example1().controllers, reason="no IAFC")
+def test_non_finite_result_is_rejected(built):
+    # theta_g = 0 makes g-hat = 0 and the law (20) divide by zero: the wrapper must hold u and z
+    sc, ctrl, res, compiled = built[("example1", "iafc")]
+    compiled.init()
+    z = ctrl.initial_state().copy()
+    z[ctrl.blocks["theta_f"]:] = 0.0
+    compiled.z = z
+    compiled.u_prev = 0.25
+    r = np.asarray(sc.reference.function(2)(0.0)).ravel()
+    assert not np.isfinite(float(ctrl.step_function(TS)(z, sc.x0, r, 0.25)[1]))
+    rc, u = compiled.step(sc.x0, r)
+    assert rc == 3 and u == 0.25
+    np.testing.assert_array_equal(compiled.z, z)
+
+
+def test_single_precision_build(built, compiler, tmp_path):
+    sc, ctrl, res, _ = built[PAIRS[0]]
+    lib = codegen.compile_library(res, tmp_path / "libf.so", precision="float", cc=compiler)
+    cf = codegen.CompiledController(lib, res.name, ctrl.n, ctrl.n_states, precision="float")
+    rep = codegen._compare(ctrl, res, cf, None, 200, 0, None, "float", 1e-3, compiler)
+    eps32 = float(np.finfo(np.float32).eps)
+    # really single precision (not bit-equal to double), and within a few thousand float ulps relative
+    assert eps32 / 100 < rep.max_rel < 1e-3
+    assert rep.invalid_input_ok
+
+
+def test_generated_files_say_what_made_them(built):
+    sc, ctrl, res, _ = built[PAIRS[0]]
+    for fn in (f"{res.name}.c", f"{res.name}.h", f"{res.name}_casadi.c", "main.c"):
+        text = (res.out_dir / fn).read_text()
+        assert f"Scenario: {sc.name}" in text
+        assert f"hysfuzz {hysfuzz.__version__}" in text or "hysfuzz 0.1.0" in text
+        assert "Sample time Ts = 0.001 s" in text and "explicit Euler" in text
+    m = json.loads((res.out_dir / "manifest.json").read_text())
+    assert m["scenario"] == sc.name and m["controller"] == ctrl.name and m["sample_time"] == TS
+    assert m["initial_state"] == ctrl.initial_state().tolist()
+    assert m["sizes"]["step"]["sz_w"] == ctrl.step_function(TS).sz_w()
+    assert set(res.files) == {p.name for p in res.out_dir.iterdir()}
+
+
+def test_example_program_recorded_and_closed_loop(built, compiler, tmp_path):
+    sc, ctrl, res, _ = built[PAIRS[0]]
+    prog = codegen.compile_program(res, tmp_path / "demo", cc=compiler)
+    sim = hysfuzz.simulate(sc, ctrl, mode="sampled", T=0.5, dt=TS)
+    rows = "\n".join(",".join(f"{v:.17g}" for v in np.r_[sim.x[k], sim.r[k]]) for k in range(sim.t.size))
+    out = subprocess.run([str(prog), "--recorded", "-"], input="x1,x2,r0,r1,r2\n" + rows, capture_output=True,
+                         text=True, check=True).stdout.split()
+    np.testing.assert_allclose(np.array(out, dtype=float), sim.u, rtol=1e-15, atol=0)
+    demo = subprocess.run([str(prog), "0.5"], capture_output=True, text=True, check=True).stdout.splitlines()
+    data = np.array([line.split(",") for line in demo[1:]], dtype=float)  # t, y, y_m, u every 10 ms
+    idx = np.rint(data[:, 0] / TS).astype(int)
+    np.testing.assert_allclose(data[:, 1], sim.y[idx], atol=1e-8)  # printed with 9 digits
+    np.testing.assert_allclose(data[:, 3], sim.u[idx], rtol=1e-8, atol=1e-8)
+    bench = subprocess.run([str(prog), "--bench", "2000"], capture_output=True, text=True, check=True).stdout
+    assert "2000 calls" in bench and "rejected 0" in bench
+
+
+# -- bad input and file handling ----------------------------------------------------------------------------------
+def test_export_rejects_bad_input(tmp_path):
+    sc = hysfuzz.examples.example1()
+    ctrl = sc.controller("iafc")
+    for kwargs, what in [
+        ({"sample_time": 0.0}, "sample_time"), ({"sample_time": -1e-3}, "sample_time"),
+        ({"sample_time": float("nan")}, "sample_time"), ({"name": "1abc"}, "name"), ({"name": "int"}, "name"),
+        ({"name": "a-b"}, "name"), ({"substeps": 0}, "substeps"),
+    ]:
+        with pytest.raises(ParameterError, match=what):
+            codegen.export(ctrl, tmp_path / "g", **kwargs)
+    with pytest.raises(ParameterError, match="controller"):
+        codegen.export("iafc", tmp_path / "g")
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ParameterError, match="directory"):
+        codegen.export(ctrl, tmp_path / "file")
+    assert not (tmp_path / "g").exists()
+
+
+def test_export_refuses_non_empty_directory_unless_forced(tmp_path):
+    sc = hysfuzz.examples.example1()
+    ctrl = sc.controller("iafc")
+    out = tmp_path / "gen"
+    out.mkdir()
+    codegen.export(ctrl, out, TS, scenario=sc)  # an empty directory is fine
+    (out / "notes.txt").write_text("mine")
+    (out / "main.c").write_text("old")
+    with pytest.raises(OutputExistsError, match="force"):
+        codegen.export(ctrl, out, TS, scenario=sc)
+    assert (out / "main.c").read_text() == "old"
+    res = codegen.export(ctrl, out, 2e-3, scenario=sc, force=True)
+    assert (out / "notes.txt").read_text() == "mine"  # other files are left alone
+    assert "0.002" in (out / "main.c").read_text() and res.manifest["sample_time"] == 2e-3
+    assert [p.name for p in tmp_path.iterdir()] == ["gen"]  # no temporary directory left behind
+
+
+def test_export_failure_leaves_nothing(tmp_path, monkeypatch):
+    sc = hysfuzz.examples.example1()
+
+    def boom(*a, **k):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(codegen, "_main_c", boom)
+    with pytest.raises(RuntimeError):
+        codegen.export(sc.controller("iafc"), tmp_path / "gen", TS, scenario=sc)
+    assert list(tmp_path.iterdir()) == []
+
+
+# -- CLI ------------------------------------------------------------------------------------------------------------
+def test_cli_codegen_verify(compiler, tmp_path):
+    out = tmp_path / "gen"
+    r = CliRunner().invoke(main, ["codegen", "example1", "--controller", "iafc", "--out", str(out), "--verify",
+                                  "--points", "100", "--horizon", "5", "--json"])
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    v = data["verify"]
+    assert v["ok"] and v["max_abs"] <= 1e-12 and v["closed_loop_max_abs"] <= 1e-9 and v["closed_loop_T"] == 5.0
+    assert (out / "Makefile").exists() and (out / "iafc.h").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["example9", "--out", "{d}/g"], "example must be one of"),
+    (["example1", "--controller", "nope", "--out", "{d}/g"], "controller must be one of"),
+    (["example1", "--sample-time", "0", "--out", "{d}/g"], "sample-time must be positive"),
+    (["example1", "--sample-time", "-1e-3", "--out", "{d}/g"], "sample-time must be positive"),
+    (["example1", "--out", "{d}/full"], "has files in it"),
+])
+def test_cli_codegen_errors(tmp_path, args, message):
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "x.txt").write_text("x")
+    r = CliRunner().invoke(main, ["codegen", *[a.format(d=tmp_path) for a in args]])
+    assert r.exit_code == 2
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hysfuzz codegen: error:") and message in lines[0]
+    assert not (tmp_path / "g").exists()
