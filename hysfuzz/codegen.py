@@ -32,6 +32,7 @@ import re
 import shutil
 import subprocess
 import tempfile
+import textwrap
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -184,8 +185,10 @@ class VerifyReport:
             out.append(f"closed loop over {self.closed_loop_T:g} s, max |C - Python| state: "
                        f"{self.closed_loop_max_abs:.3e}")
         out.append(f"invalid measurement (NaN) held u and z: {'yes' if self.invalid_input_ok else 'NO'}")
-        out.append(f"max difference: {max(self.max_abs, self.closed_loop_max_abs or 0.0):.3e} "
-                   f"({'OK' if self.ok else 'FAILED'}, tolerance {self.tolerance:.1e})")
+        out.append(f"max difference: {max(self.max_abs, self.closed_loop_max_abs or 0.0):.3e}")
+        cl = "" if self.closed_loop_max_abs is None else f", closed loop {self.closed_loop_max_abs:.1e} absolute"
+        out.append(f"{'OK' if self.ok else 'FAILED'}: random points {self.max_rel:.1e} relative{cl}; "
+                   f"tolerance {self.tolerance:.1e}")
         return out
 
 
@@ -419,7 +422,9 @@ def _banner(m: dict[str, Any]) -> str:
         f"Sample time Ts = {m['sample_time']:.17g} s; {m['integration']}; {m['sign_rule']}",
         "Parameters: " + json.dumps(m["parameters"], separators=(", ", ": ")),
     ]
-    body = "\n".join(" * " + _comment(line) for line in lines)
+    wrapped = [w for line in lines for w in textwrap.wrap(_comment(line), 110, subsequent_indent="    ",
+                                                        break_long_words=False, break_on_hyphens=False)]
+    body = "\n".join(" * " + w for w in wrapped)
     return "/*\n" + body + "\n */\n"
 
 

@@ -1,0 +1,64 @@
+"""Cost of the exported step function (docs/codegen.md): time per call over 10^6 calls in C, work arrays, memory,
+and the single-precision error, for every controller of every example.
+
+Run: PYTHONPATH=. python benchmarks/codegen_cost.py [--calls 1000000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import re
+import subprocess
+import tempfile
+from pathlib import Path
+
+import hysfuzz
+from hysfuzz import codegen
+
+
+def machine() -> str:
+    cpu = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    cc = codegen.find_compiler()
+    ver = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout.splitlines()[0] if cc else "none"
+    return f"{cpu}, {platform.system()} {platform.machine()}, {ver}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--calls", type=int, default=1_000_000)
+    ap.add_argument("--sample-time", type=float, default=1e-3)
+    a = ap.parse_args()
+    print(f"machine: {machine()}")
+    print("| example | controller | n_z | sz_w (step) | sz_iw | sz_arg/sz_res | static + state bytes (double) | "
+          "(float) | ns/call double | ns/call float | float max rel (random) | float closed-loop max abs y |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for ex, fn in hysfuzz.examples.EXAMPLES.items():
+        sc = fn()
+        for cname, ctrl in sc.controllers.items():
+            with tempfile.TemporaryDirectory() as d:
+                d = Path(d)
+                res = codegen.export(ctrl, d / "gen", a.sample_time, scenario=sc)
+                ns = {}
+                for prec in ("double", "float"):
+                    prog = codegen.compile_program(res, d / f"demo_{prec}", precision=prec)
+                    out = subprocess.run([str(prog), "--bench", str(a.calls)], capture_output=True, text=True,
+                                         check=True).stdout
+                    ns[prec] = float(re.search(r"([0-9.]+) ns per call", out).group(1))
+                rep = codegen.verify(ctrl, res, scenario=sc, precision="float", n_points=1000)
+                st, bd, bf = res.sizes["step"], res.sizes["bytes_double_32bit"], res.sizes["bytes_float_32bit"]
+                print(f"| {ex} | {cname} | {ctrl.n_states} | {st['sz_w']} | {st['sz_iw']} | "
+                      f"{st['sz_arg']}/{st['sz_res']} | {bd['static']} + {bd['state']} | "
+                      f"{bf['static']} + {bf['state']} | {ns['double']:.0f} | {ns['float']:.0f} | {rep.max_rel:.1e} | "
+                      f"{rep.details['closed_loop_max_abs_y']:.1e} |")
+
+
+if __name__ == "__main__":
+    main()
