@@ -160,6 +160,7 @@ class SimulationResult:
         try:
             with os.fdopen(fd, "wb") as fh:
                 np.savez(fh, **arrays)
+            _usual_permissions(tmp)
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
@@ -198,11 +199,19 @@ class SimulationResult:
         try:
             with os.fdopen(fd, "w") as fh:
                 np.savetxt(fh, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+            _usual_permissions(tmp)
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
         return path
+
+
+def _usual_permissions(path: str) -> None:
+    # mkstemp creates 0600 files; a saved result gets the permissions of a file written with open()
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
 
 
 # ------------------------------------------------------------------------------------------------------------
