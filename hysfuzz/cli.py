@@ -216,3 +216,86 @@ def design(k: Sequence[float], poles: Sequence[complex], q: float, as_json: bool
         click.echo(json.dumps(d.to_dict()))
     else:
         _print_design(d)
+
+
+# ---------------------------------------------------------------------------------- run
+def _e(v: Any) -> str:
+    return "not given" if v is None else f"{v:.4e}"
+
+
+@main.command()
+@click.argument("example")
+@click.option("--controller", default="iafc", show_default=True, help="A controller of the example (iafc, abc).")
+@click.option("--mode", type=click.Choice(["continuous", "sampled"]), default="continuous", show_default=True,
+              help="CVODES on the closed-loop ODE, or a zero-order hold with sample time --dt.")
+@click.option("--T", "T", type=float, default=None, help="Horizon (s) [default: the example's, 20].")
+@click.option("--dt", type=float, default=1e-3, show_default=True,
+              help="Sample time (sampled mode) or output grid step (continuous mode), s.")
+@click.option("--seed", type=int, default=None,
+              help="Seed of example 1's random theta(0) [default: 0]; examples 2 and 3 ignore it (with a note).")
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Write the figures (PNG) and the time series (NPZ, CSV) into this folder.")
+@click.option("--force", is_flag=True, help="Overwrite existing files in --out.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def run(example: str, controller: str, mode: str, T: float | None, dt: float, seed: int | None,
+        out: str | None, force: bool, as_json: bool) -> None:
+    """Simulate one example with one controller and print its MSE (34) beside the paper's.
+
+    Example: hysfuzz run example1 --mode sampled --out results/
+    """
+    from .reproduce import run_example
+
+    rep = run_example(example, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force)
+    rec = rep.record
+    if as_json:
+        click.echo(json.dumps(rep.to_dict()))
+        return
+    for note in rep.notes:
+        click.echo(f"note: {note}", err=True)
+    ratio = "" if rec.ratio is None else f"   ours/paper: {rec.ratio:.3g}"
+    click.echo(f"{rec.example} / {rec.controller}, {rec.mode} mode, 0-{rec.T:g} s, dt = {rec.dt:g} s")
+    paper = f"paper ({rec.paper_table})" if rec.paper_table else "paper"
+    click.echo(f"MSE (0-{rec.T:g} s):  {_e(rec.mse)}   {paper}: {_e(rec.paper_mse)}{ratio}")
+    click.echo(f"MSE (1-{rec.T:g} s):  {'-' if rec.mse_after_1s is None else _e(rec.mse_after_1s)}")
+    click.echo(f"wall time:  {rec.wall_s:.3g} s simulation, {rep.total_s:.3g} s in all")
+    for nm, path in rep.files.items():
+        click.echo(f"wrote {nm}: {path}")
+
+
+# ---------------------------------------------------------------------------------- reproduce
+@main.command()
+@click.option("--out", type=click.Path(file_okay=False), default="results", show_default=True,
+              help="Folder for the table (Markdown, CSV), the figures (PNG) and summary.json.")
+@click.option("--mode", type=click.Choice(["continuous", "sampled"]), default="continuous", show_default=True,
+              help="Simulation mode of every run.")
+@click.option("--T", "T", type=float, default=None, help="Horizon (s) [default: the paper's 20].")
+@click.option("--force", is_flag=True, help="Overwrite existing files.")
+@click.option("--docs", type=click.Path(file_okay=False), default=None,
+              help="Also (re)generate DOCS/results.md and DOCS/img/results/ from this run.")
+@click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
+@click.option("--json", "as_json", is_flag=True, help="Print the JSON summary instead of the table.")
+def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | None, progress: bool,
+              as_json: bool) -> None:
+    """Run the paper's three examples with every controller; print and write the MSE table and the figures.
+
+    Example: hysfuzz reproduce --out results/
+    """
+    from . import reproduce as _rep
+
+    report = _rep.reproduce(mode=mode, out=out, force=force, progress=progress, T=T)
+    page = None
+    if docs is not None:
+        cmd = f"hysfuzz reproduce --docs {docs}" + (f" --mode {mode}" if mode != "continuous" else "")
+        page = _rep.write_results_page(report, docs, command=cmd, force=force)
+    if as_json:
+        d = report.to_dict()
+        if page is not None:
+            d["files"]["results_page"] = str(page)
+        click.echo(json.dumps(d))
+        return
+    click.echo(report.markdown(), nl=False)
+    for ex, w in report.winners().items():
+        click.echo(f"{ex}: lower MSE ours: {w['ours'] or '- (one controller)'}; paper: {w['paper'] or 'not given'}")
+    click.echo(f"wrote {len(report.files)} files into {out} in {report.wall_s:.1f} s")
+    if page is not None:
+        click.echo(f"wrote {page}")
