@@ -337,16 +337,17 @@ def _run_one(sc: Scenario, ctrl: str, mode: str, T: float, dt: float, strict: bo
     return simulate(sc, ctrl, mode=mode, T=T, dt=dt, raise_on_failure=strict)
 
 
-def _figure_set(name: str, results: Sequence[SimulationResult]) -> dict[str, Any]:
+def _figure_set(name: str, results: Sequence[SimulationResult], labels: Sequence[str]) -> dict[str, Any]:
     """The paper-style figures of one example: tracking, control input, tracking error, hysteresis loop."""
     from . import plots
 
     y_unit, u_unit = UNITS.get(name, ("", ""))
+    lab = [str(x).upper() for x in labels]
     return {
-        "tracking": plots.plot_tracking(*results, y_unit=y_unit),
-        "control": plots.plot_control(*results, u_unit=u_unit),
-        "error": plots.plot_error(*results, y_unit=y_unit),
-        "loop": plots.plot_loop(*results, u_unit=u_unit),
+        "tracking": plots.plot_tracking(*results, labels=lab, y_unit=y_unit),
+        "control": plots.plot_control(*results, labels=lab, u_unit=u_unit),
+        "error": plots.plot_error(*results, labels=lab, y_unit=y_unit),
+        "loop": plots.plot_loop(*results, labels=lab, u_unit=u_unit),
     }
 
 
@@ -424,7 +425,7 @@ def run_example(
     rec = _record(sc, controller, res, T, dt)
     files: dict[str, Path] = {}
     if out is not None:
-        for k, fig in _figure_set(sc.name, [res]).items():
+        for k, fig in _figure_set(sc.name, [res], [controller]).items():
             files[k] = _save_figure(fig, targets[k])
         if "npz" in data:
             files["npz"] = res.save(targets["npz"], force=force)
@@ -542,7 +543,7 @@ def _write_report(
     for sc in scenarios:
         bar.set_postfix_str(f"{sc.name} figures")
         res = [report.results[(sc.name, c)] for c in sc.controllers]
-        for kind, fig in _figure_set(sc.name, res).items():
+        for kind, fig in _figure_set(sc.name, res, list(sc.controllers)).items():
             figs[f"{sc.name}_{kind}"] = _save_figure(fig, targets[f"{sc.name}_{kind}"])
         bar.update()
     bar.set_postfix_str("Figs 2, 4, table, summary")

@@ -168,3 +168,22 @@ def test_settling_time_of_a_known_signal():
         e = np.exp(-t)
 
     assert settling_time(R, 0.1) == pytest.approx(np.log(10.0), abs=2e-4)
+
+
+def test_generic_over_the_controllers_of_a_scenario(tmp_path):
+    """A scenario with two controllers (a retuned IAFC standing in under the name "abc"): two records, the lower
+    MSE wins, both on every figure, and the paper's ABC number of Table 1 is picked up by name."""
+    sc = examples.example1()
+    sc.controllers["abc"] = sc.controller("iafc").replace(gamma1=5.0)
+    rep = reproduce(out=tmp_path, progress=False, examples=[sc], T=0.5, mode="sampled")
+    assert [r.controller for r in rep.records] == ["iafc", "abc"]
+    by = {r.controller: r for r in rep.records}
+    assert by["abc"].paper_mse == PAPER["example1", "abc"]
+    assert rep.winners()["example1"] == {"ours": min(by, key=lambda c: by[c].mse), "paper": "iafc"}
+    assert by["iafc"].mse != by["abc"].mse
+    from hysfuzz import plots
+
+    fig = plots.plot_tracking(*(rep.results["example1", c] for c in ("iafc", "abc")), labels=["IAFC", "ABC"])
+    assert len(fig.axes[0].get_lines()) == 3
+    np.testing.assert_array_equal(fig.axes[0].get_lines()[2].get_ydata(), rep.results["example1", "abc"].y)
+    assert (tmp_path / "example1_tracking.png").exists()
