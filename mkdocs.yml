@@ -1,0 +1,77 @@
+site_name: hysfuzz
+site_description: Adaptive fuzzy control of nonlinear systems with backlash-like hysteresis
+docs_dir: docs
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+
+hooks:
+  - tools/mkdocs_hooks.py
+
+plugins:
+  - search
+  - mkdocs-jupyter:
+      include: ["*.ipynb"]
+      execute: false
+      cache: false
+      include_source: true
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            heading_level: 3
+            members_order: source
+            show_signature_annotations: true
+            separate_signature: true
+            merge_init_into_class: true
+            filters: ["!^_"]
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - md_in_html
+  - toc:
+      permalink: true
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.details
+
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Theory in brief: theory.md
+  - User guide:
+      - Plants: guide/plants.md
+      - Hysteresis models: guide/hysteresis.md
+      - Fuzzy bases: guide/fuzzy.md
+      - Controllers: guide/controllers.md
+      - Simulation modes: guide/simulation.md
+      - Command line: guide/cli.md
+  - Notebooks:
+      - The hysteresis model: notebooks/01_hysteresis.ipynb
+      - Design checks: notebooks/02_design_checks.ipynb
+      - IAFC on example 1: notebooks/03_iafc_example1.ipynb
+  - Differences from the paper: differences.md
+  - API reference: api.md
