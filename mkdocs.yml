@@ -69,9 +69,13 @@ nav:
       - Controllers: guide/controllers.md
       - Simulation modes: guide/simulation.md
       - Command line: guide/cli.md
+      - Adaptive backstepping (ABC): abc.md
   - Notebooks:
       - The hysteresis model: notebooks/01_hysteresis.ipynb
       - Design checks: notebooks/02_design_checks.ipynb
       - IAFC on example 1: notebooks/03_iafc_example1.ipynb
   - Differences from the paper: differences.md
+  - Modelling choices: modelling-choices.md
+  - Reproduction results: results.md
+  - Code generation: codegen.md
   - API reference: api.md

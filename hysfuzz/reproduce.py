@@ -825,10 +825,14 @@ def _discussion(
         f"g-hat(0) = {ghat('example2')}, about a tenth of the pendulum's g(x(0)) = 1.41 from (35); whether the "
         "paper's Table 2 shortens this transient cannot be checked without it."
     )
+    ex3 = _examples.example3()
+    proj = getattr(ex3.controllers.get("iafc"), "projection", None)
+    floor = f"g-hat >= {proj.eps:g} with Wang's projection" if proj is not None else "no projection"
     L.append(
         "- **Example 3 has no published numbers.** Table 5's values are absent from the text (only the claim "
-        "that IAFC does better). theta_g(0) = 0 makes g-hat = 0 in (20); we keep g-hat >= 0.5 with Wang's "
-        "projection, and smooth the Coulomb friction sgn(x2) by tanh(x2 / 1e-3). Both are our choices."
+        f"that IAFC does better). theta_g(0) = 0 makes g-hat = 0 in (20); we keep {floor}, and smooth the "
+        "Coulomb friction sgn(x2) by tanh(x2 / 1e-3). Both are our choices; their effect is measured on the "
+        "[modelling choices](modelling-choices.md) page."
     )
     other = [r for r in sens if r["what"].endswith(f"(table: {rep.mode})")]
     txt = ""
@@ -841,9 +845,13 @@ def _discussion(
         txt = " Measured IAFC MSE: " + "; ".join(pairs) + "."
     L.append(
         "- **The u' handling.** (2), (20) and (27) need sgn(du/dt), and the paper never says how it is obtained. "
-        "In continuous mode u is an actuator state (tau = 1 ms) and sgn is a smooth sign of the commanded "
-        "direction; in sampled mode (1 ms zero-order hold) it is the sign of the last increment, which can "
-        "flip every sample and makes u chatter (see the control-input figure of a sampled run)." + txt
+        "hysfuzz takes it from the motion of the uncompensated command v (the law with the compensation term "
+        "off), with a dead band (`IAFC(direction_band=0.1)`): the direction flips only when v retreats by more "
+        "than the band. Without the band the sampled compensation +-d/c flips almost every sample (the loop's "
+        "own reaction to each flip reverses v). In continuous mode u is an actuator state (tau = 1 ms) and the "
+        "detector is a play operator on v with a smooth sign; in sampled mode (1 ms zero-order hold) it runs on "
+        "the samples. Even with the band the sampled u still chatters in places (see a sampled run's "
+        "control input); the continuous mode's is smooth." + txt
     )
     L.append(
         "- **The ABC reconstruction.** The adaptive backstepping controller of the paper's reference [20] is "
