@@ -16,7 +16,8 @@ def is_symbolic(*args: object) -> bool:
 def ops(*args: object):
     """Return the casadi module when any argument is a CasADi type, numpy otherwise.
 
-    The returned namespace provides ``fabs``/``abs``, ``exp``, ``sign``, ``tanh``, ``sin``, ``cos``.
+    The returned namespace provides ``fabs``, ``exp``, ``sign``, ``tanh``, ``sin``, ``cos``, ``sqrt``, ``log``,
+    ``fmax``, ``fmin`` (element-wise) and ``if_else``.
     """
     return _CA if is_symbolic(*args) else _NP
 
@@ -30,6 +31,8 @@ class _CaOps:
     cos = staticmethod(ca.cos)
     sqrt = staticmethod(ca.sqrt)
     log = staticmethod(ca.log)
+    fmax = staticmethod(ca.fmax)
+    fmin = staticmethod(ca.fmin)
 
     @staticmethod
     def if_else(c, a, b):
@@ -45,6 +48,8 @@ class _NpOps:
     cos = staticmethod(np.cos)
     sqrt = staticmethod(np.sqrt)
     log = staticmethod(np.log)
+    fmax = staticmethod(np.maximum)
+    fmin = staticmethod(np.minimum)
 
     @staticmethod
     def if_else(c, a, b):
