@@ -128,6 +128,14 @@ class Plant:
         xdot = ca.vertcat(self._x[1:], self._F + self._g * self._w + self._d)
         return ca.Function("plant_rhs", [self._x, self._w, self._t], [xdot], ["x", "w", "t"], ["xdot"])
 
+    def with_hysteresis(self, hysteresis: HysteresisModel) -> Plant:
+        """The same plant (F, g, disturbance, name, state names) with another hysteresis input stage."""
+        return Plant(
+            self.n, F=lambda x, t: self.F_function(x, t), g=lambda x, t: self.g_function(x, t),
+            hysteresis=hysteresis, disturbance=lambda x, t: self.disturbance_function(x, t),
+            name=self.name, state_names=self.state_names,
+        )
+
     # -- checks ----------------------------------------------------------------------------------------------
     def check_state(self, x0: Any, name: str = "x0") -> np.ndarray:
         """Return ``x0`` as a finite vector of length n, or raise ParameterError naming ``name``."""
