@@ -11,11 +11,19 @@ from __future__ import annotations
 from importlib.metadata import PackageNotFoundError, version
 
 from . import design, examples
-from .controllers import IAFC, Controller, Modification, Projection
+from .controllers import IAFC, Controller, FeedForwardCompensated, Modification, Projection
 from .design import Design, check_hurwitz, companion, gains_from_poles, lyapunov_P
 from .errors import DesignError, HysfuzzError, OutputExistsError, ParameterError, SimulationError
 from .fuzzy import FuzzyApproximator, FuzzyBasis, gaussian
-from .hysteresis import BacklashLike, HysteresisModel
+from .hysteresis import (
+    Backlash,
+    BacklashLike,
+    BoucWen,
+    DeadZone,
+    GeneralizedDuhem,
+    HysteresisModel,
+    PrandtlIshlinskii,
+)
 from .plant import Plant
 from .reference import Reference, sinusoid
 from .scenario import Scenario
@@ -27,9 +35,9 @@ except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.1.0"
 
 __all__ = [
-    "BacklashLike", "Controller", "Design", "DesignError", "FuzzyApproximator", "FuzzyBasis",
-    "HysfuzzError", "HysteresisModel", "IAFC", "Modification", "OutputExistsError", "ParameterError",
-    "Plant", "Projection", "Reference", "Scenario", "SimulationError", "SimulationResult", "check_hurwitz",
-    "companion", "design", "examples", "gains_from_poles", "gaussian", "lyapunov_P", "simulate", "sinusoid",
-    "__version__",
+    "Backlash", "BacklashLike", "BoucWen", "Controller", "DeadZone", "FeedForwardCompensated", "GeneralizedDuhem",
+    "Design", "DesignError", "FuzzyApproximator", "FuzzyBasis", "HysfuzzError", "HysteresisModel", "IAFC",
+    "Modification", "OutputExistsError", "ParameterError", "Plant", "PrandtlIshlinskii", "Projection", "Reference",
+    "Scenario", "SimulationError", "SimulationResult", "check_hurwitz", "companion", "design", "examples",
+    "gains_from_poles", "gaussian", "lyapunov_P", "simulate", "sinusoid", "__version__",
 ]

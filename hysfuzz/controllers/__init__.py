@@ -1,6 +1,7 @@
 """Controllers: the IAFC of the paper and the adaptive backstepping baseline, behind one interface."""
 
 from .base import Controller, smooth_sign
+from .feedforward import FeedForwardCompensated
 from .iafc import IAFC, Modification, Projection
 
-__all__ = ["Controller", "IAFC", "Modification", "Projection", "smooth_sign"]
+__all__ = ["Controller", "FeedForwardCompensated", "IAFC", "Modification", "Projection", "smooth_sign"]
