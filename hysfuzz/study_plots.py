@@ -18,6 +18,13 @@ from .errors import OutputExistsError
 from .hysteresis import HysteresisModel
 from .study import HysteresisStudy
 
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 __all__ = ["test_input", "model_loop_figure", "loops_figure", "study_figure", "save_figure"]
 
 
@@ -113,6 +120,7 @@ def save_figure(fig: Figure, path: str | os.PathLike, *, force: bool = False, dp
     try:
         with os.fdopen(fd, "wb") as fh:
             fig.savefig(fh, format=path.suffix.lstrip(".") or "png", dpi=dpi)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
