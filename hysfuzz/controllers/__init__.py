@@ -2,6 +2,8 @@
 
 from .backstepping import AdaptiveBackstepping
 from .base import Controller, smooth_sign
+from .feedforward import FeedForwardCompensated
 from .iafc import IAFC, Modification, Projection
 
-__all__ = ["AdaptiveBackstepping", "Controller", "IAFC", "Modification", "Projection", "smooth_sign"]
+__all__ = ["AdaptiveBackstepping", "Controller", "FeedForwardCompensated", "IAFC", "Modification", "Projection",
+           "smooth_sign"]
