@@ -70,10 +70,20 @@ nav:
       - Simulation modes: guide/simulation.md
       - Command line: guide/cli.md
       - Adaptive backstepping (ABC): abc.md
+  - Hysteresis models:
+      - Overview: hysteresis/README.md
+      - Backlash-like (the paper's): hysteresis/backlash_like.md
+      - Bouc-Wen: hysteresis/bouc_wen.md
+      - Generalised Duhem: hysteresis/duhem.md
+      - Prandtl-Ishlinskii: hysteresis/prandtl_ishlinskii.md
+      - Plain backlash (play): hysteresis/backlash.md
+      - Dead zone: hysteresis/dead_zone.md
+      - Robustness study: hysteresis/study.md
   - Notebooks:
       - The hysteresis model: notebooks/01_hysteresis.ipynb
       - Design checks: notebooks/02_design_checks.ipynb
       - IAFC on example 1: notebooks/03_iafc_example1.ipynb
+      - Other hysteresis models: notebooks/06_hysteresis_models.ipynb
   - Differences from the paper: differences.md
   - Modelling choices: modelling-choices.md
   - Reproduction results: results.md

@@ -348,14 +348,16 @@ def simulate(
     bad = ~np.all(np.isfinite(X), axis=1) | (np.max(np.abs(X), axis=1) > state_bound)
     hint_blowup = "the closed loop diverged: check the gains, the initial state, or enable projection"
     mask_hint = ctrl.failure(res.diagnostics)
-    if failure is None and (np.any(bad) or (mask_hint is not None and np.any(mask_hint[0]))):
-        i_bad = int(np.argmax(bad)) if np.any(bad) else X.shape[0]
-        i_ctrl = int(np.argmax(mask_hint[0])) if mask_hint is not None and np.any(mask_hint[0]) else X.shape[0]
-        i = min(i_bad, i_ctrl)
-        if i == i_ctrl and i < i_bad:
-            failure = (i, "the controller failed", mask_hint[1])
+    i_bad = int(np.argmax(bad)) if np.any(bad) else X.shape[0]
+    i_ctrl = int(np.argmax(mask_hint[0])) if mask_hint is not None and np.any(mask_hint[0]) else X.shape[0]
+    if failure is not None and i_ctrl < failure[0]:
+        # the controller failed first (e.g. g-hat reached zero) and the integrator broke down because of it
+        failure = (i_ctrl, "the controller failed (and then the integrator)", f"{mask_hint[1]}; then: {failure[2]}")
+    elif failure is None and min(i_bad, i_ctrl) < X.shape[0]:
+        if i_ctrl < i_bad:
+            failure = (i_ctrl, "the controller failed", mask_hint[1])
         else:
-            failure = (i, "a state became non-finite or exceeded state_bound", hint_blowup)
+            failure = (i_bad, "a state became non-finite or exceeded state_bound", hint_blowup)
     if failure is None:
         return res
     i, what, hint = failure

@@ -9,7 +9,6 @@ the analytic inverse :math:`\Gamma^{-1}` of a Prandtl-Ishlinskii model :math:`\G
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
@@ -47,10 +46,11 @@ class FeedForwardCompensated(Controller):
     -----
     State ``z = [z_inner, h, v_f]``: blocks of the inner controller, ``ff_h`` (the compensator state) and
     ``ff_v`` (its current input). Sampled step (:meth:`step_function`, what the simulator and the C code run):
-    ``v, s = inner.command(x, z_inner, r, v_prev)``, the inner adaptation by explicit Euler, then
+    ``s`` from the inner controller's direction detector, ``v = inner.law(x, z_inner, r, s)``, the inner
+    adaptation by explicit Euler, then
     ``h_next = compensator.exact_step(v_prev, v, h)``, ``u = compensator.output(v, h_next)``. Continuous mode:
-    :meth:`command` returns ``u = compensator.output(v_f, h)`` and the sign s of the inner controller, and
-    :meth:`rate` advances ``z_inner``, ``h`` by ``compensator.state_rate(v_f, v_f', h)`` and ``v_f``.
+    :meth:`law` returns ``u = compensator.output(v_f, h)`` and :meth:`rate` advances ``z_inner``, ``h`` by
+    ``compensator.state_rate(v_f, v_f', h)`` and ``v_f``.
     The direction s passed to the inner controller is that of v; a compensator with increasing branches (a
     Prandtl-Ishlinskii inverse) moves u the same way.
     """
@@ -98,11 +98,10 @@ class FeedForwardCompensated(Controller):
         _, h, vf = self._parts(z)
         return self.compensator.output(vf, h)
 
-    def command(self, x: SX, z: SX, r: SX, u_prev: SX, sign: Callable[[SX], SX] = ca.sign) -> tuple[SX, SX]:
-        """Continuous mode: ``u = compensator.output(v_f, h)`` and the inner controller's direction s of v."""
-        zi, h, vf = self._parts(z)
-        _, s = self.inner.command(x, zi, r, vf, sign)
-        return self.compensator.output(vf, h), s
+    @property
+    def direction_band(self) -> float:  # type: ignore[override]
+        """The inner controller's dead band of its sgn(du/dt) detector."""
+        return self.inner.direction_band
 
     def rate(self, x: SX, z: SX, r: SX, s: SX) -> SX:
         """``[inner rate, compensator state_rate(v_f, v_f', h), v_f' = (v - v_f) / tau]``."""
@@ -123,18 +122,19 @@ class FeedForwardCompensated(Controller):
         return self.inner.failure(diag)
 
     def step_function(self, sample_time: float) -> ca.Function:
-        """The sampled controller ``(z, x, r, u_prev) -> (z_next, u)`` with the compensator inside (Notes)."""
+        """The sampled controller ``(z, x, r, m) -> (z_next, u, m_next)`` with the compensator inside (Notes)."""
         Ts = positive("sample_time", sample_time)
         x, z, r, _ = self._symbols()
-        u_prev = SX.sym("u_prev")
+        m = SX.sym("m", 2)
         zi, h, v_prev = self._parts(z)
-        v, s = self.inner.command(x, zi, r, v_prev)
+        s, m_next = self.inner.direction(self.inner.uncompensated(x, zi, r), m)
+        v = self.inner.law(x, zi, r, s)
         zi_next = zi + Ts * self.inner.rate(x, zi, r, s)
         h_next = self.compensator.exact_step(v_prev, v, h) if self.compensator.n_states else SX(0, 1)
         u = self.compensator.output(v, h_next)
         z_next = ca.vertcat(zi_next, h_next, v)
         return ca.Function(
-            f"{self.name}_step", [z, x, r, u_prev], [z_next, u], ["z", "x", "r", "u_prev"], ["z_next", "u"]
+            f"{self.name}_step", [z, x, r, m], [z_next, u, m_next], ["z", "x", "r", "m"], ["z_next", "u", "m_next"]
         )
 
     def __repr__(self) -> str:
