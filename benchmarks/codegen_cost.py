@@ -38,8 +38,9 @@ def main() -> None:
     a = ap.parse_args()
     print(f"machine: {machine()}")
     print("| example | controller | n_z | sz_w (step) | sz_iw | sz_arg/sz_res | static + state bytes (double) | "
-          "(float) | ns/call double | ns/call float | float max rel (random) | float closed-loop max abs y |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "(float) | ns/call double | ns/call float | float max rel (random) | float closed-loop max abs y | "
+          "float closed-loop max rel (x, u, w, z) | float closed loop over | float verify |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for ex, fn in hysfuzz.examples.EXAMPLES.items():
         sc = fn()
         for cname, ctrl in sc.controllers.items():
@@ -57,7 +58,10 @@ def main() -> None:
                 print(f"| {ex} | {cname} | {ctrl.n_states} | {st['sz_w']} | {st['sz_iw']} | "
                       f"{st['sz_arg']}/{st['sz_res']} | {bd['static']} + {bd['state']} | "
                       f"{bf['static']} + {bf['state']} | {ns['double']:.0f} | {ns['float']:.0f} | {rep.max_rel:.1e} | "
-                      f"{rep.details['closed_loop_max_abs_y']:.1e} |")
+                      f"{rep.details['closed_loop_max_abs_y']:.1e} | {rep.closed_loop_max_rel:.1e} | "
+                      f"{rep.details['closed_loop_t_end']:g} s"
+                      f"{' (diverged)' if rep.details['closed_loop_status'] == 'failed' else ''} | "
+                      f"{'ok' if rep.ok else 'FAILED'} |")
 
 
 if __name__ == "__main__":

@@ -5,8 +5,9 @@ r"""Export a controller as C code (CasADi's code generator plus a small wrapper)
 - ``<name>_casadi.c/.h``: CasADi-generated C of two functions,
 
   * ``<name>_cs_law``: ``(x, z, r, s) -> u``, the control law (:attr:`Controller.law_function`);
-  * ``<name>_cs_step``: ``(z, x, r, u_prev) -> (z_next, u)``, one sample of the sampled controller
-    (:meth:`Controller.step_function`): ``v = law(x, z, r, 0)``, ``s = sgn(v - u_prev)``,
+  * ``<name>_cs_step``: ``(z, x, r, m) -> (z_next, u, m_next)``, one sample of the sampled controller
+    (:meth:`Controller.step_function`): the uncompensated command ``v = law(x, z, r, 0)``, the direction
+    ``s`` of the dead-band detector :meth:`Controller.direction` on v with its memory ``m = [v_ext, s_prev]``,
     ``u = law(x, z, r, s)`` and the adaptive laws integrated over the sample by **explicit Euler**,
     :math:`z_{k+1} = z_k + T_s\,\dot z(x_k, z_k, r_k, s_k)`, exactly the simulator's ``sampled`` mode;
 
@@ -121,19 +122,29 @@ class VerifyReport:
         ``"double"`` or ``"float"`` (the C type the code was compiled with).
     n_points : int
         Random points compared.
-    law_max_abs, step_u_max_abs, step_z_max_abs : float
-        Largest absolute difference of u (law), u (step) and z_next (step) over the points.
+    law_max_abs, step_u_max_abs, step_z_max_abs, step_m_max_abs : float
+        Largest absolute difference of u (law), u (step), z_next (step) and m_next (step, the direction memory)
+        over the points.
     max_rel : float
         Largest difference relative to ``max(1, |value|)`` over all outputs.
     closed_loop_max_abs : float or None
-        Largest absolute difference of the closed-loop state (x, hysteresis state, u, z) between the sampled
-        simulation and the same loop with the compiled step function (None without a scenario).
+        Largest absolute difference of the closed-loop signals (x, u, hysteresis output w, z) between the
+        sampled simulation and the same loop with the compiled step function (None without a scenario).
+    closed_loop_max_rel : float or None
+        The same difference relative to ``max(1, |value|)`` (what :attr:`ok` bounds: it stays meaningful when
+        the closed loop diverges).
     closed_loop_T : float or None
-        Horizon of the closed-loop comparison (s).
+        Horizon of the closed-loop comparison (s). If the sampled simulation fails before it (the loop diverges),
+        the comparison covers the samples before the failure: ``details["closed_loop_status"] == "failed"``.
     invalid_input_ok : bool
         The compiled step function returned its error code, held u and left z unchanged on a NaN measurement.
     tolerance : float
-        The bound ``max_rel`` (and the closed-loop difference) must stay below for :attr:`ok`.
+        The bound ``max_rel`` (random points) must stay below for :attr:`ok`.
+    closed_loop_tolerance : float
+        The bound ``closed_loop_max_rel`` must stay below for :attr:`ok`. It is looser than ``tolerance``:
+        the simulator evaluates the step inside one larger CasADi graph (step, plant and reference composed), whose
+        rounding can differ from the standalone step in the last bit, and a closed loop amplifies such
+        differences over thousands of samples (see ``docs/codegen.md``).
     """
 
     precision: str
@@ -141,24 +152,27 @@ class VerifyReport:
     law_max_abs: float
     step_u_max_abs: float
     step_z_max_abs: float
+    step_m_max_abs: float
     max_rel: float
     closed_loop_max_abs: float | None
+    closed_loop_max_rel: float | None
     closed_loop_T: float | None
     invalid_input_ok: bool
     tolerance: float
+    closed_loop_tolerance: float = 1e-9
     compiler: str = ""
     details: dict[str, Any] = field(default_factory=dict)
 
     @property
     def max_abs(self) -> float:
         """Largest absolute difference at the random points (law and step, all outputs)."""
-        return max(self.law_max_abs, self.step_u_max_abs, self.step_z_max_abs)
+        return max(self.law_max_abs, self.step_u_max_abs, self.step_z_max_abs, self.step_m_max_abs)
 
     @property
     def ok(self) -> bool:
         """True when every difference is within :attr:`tolerance` and invalid input is handled."""
-        cl = self.closed_loop_max_abs
-        return bool(self.max_rel <= self.tolerance and (cl is None or cl <= self.tolerance)
+        cl = self.closed_loop_max_rel
+        return bool(self.max_rel <= self.tolerance and (cl is None or cl <= self.closed_loop_tolerance)
                     and self.invalid_input_ok)
 
     def to_dict(self) -> dict[str, Any]:
@@ -166,9 +180,13 @@ class VerifyReport:
         return {
             "precision": self.precision, "n_points": self.n_points, "law_max_abs": self.law_max_abs,
             "step_u_max_abs": self.step_u_max_abs, "step_z_max_abs": self.step_z_max_abs,
+            "step_m_max_abs": self.step_m_max_abs,
             "max_abs": self.max_abs, "max_rel": self.max_rel, "closed_loop_max_abs": self.closed_loop_max_abs,
-            "closed_loop_T": self.closed_loop_T, "invalid_input_ok": self.invalid_input_ok,
-            "tolerance": self.tolerance, "ok": self.ok, "compiler": self.compiler,
+            "closed_loop_max_rel": self.closed_loop_max_rel, "closed_loop_T": self.closed_loop_T,
+            "closed_loop_status": self.details.get("closed_loop_status"),
+            "closed_loop_message": self.details.get("closed_loop_message"),
+            "invalid_input_ok": self.invalid_input_ok, "tolerance": self.tolerance,
+            "closed_loop_tolerance": self.closed_loop_tolerance, "ok": self.ok, "compiler": self.compiler,
         }
 
     def lines(self) -> list[str]:
@@ -179,16 +197,27 @@ class VerifyReport:
             f"max |C - CasADi| law u: {self.law_max_abs:.3e}",
             f"max |C - CasADi| step u: {self.step_u_max_abs:.3e}",
             f"max |C - CasADi| step z_next: {self.step_z_max_abs:.3e}",
+            f"max |C - CasADi| step m_next: {self.step_m_max_abs:.3e}",
             f"max relative difference: {self.max_rel:.3e}",
         ]
         if self.closed_loop_max_abs is not None:
-            out.append(f"closed loop over {self.closed_loop_T:g} s, max |C - Python| state: "
-                       f"{self.closed_loop_max_abs:.3e}")
-        out.append(f"invalid measurement (NaN) held u and z: {'yes' if self.invalid_input_ok else 'NO'}")
+            d = self.details
+            if d.get("closed_loop_status") == "failed":
+                out.append(f"closed loop: the sampled simulation failed at t = {d['closed_loop_t_end']:g} s "
+                           f"(before the horizon {self.closed_loop_T:g} s): {d['closed_loop_message']}")
+                out.append(f"closed loop compared over the {d['closed_loop_samples']} samples before the failure, "
+                           f"the compiled step in the loop diverges the same way")
+            out.append(f"closed loop over {d.get('closed_loop_t_end', self.closed_loop_T):g} s, "
+                       f"max |C - Python| of x, u, w, z: {self.closed_loop_max_abs:.3e} "
+                       f"(relative {self.closed_loop_max_rel:.3e}; y {d.get('closed_loop_max_abs_y', 0.0):.3e}, "
+                       f"u {d.get('closed_loop_max_abs_u', 0.0):.3e}, z {d.get('closed_loop_max_abs_z', 0.0):.3e}); "
+                       f"samples with another direction s: {d.get('closed_loop_s_mismatch', 0)}")
+        out.append(f"invalid measurement (NaN) held u, z and m: {'yes' if self.invalid_input_ok else 'NO'}")
         out.append(f"max difference: {max(self.max_abs, self.closed_loop_max_abs or 0.0):.3e}")
-        cl = "" if self.closed_loop_max_abs is None else f", closed loop {self.closed_loop_max_abs:.1e} absolute"
-        out.append(f"{'OK' if self.ok else 'FAILED'}: random points {self.max_rel:.1e} relative{cl}; "
-                   f"tolerance {self.tolerance:.1e}")
+        cl = "" if self.closed_loop_max_rel is None else \
+            f", closed loop {self.closed_loop_max_rel:.1e} relative (tolerance {self.closed_loop_tolerance:.1e})"
+        out.append(f"{'OK' if self.ok else 'FAILED'}: random points {self.max_rel:.1e} relative "
+                   f"(tolerance {self.tolerance:.1e}){cl}")
         return out
 
 
@@ -260,7 +289,8 @@ def export(
     scenario : Scenario, optional
         The scenario the controller belongs to: named in the generated files, and its plant (RK4 with
         ``substeps`` steps per sample, hysteresis exact) and reference are exported for ``main.c``'s closed-loop
-        demo. Its ``u0`` is the initial held command of ``<name>_init`` (0 without a scenario).
+        demo. Its ``u0`` is the initial held command of ``<name>_init`` and sets the initial direction memory
+        ``m = Controller.initial_memory(u0) = [u0, 0]`` (u0 = 0 without a scenario).
     substeps : int
         RK4 steps of the plant per sample in the exported demo plant.
     force : bool
@@ -299,21 +329,23 @@ def export(
 
     z0 = controller.check_state(controller.initial_state(), "initial_state()")
     u0 = float(scenario.u0) if scenario is not None else 0.0
+    m0 = np.asarray(controller.initial_memory(u0), dtype=float)
     n, nz = controller.n, controller.n_states
     x, z, r, s = (ca.SX.sym("x", n), ca.SX.sym("z", nz), ca.SX.sym("r", n + 1), ca.SX.sym("s"))
     law = ca.Function(f"{name}_cs_law", [x, z, r, s], [controller.law_function(x, z, r, s)],
                       ["x", "z", "r", "s"], ["u"])
     step0 = controller.step_function(Ts)
-    up = ca.SX.sym("u_prev")
-    z_next, u = step0(z, x, r, up)
-    step = ca.Function(f"{name}_cs_step", [z, x, r, up], [z_next, u], ["z", "x", "r", "u_prev"], ["z_next", "u"])
+    mem = ca.SX.sym("m", 2)
+    z_next, u, m_next = step0(z, x, r, mem)
+    step = ca.Function(f"{name}_cs_step", [z, x, r, mem], [z_next, u, m_next], ["z", "x", "r", "m"],
+                       ["z_next", "u", "m_next"])
     sizes: dict[str, Any] = {"law": _work_sizes(law), "step": _work_sizes(step)}
     wr = {k: max(1, sizes["law"][k], sizes["step"][k]) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
     sizes["wrapper"] = wr
-    # bytes: state struct (z, u_prev, two counters) and static arrays (work + z_next buffer), for a given real size
+    # bytes: state struct (z, m[2], u_prev, two counters) and static arrays (work + z_next and m_next buffers)
     def _bytes(real: int, ptr: int = 4, cint: int = 4, ulong: int = 4) -> dict[str, int]:
-        static = wr["sz_w"] * real + wr["sz_iw"] * cint + (wr["sz_arg"] + wr["sz_res"]) * ptr + nz * real
-        state = (nz + 1) * real + 2 * ulong
+        static = wr["sz_w"] * real + wr["sz_iw"] * cint + (wr["sz_arg"] + wr["sz_res"]) * ptr + (nz + 2) * real
+        state = (nz + 3) * real + 2 * ulong
         return {"static": static, "state": state, "total": static + state}
     sizes["bytes_double_32bit"] = _bytes(8)
     sizes["bytes_float_32bit"] = _bytes(4)
@@ -325,7 +357,10 @@ def export(
         "hysfuzz_version": hv, "casadi_version": cv, "name": name, "controller": controller.name,
         "controller_class": type(controller).__name__, "n": n, "n_states": nz, "blocks": dict(controller.blocks),
         "sample_time": Ts, "integration": "explicit Euler of the adaptive laws over one sample",
-        "sign_rule": "s = sgn(v - u_prev), v = law(x, z, r, 0); u = law(x, z, r, s)",
+        "sign_rule": (f"s = direction(v, m): dead-band detector of sgn(du/dt) on v = law(x, z, r, 0) with band "
+                      f"{float(controller.direction_band):g} and memory m = [v_ext, s_prev] "
+                      f"(hysfuzz.controllers.base.Controller.direction); u = law(x, z, r, s)"),
+        "direction_band": float(controller.direction_band), "initial_memory": m0.tolist(),
         "parameters": _jsonable(controller.parameters), "initial_state": z0.tolist(), "u0": u0,
         "scenario": scenario.name if scenario is not None else None,
         "scenario_description": scenario.description if scenario is not None else None,
@@ -367,7 +402,7 @@ def export(
                               "nh": scenario.plant.hysteresis.n_states}
         texts = {
             f"{name}.h": _wrapper_h(name, manifest, banner),
-            f"{name}.c": _wrapper_c(name, manifest, banner, z0, u0),
+            f"{name}.c": _wrapper_c(name, manifest, banner, z0, u0, m0),
             "main.c": _main_c(name, manifest, banner, scenario),
             "Makefile": _makefile(name, scenario is not None),
             "README.md": _readme(name, manifest, scenario is not None),
@@ -445,6 +480,10 @@ def _wrapper_h(name: str, m: dict[str, Any], banner: str) -> str:
  * Controller state (adaptive parameters), {nz} values:
 {_comment(blocks)}
  *
+ * Direction memory m = [v_ext, s_prev], 2 values: sgn(du/dt) is estimated by a dead-band detector (band
+ * {m['direction_band']:g}) on the uncompensated command v = law(x, z, r, 0); v_ext is the running extreme of v in
+ * the current direction s_prev (+1, -1, or 0 before v has moved); see hysfuzz/controllers/base.py.
+ *
  * Not reentrant: the work arrays are static, so call the functions of one controller from one context.
  * Precision: casadi_real (double unless compiled with -Dcasadi_real=float).
  */
@@ -472,17 +511,19 @@ typedef casadi_real {name}_real;
 
 typedef struct {{
   {name}_real z[{N}_NZ];   /* controller state z */
-  {name}_real u_prev;      /* last command returned (the held input of the hysteresis) */
+  {name}_real m[2];        /* direction memory [v_ext, s_prev] */
+  {name}_real u_prev;      /* last command returned (held on a rejected step) */
   unsigned long n_steps;   /* successful steps */
-  unsigned long n_rejected; /* steps that returned an error and held u and z */
+  unsigned long n_rejected; /* steps that returned an error and held u, z and m */
 }} {name}_state;
 
-/* Set z to the scenario's initial parameters and u_prev to its initial input; counters to 0. */
+/* Set z to the scenario's initial parameters, m to [u0, 0] (at rest, no direction yet) and u_prev to the
+ * scenario's initial input u0; counters to 0. */
 void {name}_init({name}_state* st);
 
-/* One sample: from (z, x, r, u_prev) compute u and advance z by one explicit-Euler step of Ts.
- * On success st->z and st->u_prev are updated, *u is the new command and {N}_OK is returned.
- * On invalid input or a non-finite result, *u = st->u_prev (the held command), z is unchanged and an
+/* One sample: from (z, x, r, m) compute u, advance z by one explicit-Euler step of Ts and update m.
+ * On success st->z, st->m and st->u_prev are updated, *u is the new command and {N}_OK is returned.
+ * On invalid input or a non-finite result, *u = st->u_prev (the held command), z and m are unchanged and an
  * error code is returned. */
 int {name}_step({name}_state* st, const {name}_real x[{N}_N], const {name}_real r[{N}_N + 1], {name}_real* u);
 
@@ -508,7 +549,7 @@ def _block_offsets(blocks: dict[str, int]):
         i += size
 
 
-def _wrapper_c(name: str, m: dict[str, Any], banner: str, z0: np.ndarray, u0: float) -> str:
+def _wrapper_c(name: str, m: dict[str, Any], banner: str, z0: np.ndarray, u0: float, m0: np.ndarray) -> str:
     N = name.upper()
     wr = m["sizes"]["wrapper"]
     return f"""{banner}#include <math.h>
@@ -534,12 +575,15 @@ static casadi_real* {name}_res[{N}_SZ_RES];
 static casadi_int {name}_iw[{N}_SZ_IW];
 static casadi_real {name}_w[{N}_SZ_W];
 static casadi_real {name}_z_next[{N}_NZ];
+static casadi_real {name}_m_next[2];
 
 /* the scenario's initial controller state z(0) */
 static const double {name}_z0[{N}_NZ] = {{
     {_c_array(z0)}
 }};
 static const double {name}_u0 = {u0:.17g};
+/* the direction memory at start, Controller.initial_memory(u0) = [v_ext, s_prev] */
+static const double {name}_m0[2] = {{ {_c_array(m0)} }};
 
 static int {name}_all_finite(const {name}_real* v, int len) {{
   int i;
@@ -553,6 +597,7 @@ void {name}_init({name}_state* st) {{
   int i;
   if (!st) return;
   for (i = 0; i < {N}_NZ; ++i) st->z[i] = ({name}_real){name}_z0[i];
+  for (i = 0; i < 2; ++i) st->m[i] = ({name}_real){name}_m0[i];
   st->u_prev = ({name}_real){name}_u0;
   st->n_steps = 0;
   st->n_rejected = 0;
@@ -569,18 +614,20 @@ int {name}_step({name}_state* st, const {name}_real x[{N}_N], const {name}_real 
   {name}_arg[0] = st->z;
   {name}_arg[1] = x;
   {name}_arg[2] = r;
-  {name}_arg[3] = &st->u_prev;
+  {name}_arg[3] = st->m;
   {name}_res[0] = {name}_z_next;
   {name}_res[1] = &u_new;
+  {name}_res[2] = {name}_m_next;
   if ({name}_cs_step({name}_arg, {name}_res, {name}_iw, {name}_w, 0) != 0) {{
     st->n_rejected++;
     return {N}_ERR_EVAL;
   }}
-  if (!isfinite(u_new) || !{name}_all_finite({name}_z_next, {N}_NZ)) {{
+  if (!isfinite(u_new) || !{name}_all_finite({name}_z_next, {N}_NZ) || !{name}_all_finite({name}_m_next, 2)) {{
     st->n_rejected++;
     return {N}_ERR_OUTPUT;
   }}
   memcpy(st->z, {name}_z_next, sizeof({name}_z_next));
+  memcpy(st->m, {name}_m_next, sizeof({name}_m_next));
   st->u_prev = u_new;
   st->n_steps++;
   *u = u_new;
@@ -605,7 +652,7 @@ int {name}_law(const {name}_state* st, const {name}_real x[{N}_N], const {name}_
 
 unsigned long {name}_work_bytes(void) {{
   return (unsigned long)(sizeof({name}_arg) + sizeof({name}_res) + sizeof({name}_iw) + sizeof({name}_w)
-                         + sizeof({name}_z_next));
+                         + sizeof({name}_z_next) + sizeof({name}_m_next));
 }}
 """
 
@@ -744,9 +791,11 @@ static int run_bench(long calls) {{
     if ({name}_step(&st, x, r, &u) != {N}_OK) ++rejected;
     acc += (double)u;
     if (k % 1000 == 999) {{  /* keep the parameters near their start: the inputs are not a closed loop */
-      {name}_real up = st.u_prev;
+      {name}_real up = st.u_prev, m0 = st.m[0], m1 = st.m[1];
       {name}_init(&st);
       st.u_prev = up;
+      st.m[0] = m0;
+      st.m[1] = m1;
     }}
   }}
   c1 = clock();
@@ -894,7 +943,11 @@ def compile_program(exported: ExportResult, target: str | os.PathLike, *, precis
 
 
 class CompiledController:
-    """The compiled wrapper loaded with ctypes: ``init()``, ``step(x, r)``, ``law(x, r, s)``, ``z``, ``u_prev``."""
+    """The compiled wrapper loaded with ctypes.
+
+    ``init()``, ``step(x, r)``, ``law(x, r, s)``, and the state: ``z`` (controller state), ``m`` (direction
+    memory ``[v_ext, s_prev]``), ``u_prev`` (the held command), ``state.n_steps``, ``state.n_rejected``.
+    """
 
     def __init__(self, library: str | os.PathLike, name: str, n: int, nz: int, precision: str = "double") -> None:
         self.n, self.nz, self.name = n, nz, name
@@ -903,7 +956,7 @@ class CompiledController:
         self.dtype = np.float64 if precision == "double" else np.float32
 
         class State(ctypes.Structure):
-            _fields_ = [("z", real * nz), ("u_prev", real), ("n_steps", ctypes.c_ulong),
+            _fields_ = [("z", real * nz), ("m", real * 2), ("u_prev", real), ("n_steps", ctypes.c_ulong),
                         ("n_rejected", ctypes.c_ulong)]
 
         self._lib = ctypes.CDLL(str(library))
@@ -937,6 +990,15 @@ class CompiledController:
         self.state.z[:] = [float(v) for v in np.asarray(value, dtype=float).ravel()]
 
     @property
+    def m(self) -> np.ndarray:
+        """The direction memory ``[v_ext, s_prev]``."""
+        return np.array(self.state.m[:], dtype=float)
+
+    @m.setter
+    def m(self, value: Any) -> None:
+        self.state.m[:] = [float(v) for v in np.asarray(value, dtype=float).ravel()]
+
+    @property
     def u_prev(self) -> float:
         return float(self.state.u_prev)
 
@@ -963,14 +1025,19 @@ class CompiledController:
 
 
 def random_points(controller: Controller, n_points: int, seed: int = 0) -> dict[str, np.ndarray]:
-    """Random inputs for the comparison: x, r in [-2, 2], z = z0 + U(-1, 1)(1 + |z0|), u_prev in [-5, 5]."""
+    """Random inputs for the comparison.
+
+    x, r in [-2, 2]; z = z0 + U(-1, 1)(1 + |z0|); the direction memory m = [v_ext, s_prev] with v_ext in [-5, 5]
+    and s_prev in {-1, 0, 1}; s in {-1, 0, 1} for the law alone. Returns arrays of n_points rows.
+    """
     rng = np.random.default_rng(seed)
     n, nz = controller.n, controller.n_states
     z0 = np.asarray(controller.initial_state(), dtype=float)
     return {
         "x": rng.uniform(-2, 2, (n_points, n)), "r": rng.uniform(-2, 2, (n_points, n + 1)),
         "z": z0 + rng.uniform(-1, 1, (n_points, nz)) * (1 + np.abs(z0)),
-        "u_prev": rng.uniform(-5, 5, n_points), "s": rng.choice([-1.0, 0.0, 1.0], n_points),
+        "m": np.column_stack([rng.uniform(-5, 5, n_points), rng.choice([-1.0, 0.0, 1.0], n_points)]),
+        "s": rng.choice([-1.0, 0.0, 1.0], n_points),
     }
 
 
@@ -984,6 +1051,7 @@ def verify(
     T: float | None = None,
     precision: str = "double",
     tolerance: float | None = None,
+    closed_loop_tolerance: float | None = None,
     build_dir: str | os.PathLike | None = None,
     cc: str | None = None,
 ) -> VerifyReport:
@@ -997,8 +1065,9 @@ def verify(
         What :func:`export` returned.
     scenario : Scenario, optional
         With a scenario, also run its sampled closed loop over ``T`` with the compiled step in the loop (plant
-        and hysteresis by :func:`hysfuzz.simulate.sampled_plant_step`) and compare the whole state trajectory
-        with :func:`hysfuzz.simulate` in ``sampled`` mode.
+        and hysteresis by :func:`hysfuzz.simulate.sampled_plant_step`) and compare the whole trajectory with
+        :func:`hysfuzz.simulate` in ``sampled`` mode (:func:`closed_loop_difference`; if the simulation fails
+        because the loop diverges, over the samples before the failure, reported as such).
     n_points : int
         Random points (:func:`random_points`) at which law and step are compared.
     seed : int
@@ -1008,7 +1077,10 @@ def verify(
     precision : {"double", "float"}
         Compile with ``casadi_real`` = this type.
     tolerance : float, optional
-        Bound on the relative difference for :attr:`VerifyReport.ok`; default 1e-12 (double) or 1e-3 (float).
+        Bound on the relative difference at the random points for :attr:`VerifyReport.ok`; default 1e-12
+        (double) or 1e-3 (float).
+    closed_loop_tolerance : float, optional
+        Bound on the relative closed-loop difference; default 1e-9 (double) or 1e-3 (float).
     build_dir : path, optional
         Where to compile (default a temporary directory, removed afterwards).
     cc : str, optional
@@ -1023,6 +1095,8 @@ def verify(
     if controller.n_states != m["n_states"] or controller.n != m["n"]:
         raise ParameterError("controller does not match the exported code (different n or state size)")
     tol = (1e-12 if precision == "double" else 1e-3) if tolerance is None else positive("tolerance", tolerance)
+    cl_tol = ((1e-9 if precision == "double" else 1e-3) if closed_loop_tolerance is None
+              else positive("closed_loop_tolerance", closed_loop_tolerance))
     comp = _compiler(cc)
     own = build_dir is None
     bdir = Path(tempfile.mkdtemp(prefix="hysfuzz-verify-")) if own else Path(build_dir)
@@ -1038,7 +1112,8 @@ def verify(
         if info.returncode != 0:
             raise CompileError(f"the example program failed: {info.stderr.strip()}")
         cc_ctrl = CompiledController(lib, exported.name, controller.n, controller.n_states, precision)
-        rep = _compare(controller, exported, cc_ctrl, scenario, int(n_points), seed, T, precision, tol, comp)
+        rep = _compare(controller, exported, cc_ctrl, scenario, int(n_points), seed, T, precision, tol, comp,
+                       cl_tol)
         rep.details["program_info"] = info.stdout.strip()
         return rep
     finally:
@@ -1047,28 +1122,32 @@ def verify(
 
 
 def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, scenario: Scenario | None,
-             n_points: int, seed: int, T: float | None, precision: str, tol: float, comp: str) -> VerifyReport:
+             n_points: int, seed: int, T: float | None, precision: str, tol: float, comp: str,
+             cl_tol: float = 1e-9) -> VerifyReport:
     Ts = float(exported.manifest["sample_time"])
     pts = random_points(ctrl, n_points, seed)
     # inputs rounded to the C type first, so that only the evaluation differs
     cast = {k: v.astype(c.dtype).astype(float) for k, v in pts.items()}
     law_ref = np.asarray(ctrl.law_function.map(n_points)(cast["x"].T, cast["z"].T, cast["r"].T,
                                                          cast["s"].reshape(1, -1))).ravel()
-    zn_ref, u_ref = ctrl.step_function(Ts).map(n_points)(cast["z"].T, cast["x"].T, cast["r"].T,
-                                                          cast["u_prev"].reshape(1, -1))
-    zn_ref, u_ref = np.asarray(zn_ref).T, np.asarray(u_ref).ravel()
+    zn_ref, u_ref, mn_ref = ctrl.step_function(Ts).map(n_points)(cast["z"].T, cast["x"].T, cast["r"].T,
+                                                                  cast["m"].T)
+    zn_ref, u_ref, mn_ref = np.asarray(zn_ref).T, np.asarray(u_ref).ravel(), np.asarray(mn_ref).T
     law_c = np.empty(n_points)
     u_c = np.empty(n_points)
     zn_c = np.empty((n_points, ctrl.n_states))
+    mn_c = np.empty((n_points, 2))
     for i in range(n_points):
         c.z = cast["z"][i]
         rc, law_c[i] = c.law(cast["x"][i], cast["r"][i], cast["s"][i])
         if rc not in (0, 3):
             raise HysfuzzError(f"{exported.name}_law returned {rc} at a finite random point")
-        c.u_prev = cast["u_prev"][i]
+        c.m = cast["m"][i]
         rc, u_c[i] = c.step(cast["x"][i], cast["r"][i])
         zn_c[i] = c.z if rc == 0 else np.nan
-    fin = np.isfinite(law_ref) & np.isfinite(u_ref) & np.all(np.isfinite(zn_ref), axis=1)
+        mn_c[i] = c.m if rc == 0 else np.nan
+    fin = (np.isfinite(law_ref) & np.isfinite(u_ref) & np.all(np.isfinite(zn_ref), axis=1)
+           & np.all(np.isfinite(mn_ref), axis=1))
 
     def diff(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
         a, b = a[fin], b[fin]
@@ -1080,34 +1159,46 @@ def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, sc
     la, lr = diff(law_c, law_ref)
     ua, ur = diff(u_c, u_ref)
     za, zr = diff(zn_c, zn_ref)
-    # invalid measurement: NaN in x holds u and z and returns the input error code
+    ma, mr = diff(mn_c, mn_ref)
+    # invalid measurement: NaN in x holds u, z and m and returns the input error code
     c.init()
     c.step(pts["x"][0], pts["r"][0])
-    z_before, u_before = c.z, c.u_prev
+    z_before, u_before, m_before = c.z, c.u_prev, c.m
     bad_x = np.array(pts["x"][0], dtype=float)
     bad_x[0] = np.nan
     rc_bad, u_bad = c.step(bad_x, pts["r"][0])
     rc_inf, u_inf = c.step(pts["x"][0], np.r_[np.inf, pts["r"][0][1:]])
     invalid_ok = bool(rc_bad == 2 and rc_inf == 2 and u_bad == u_before and u_inf == u_before
-                      and np.array_equal(c.z, z_before) and c.u_prev == u_before)
-    cl, cl_T, details = None, None, {"non_finite_points": int(np.sum(~fin))}
+                      and np.array_equal(c.z, z_before) and np.array_equal(c.m, m_before) and c.u_prev == u_before)
+    cl, cl_rel, cl_T, details = None, None, None, {"non_finite_points": int(np.sum(~fin))}
     if scenario is not None:
         cl_T = float(scenario.T if T is None else positive("T", T))
         cl, det = closed_loop_difference(scenario, ctrl, c, Ts, cl_T, exported.manifest)
+        cl_rel = det["closed_loop_max_rel"]
         details.update(det)
     return VerifyReport(precision=precision, n_points=n_points, law_max_abs=la, step_u_max_abs=ua,
-                        step_z_max_abs=za, max_rel=max(lr, ur, zr), closed_loop_max_abs=cl, closed_loop_T=cl_T,
-                        invalid_input_ok=invalid_ok, tolerance=tol, compiler=comp, details=details)
+                        step_z_max_abs=za, step_m_max_abs=ma, max_rel=max(lr, ur, zr, mr), closed_loop_max_abs=cl,
+                        closed_loop_max_rel=cl_rel, closed_loop_T=cl_T,
+                        invalid_input_ok=invalid_ok, tolerance=tol, closed_loop_tolerance=cl_tol, compiler=comp,
+                        details=details)
 
 
 def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: CompiledController, Ts: float, T: float,
                            manifest: dict[str, Any] | None = None) -> tuple[float, dict[str, Any]]:
     """Run the sampled closed loop with the compiled step in the loop and compare with :func:`simulate`.
 
-    The loop: at each sample t_k, ``(z_{k+1}, u_k) = <name>_step(z_k, x_k, r(t_k), u_{k-1})`` in C, then
+    The loop: at each sample t_k, ``(z_{k+1}, u_k, m_{k+1}) = <name>_step(z_k, x_k, r(t_k), m_k)`` in C
+    (``m`` the direction memory, started at :meth:`Controller.initial_memory` of the scenario's u0), then
     ``(x_{k+1}, h_{k+1}, w_k) = sampled_plant_step(x_k, h_k, u_{k-1}, u_k, t_k)`` in CasADi, the same map the
-    ``sampled`` mode runs. Returns the largest absolute difference of [x_k, u_k, w_k, z_k] over every sample,
-    and details (samples, rejected steps, status of the Python run, largest difference of y).
+    ``sampled`` mode runs (``u_{-1} = u0``). Returns the largest absolute difference of
+    ``[x_k, u_k, w_k, z_k]`` over every sample, and details: samples, rejected steps, the largest differences of
+    y, u and z, the largest difference relative to ``max(1, |value|)``, the number of samples where the
+    direction s_k differs (a discrete signal, compared apart: 0 in double; in float a rounding can move a flip
+    of the dead-band detector by a sample), and the status of the Python run.
+
+    If the sampled simulation fails (the closed loop diverges, e.g. the ABC of example 3 at Ts = 1e-3), the
+    comparison covers the samples it produced before the failure, ``details["closed_loop_status"]`` is
+    ``"failed"`` and ``details["closed_loop_message"]`` is the simulator's message.
     """
     demo = (manifest or {}).get("demo_plant") or {}
     substeps = int(demo.get("substeps", 4))
@@ -1119,20 +1210,32 @@ def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: Compi
     h = np.asarray(scenario.initial_hysteresis_state(), dtype=float)
     compiled.init()
     compiled.u_prev = scenario.u0
-    nx = x.size
-    X = np.full((N, nx + 2 + ctrl.n_states), np.nan)
+    compiled.m = ctrl.initial_memory(scenario.u0)
+    nx, nz = x.size, ctrl.n_states
+    X = np.full((N, nx + 3 + nz), np.nan)
     rejected = 0
     for k in range(N):
         z_k, u_prev = compiled.z, compiled.u_prev
         rc, u = compiled.step(x, refs[k])
         rejected += rc != 0
         xn, hn, w = plant(x, h, u_prev, u, res.t[k])
-        X[k] = np.concatenate([x, [u, float(w)], z_k])
+        X[k] = np.concatenate([x, [u, float(w)], z_k, [compiled.m[1]]])
         x, h = np.asarray(xn).ravel(), np.asarray(hn).ravel()
-    Xpy = np.column_stack([res.x, res.u, res.omega, res.z])
+    Xpy = np.column_stack([res.x, res.u, res.omega, res.z, res.s])
+    keep = np.all(np.isfinite(Xpy), axis=1)
+    s_mismatch = int(np.sum(X[keep, -1] != Xpy[keep, -1]))
+    X, Xpy = X[keep, :-1], Xpy[keep, :-1]
     d = np.abs(X - Xpy)
-    d = d[np.all(np.isfinite(Xpy), axis=1)]
-    return float(np.max(d)) if d.size else 0.0, {
+    rel = d / np.maximum(1.0, np.abs(Xpy))
+
+    def worst(a: np.ndarray) -> float:
+        return float(np.max(a)) if a.size else 0.0
+
+    return worst(d), {
         "closed_loop_samples": int(N), "closed_loop_rejected": int(rejected),
-        "closed_loop_status": res.status, "closed_loop_max_abs_y": float(np.max(np.abs(X[:, 0] - res.x[:, 0]))),
+        "closed_loop_status": res.status, "closed_loop_message": res.message,
+        "closed_loop_t_end": float(res.t[-1]),
+        "closed_loop_max_abs_y": worst(d[:, 0]), "closed_loop_max_abs_u": worst(d[:, nx]),
+        "closed_loop_max_abs_z": worst(d[:, nx + 2 :]), "closed_loop_max_rel": worst(rel),
+        "closed_loop_s_mismatch": s_mismatch,
     }

@@ -46,11 +46,11 @@ def built(compiler, tmp_path_factory):
 
 
 def _compare_points(ctrl, compiled, n_points=300, seed=1):
-    """Largest relative difference C vs CasADi of law u, step u and step z_next at random points."""
+    """Largest relative difference C vs CasADi of law u, step u, z_next and m_next at random points."""
     p = codegen.random_points(ctrl, n_points, seed)
     law = np.asarray(ctrl.law_function.map(n_points)(p["x"].T, p["z"].T, p["r"].T, p["s"].reshape(1, -1))).ravel()
-    zn, u = ctrl.step_function(TS).map(n_points)(p["z"].T, p["x"].T, p["r"].T, p["u_prev"].reshape(1, -1))
-    zn, u = np.asarray(zn).T, np.asarray(u).ravel()
+    zn, u, mn = ctrl.step_function(TS).map(n_points)(p["z"].T, p["x"].T, p["r"].T, p["m"].T)
+    zn, u, mn = np.asarray(zn).T, np.asarray(u).ravel(), np.asarray(mn).T
     worst = 0.0
     n_ok = 0
     for i in range(n_points):
@@ -60,12 +60,16 @@ def _compare_points(ctrl, compiled, n_points=300, seed=1):
         compiled.z = p["z"][i]
         rc, lc = compiled.law(p["x"][i], p["r"][i], p["s"][i])
         assert rc == 0
-        compiled.u_prev = p["u_prev"][i]
+        compiled.m = p["m"][i]
         rc, uc = compiled.step(p["x"][i], p["r"][i])
         assert rc == 0
-        for a, b in ((lc, law[i]), (uc, u[i]), (compiled.z, zn[i])):
+        for a, b in ((lc, law[i]), (uc, u[i]), (compiled.z, zn[i]), (compiled.m, mn[i])):
             worst = max(worst, float(np.max(np.abs(np.asarray(a) - b) / np.maximum(1.0, np.abs(b)))))
     assert n_ok > 0.9 * n_points
+    # the points exercise every branch of the direction detector: start (s_prev = 0), keep and flip
+    s_prev, s_new = p["m"][:, 1], mn[:, 1]
+    for sp in (-1.0, 0.0, 1.0):
+        assert np.any((s_prev == sp) & (s_new == (sp or 1.0))) and np.any((s_prev == sp) & (s_new == -(sp or 1.0)))
     return worst
 
 
@@ -81,9 +85,18 @@ def test_closed_loop_with_compiled_step_matches_sampled_mode(built, pair):
     sc, ctrl, res, compiled = built[pair]
     T = sc.T if pair[0] == "example1" else 2.0  # the whole run for example 1, the start of the others
     d, det = codegen.closed_loop_difference(sc, ctrl, compiled, TS, T, res.manifest)
-    assert det["closed_loop_samples"] == int(round(T / TS)) + 1
-    assert det["closed_loop_status"] == "ok"
-    assert d <= 1e-9
+    if pair == ("example3", "abc"):
+        # known: the ABC at the paper's gains diverges on example 3 at Ts = 1e-3 in the sampled mode (within
+        # 5 ms); the compiled loop is compared over the samples the simulator produced before its failure
+        assert det["closed_loop_status"] == "failed" and "diverged" in det["closed_loop_message"]
+        assert 1 < det["closed_loop_samples"] < 100
+    else:
+        assert det["closed_loop_status"] == "ok"
+        assert det["closed_loop_samples"] == int(round(T / TS)) + 1
+    assert det["closed_loop_rejected"] == 0 and det["closed_loop_s_mismatch"] == 0
+    # x, u, w and z at every sample; y, u and z also separately
+    assert d <= 1e-9 and det["closed_loop_max_rel"] <= 1e-9
+    assert max(det["closed_loop_max_abs_y"], det["closed_loop_max_abs_u"], det["closed_loop_max_abs_z"]) <= d
 
 
 @pytest.mark.parametrize("pair", PAIRS, ids=[f"{e}-{c}" for e, c in PAIRS])
@@ -91,21 +104,25 @@ def test_invalid_measurement_holds_u_and_parameters(built, pair):
     sc, ctrl, res, compiled = built[pair]
     compiled.init()
     np.testing.assert_array_equal(compiled.z, ctrl.initial_state())  # init sets the scenario's z(0)
+    np.testing.assert_array_equal(compiled.m, [sc.u0, 0.0])  # at rest at u0, no direction yet
+    np.testing.assert_array_equal(compiled.m, ctrl.initial_memory(sc.u0))
     assert compiled.u_prev == sc.u0
     r = np.asarray(sc.reference.function(ctrl.n)(0.0)).ravel()
     rc, u1 = compiled.step(sc.x0, r)
     assert rc == 0
-    z1 = compiled.z
+    z1, m1 = compiled.z, compiled.m
     for x, rr in (([np.nan, 0.0], r), (sc.x0, np.r_[r[:-1], np.inf]), ([0.0, -np.inf], r)):
         rc, u = compiled.step(x, rr)
         assert rc == 2  # <NAME>_ERR_INPUT
         assert u == u1 and compiled.u_prev == u1
         np.testing.assert_array_equal(compiled.z, z1)
+        np.testing.assert_array_equal(compiled.m, m1)
     assert compiled.state.n_rejected == 3 and compiled.state.n_steps == 1
     rc, u2 = compiled.step(sc.x0, r)  # a valid sample after the invalid ones continues from the held state
-    zn, u_ref = ctrl.step_function(TS)(z1, sc.x0, r, u1)
+    zn, u_ref, mn = ctrl.step_function(TS)(z1, sc.x0, r, m1)
     assert rc == 0 and u2 == float(u_ref)
     np.testing.assert_array_equal(compiled.z, np.asarray(zn).ravel())
+    np.testing.assert_array_equal(compiled.m, np.asarray(mn).ravel())
 
 
 @pytest.mark.skipif("iafc" not in hysfuzz.examples.example1().controllers, reason="no IAFC")
@@ -117,11 +134,13 @@ def test_non_finite_result_is_rejected(built):
     z[ctrl.blocks["theta_f"]:] = 0.0
     compiled.z = z
     compiled.u_prev = 0.25
+    m = compiled.m
     r = np.asarray(sc.reference.function(2)(0.0)).ravel()
-    assert not np.isfinite(float(ctrl.step_function(TS)(z, sc.x0, r, 0.25)[1]))
+    assert not np.isfinite(float(ctrl.step_function(TS)(z, sc.x0, r, m)[1]))
     rc, u = compiled.step(sc.x0, r)
     assert rc == 3 and u == 0.25
     np.testing.assert_array_equal(compiled.z, z)
+    np.testing.assert_array_equal(compiled.m, m)
 
 
 def test_single_precision_build(built, compiler, tmp_path):
@@ -146,6 +165,10 @@ def test_generated_files_say_what_made_them(built):
     assert m["scenario"] == sc.name and m["controller"] == ctrl.name and m["sample_time"] == TS
     assert m["initial_state"] == ctrl.initial_state().tolist()
     assert m["sizes"]["step"]["sz_w"] == ctrl.step_function(TS).sz_w()
+    assert m["initial_memory"] == [sc.u0, 0.0] and m["direction_band"] == ctrl.direction_band
+    assert "direction" in m["sign_rule"] and "u_prev" not in m["sign_rule"]
+    h = (res.out_dir / f"{res.name}.h").read_text()
+    assert f"{res.name}_real m[2];" in h and "[v_ext, s_prev]" in h
     assert set(res.files) == {p.name for p in res.out_dir.iterdir()}
 
 
@@ -223,7 +246,17 @@ def test_cli_codegen_verify(compiler, tmp_path):
     data = json.loads(r.output)
     v = data["verify"]
     assert v["ok"] and v["max_abs"] <= 1e-12 and v["closed_loop_max_abs"] <= 1e-9 and v["closed_loop_T"] == 5.0
+    assert v["step_m_max_abs"] <= 1e-12 and v["closed_loop_status"] == "ok"
     assert (out / "Makefile").exists() and (out / "iafc.h").exists()
+
+
+def test_cli_codegen_verify_reports_a_diverging_closed_loop(compiler, tmp_path):
+    # the ABC on example 3 diverges at Ts = 1e-3 (the simulator's failure); verify compares up to it and says so
+    r = CliRunner().invoke(main, ["codegen", "example3", "--controller", "abc", "--out", str(tmp_path / "g"),
+                                  "--verify", "--points", "50"])
+    assert r.exit_code == 0, r.output
+    assert "closed loop: the sampled simulation failed at t = " in r.output and "diverged" in r.output
+    assert r.output.strip().splitlines()[-1].startswith("OK:")
 
 
 @pytest.mark.parametrize("args, message", [
