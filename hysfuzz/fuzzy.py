@@ -80,6 +80,17 @@ def gaussian(x: Any, centre: Any, width: Any = 1.0) -> Any:
     return np.exp(-(d**2) / (2 * w**2))
 
 
+def _clip_range(c: np.ndarray, width: float) -> tuple[float, float]:
+    """``(lo, hi)`` outside which the normalised memberships of centres ``c`` are one-hot in double precision."""
+    if c.size == 1:
+        return float(c[0]), float(c[0])  # a single membership normalises to 1 everywhere
+    big = np.finfo(float).max
+    with np.errstate(over="ignore"):
+        L = 800.0 * width**2 / float(np.min(np.diff(c)))
+        lo, hi = float(c[0] - L), float(c[-1] + L)
+    return (lo if np.isfinite(lo) else -big), (hi if np.isfinite(hi) else big)
+
+
 class FuzzyBasis:
     """Fuzzy basis functions xi(x) of a grid rule base, paper (17) (and eta(x) of (19)).
 
@@ -122,7 +133,11 @@ class FuzzyBasis:
     first centre of the input), which is exact in exact arithmetic, linear in ``x`` and keeps the
     centres apart in floating point even for ``|x| ~ 1e150`` (where ``(x - c_j)^2`` would round to
     the same number for every ``j``); the maximum is subtracted with ``numpy.max`` or CasADi's
-    ``mmax``. Non-finite inputs give NaN.
+    ``mmax``. Beyond ``hi_i = c_last + L_i`` (and below ``lo_i = c_1 - L_i``), with
+    ``L_i = 800 w_i^2 / (smallest gap between the centres of input i)``, every membership but the edge one
+    is below ``exp(-800)``, i.e. exactly 0 in double precision, so ``x_i`` is first clipped to
+    ``[lo_i, hi_i]``: the values are unchanged (bit for bit) and nothing overflows however large ``|x_i|``
+    is (``1e308``, ``inf``) or however narrow the widths. NaN inputs give NaN.
     """
 
     def __init__(
@@ -171,6 +186,7 @@ class FuzzyBasis:
         self._widths = w
         self._name = name
         self._shape = tuple(c.size for c in cs)
+        self._clip = tuple(_clip_range(c, float(wi)) for c, wi in zip(cs, w, strict=True))
 
     # ------------------------------------------------------------------ properties
     @property
@@ -215,6 +231,7 @@ class FuzzyBasis:
         c = self._centres[i]
         w2 = 2.0 * self._widths[i] ** 2
         c0 = c[0]
+        xi = np.clip(xi, *self._clip[i])  # exact: beyond the range the result is one-hot (class Notes)
         with np.errstate(over="ignore", invalid="ignore"):
             # a_j - a_0 in a linear form of x that keeps the centres apart for huge |x|
             d = (c[None, :] - c0) * (2.0 * xi[:, None] - c[None, :] - c0) / w2
@@ -289,8 +306,11 @@ class FuzzyBasis:
             c = ca.DM(self._centres[i].tolist())
             c0 = float(self._centres[i][0])
             w2 = 2.0 * float(self._widths[i]) ** 2
+            lo, hi = self._clip[i]
+            # exact clip (class Notes); if_else, not fmin/fmax, so that NaN stays NaN
+            xc = ca.if_else(x[i] < lo, lo, ca.if_else(x[i] > hi, hi, x[i]))
             # d_j = a_j - a_0 with a_j = -(x_i - c_j)^2 / (2 w^2), written linearly in x_i
-            d = (c - c0) * (2.0 * x[i] - c - c0) / w2
+            d = (c - c0) * (2.0 * xc - c - c0) / w2
             mu = ca.exp(d - ca.mmax(d))  # the shift cancels exactly in the ratio
             f = mu / ca.sum1(mu)
             out = f if out is None else ca.kron(out, f)
