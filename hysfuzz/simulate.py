@@ -301,7 +301,6 @@ def simulate(
     if abs(N * dt - T) > 1e-9 * T:
         raise ParameterError(f"T must be a whole number of dt steps (got T={T:g}, dt={dt:g})")
     state_bound = positive("state_bound", state_bound)
-    t_grid = dt * np.arange(N + 1)
     if mode == "continuous":
         tau = positive("tau", tau)
         sign_eps = nonnegative("sign_eps", sign_eps)
@@ -321,6 +320,7 @@ def simulate(
         settings = dict(dt=dt, substeps=substeps)
         runner = _Sampled(scenario, ctrl, settings)
     settings["T"] = T
+    t_grid = dt * np.arange(N + 1)  # after every check: nothing is allocated for a bad call
     t0 = time.perf_counter()
     X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0])
     X, failure = runner.run(X0, t_grid)
@@ -330,7 +330,9 @@ def simulate(
     bad = ~np.all(np.isfinite(X), axis=1) | (np.max(np.abs(X), axis=1) > state_bound)
     hint_blowup = "the closed loop diverged: check the gains, the initial state, or enable projection"
     mask_hint = ctrl.failure(res.diagnostics)
-    if failure is None and (np.any(bad) or (mask_hint is not None and np.any(mask_hint[0]))):
+    # (also when the runner failed: a controller failure or blow-up before it is the cause to report)
+    i_run = X.shape[0] if failure is None else failure[0]
+    if np.any(bad[:i_run]) or (mask_hint is not None and np.any(mask_hint[0][:i_run])):
         i_bad = int(np.argmax(bad)) if np.any(bad) else X.shape[0]
         i_ctrl = int(np.argmax(mask_hint[0])) if mask_hint is not None and np.any(mask_hint[0]) else X.shape[0]
         i = min(i_bad, i_ctrl)
@@ -448,7 +450,17 @@ class _Continuous(_Loop):
             m = min(self.m, N - k)
             try:
                 sol = self._integrator(m)(x0=Xk, p=t_grid[k])
-            except RuntimeError as exc:
+            except RuntimeError:
+                # keep what can be computed: redo the chunk one output step at a time up to the failure
+                good, exc = self._step_until_failure(Xk, t_grid, k, m)
+                if good:
+                    out[k + 1 : k + 1 + len(good)] = good
+                if exc is None:  # the restarted steps got through: carry on
+                    k += m
+                    Xk = out[k]
+                    continue
+                k += len(good)
+                m = 1
                 msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else repr(exc)
                 hint = (
                     "CVODES could not advance "
@@ -466,6 +478,19 @@ class _Continuous(_Loop):
             k += m
             Xk = Xs[-1]
         return out, None
+
+    def _step_until_failure(self, Xk: np.ndarray, t_grid: np.ndarray, k: int, m: int):
+        """Integrate output steps k+1..k+m one at a time; the finite states reached and the error (or None)."""
+        good: list[np.ndarray] = []
+        for j in range(m):
+            try:
+                Xk = np.asarray(self._integrator(1)(x0=Xk, p=t_grid[k + j])["xf"]).ravel()
+            except RuntimeError as exc:
+                return good, exc
+            if not np.all(np.isfinite(Xk)):
+                return good, RuntimeError("the state became non-finite")
+            good.append(Xk)
+        return good, None
 
 
 class _Sampled(_Loop):
@@ -515,6 +540,11 @@ class _Sampled(_Loop):
 def check_grid(name: str, t: Any) -> np.ndarray:
     """Validate an output grid: finite, starting at 0 or later, strictly increasing."""
     a = finite_vector(name, t)
-    if a.size < 2 or np.any(np.diff(a) <= 0):
-        raise ParameterError(f"{name} must be strictly increasing with at least two points")
+    if a.size < 2:
+        raise ParameterError(f"{name} must have at least two points (got {a.tolist()})")
+    if np.any(np.diff(a) <= 0):
+        i = int(np.argmax(np.diff(a) <= 0)) + 1
+        raise ParameterError(
+            f"{name} must be strictly increasing (got {name}[{i - 1}]={a[i - 1]:g}, {name}[{i}]={a[i]:g})"
+        )
     return a
