@@ -75,6 +75,15 @@ class Controller(ABC):
         """Named scalar signals worth recording (e.g. the estimates f-hat, g-hat). Default: none."""
         return {}
 
+    def project(self, z: SX) -> SX:
+        """Map a controller state after a sampled (explicit Euler) step back into its admissible set.
+
+        The continuous-time laws keep their parameters in a set through :meth:`rate` (e.g. Wang's projection);
+        one Euler step can still leave it by a whole step's change. :meth:`step_function` applies this map after
+        each step. Default: the identity.
+        """
+        return z
+
     def failure(self, diag: dict[str, np.ndarray]) -> tuple[np.ndarray, str] | None:
         """Given recorded diagnostics, a boolean mask of samples where the controller has failed and a hint.
 
@@ -159,7 +168,8 @@ class Controller(ABC):
         r"""The sampled controller: ``(z, x, r, u_prev) -> (z_next, u)`` for one sample period.
 
         The command is :meth:`command` with ``s = sgn(v - u_prev)``; the adaptation law is integrated over the
-        period by explicit Euler, :math:`z_{k+1} = z_k + T_s\,\dot z(x_k, z_k, r_k, s_k)`, the scheme of the
+        period by explicit Euler, :math:`z_{k+1} = \Pi(z_k + T_s\,\dot z(x_k, z_k, r_k, s_k))` with
+        :math:`\Pi` = :meth:`project` (the identity unless the controller bounds its state), the scheme of the
         simulator's ``sampled`` mode and of the generated C code.
 
         Parameters
@@ -171,7 +181,7 @@ class Controller(ABC):
         x, z, r, _ = self._symbols()
         u_prev = SX.sym("u_prev")
         u, s = self.command(x, z, r, u_prev)
-        z_next = z + Ts * self.rate(x, z, r, s)
+        z_next = self.project(z + Ts * self.rate(x, z, r, s))
         return ca.Function(
             f"{self.name}_step", [z, x, r, u_prev], [z_next, u], ["z", "x", "r", "u_prev"], ["z_next", "u"]
         )

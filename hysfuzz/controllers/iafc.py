@@ -41,7 +41,10 @@ class Projection:
     Element-wise rule: where :math:`\theta_{g,i} \le \epsilon` and the unprojected rate is negative, the
     rate is 0. Norm rule: where :math:`|\theta| \ge M` and the unprojected rate :math:`\rho` points outward
     (:math:`\theta^T\rho > 0`), its radial part is removed: :math:`\rho - \theta\,(\theta^T\rho)/|\theta|^2`.
-    In the sampled mode (explicit Euler) a step may overshoot a bound by at most one step's change.
+    In the sampled mode (explicit Euler) a step could overshoot a bound by a whole step's change, which is
+    unbounded when the rates are large; :meth:`IAFC.project` therefore maps each step's result back into the
+    set (theta_g,i raised to eps, a parameter vector outside its ball scaled back onto it), the discrete-time
+    form of the same projection.
     """
 
     eps: float = 0.05
@@ -297,6 +300,20 @@ class IAFC(Controller):
             if proj.M_f is not None:
                 rf = _norm_projection(q["theta_f"], rf, proj.M_f)
         return ca.vertcat(rf, rg)
+
+    def project(self, z: SX) -> SX:
+        """Discrete-time projection after a sampled step (see :class:`Projection`); the identity without it."""
+        proj = self.projection
+        if proj is None:
+            return z
+        th = self.split(z)
+        tf, tg = th["theta_f"], th["theta_g"]
+        if proj.M_f is not None:
+            tf = tf * ca.fmin(1, proj.M_f / ca.fmax(ca.norm_2(tf), 1e-300))
+        if proj.M_g is not None:
+            tg = tg * ca.fmin(1, proj.M_g / ca.fmax(ca.norm_2(tg), 1e-300))
+        tg = ca.fmax(tg, proj.eps)
+        return ca.vertcat(tf, tg)
 
     def diagnostics(self, x: SX, z: SX, r: SX, s: SX) -> dict[str, SX]:
         q = self._pieces(x, z, r)
