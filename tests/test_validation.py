@@ -1,0 +1,179 @@
+"""Bad input at every entry (#8): one typed exception whose message names the parameter, the value and the rule.
+
+Each case is built from example 1 (``hysfuzz.examples.example1``) with one thing broken; the expected message
+fragments are the parameter's name, the offending value and the rule it breaks.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from cli_helpers import assert_cli_error
+
+import hysfuzz as h
+from hysfuzz.errors import DesignError, HysfuzzError, OutputExistsError, ParameterError, SimulationError
+from hysfuzz.simulate import check_grid
+
+SC = h.examples.example1()
+CTRL = SC.controller("iafc")
+PLANT = SC.plant
+
+
+def _sim(**kw):
+    return lambda: h.simulate(SC, **kw)
+
+
+CASES = {
+    # hysteresis (2): c > B > 0, alpha != 0, finite
+    "c<B": (lambda: h.BacklashLike(1.0, 0.345, 0.3), ParameterError, ["c must exceed B", "c=0.3", "B=0.345"]),
+    "c=B": (lambda: h.BacklashLike(1.0, 0.345, 0.345), ParameterError, ["c must exceed B", "c=0.345"]),
+    "alpha=0": (lambda: h.BacklashLike(0.0, 0.345, 3.1635), ParameterError, ["alpha must be non-zero", "alpha=0"]),
+    "alpha=nan": (lambda: h.BacklashLike(np.nan, 0.345, 3.1635), ParameterError, ["alpha must be finite", "nan"]),
+    "B=inf": (lambda: h.BacklashLike(1.0, np.inf, 3.1635), ParameterError, ["B must be finite", "inf"]),
+    "B=0": (lambda: h.BacklashLike(1.0, 0.0, 3.1635), ParameterError, ["B must be positive", "B=0"]),
+    "c=str": (lambda: h.BacklashLike(1.0, 0.3, "x"), ParameterError, ["c must be a real number", "'x'"]),
+    # gains: k Hurwitz (15), gamma > 0, Q and P symmetric positive definite (28)
+    "k not Hurwitz": (lambda: CTRL.replace(k=[-1.0, 1.0]), DesignError, ["k = [-1, 1] is not Hurwitz", "s^2 - s + 1"]),
+    "k marginal": (lambda: CTRL.replace(k=[10.0, 0.0]), DesignError, ["k = [10, 0] is not Hurwitz", "[0]"]),
+    "k wrong order": (lambda: CTRL.replace(k=[6.0, 11.0, 6.0]), ParameterError, ["basis_f must have 3 inputs"]),
+    "gamma1=0": (lambda: CTRL.replace(gamma1=0.0), ParameterError, ["gamma1 must be positive", "gamma1=0"]),
+    "gamma2<0": (lambda: CTRL.replace(gamma2=-1.0), ParameterError, ["gamma2 must be positive", "gamma2=-1"]),
+    "gamma2=nan": (lambda: CTRL.replace(gamma2=np.nan), ParameterError, ["gamma2 must be finite", "nan"]),
+    "Q asymmetric": (
+        lambda: CTRL.replace(P=None, Q=[[50, 1], [0, 50]]),
+        DesignError, ["Q must be symmetric", "[0.0, 50.0]"],
+    ),
+    "Q indefinite": (
+        lambda: CTRL.replace(P=None, Q=[[1, 2], [2, 1]]),
+        DesignError, ["Q must be positive definite", "[-1, 3]"],
+    ),
+    "Q scalar<0": (lambda: CTRL.replace(P=None, Q=-5.0), DesignError, ["Q must be positive definite", "Q=-5"]),
+    "Q shape": (lambda: CTRL.replace(P=None, Q=np.eye(3)), DesignError, ["Q must have shape (2, 2)", "(3, 3)"]),
+    "P indefinite": (lambda: CTRL.replace(P=[[1, 2], [2, 1]]), DesignError, ["P must be positive definite", "[-1, 3]"]),
+    "Q and P": (lambda: CTRL.replace(Q=50.0), ParameterError, ["give Q or P, not both"]),
+    "projection eps": (lambda: h.Projection(eps=0.0), ParameterError, ["projection eps must be positive", "eps=0"]),
+    "projection M_g": (lambda: h.Projection(M_g=-1.0), ParameterError, ["projection M_g must be positive", "M_g=-1"]),
+    "sigma<0": (lambda: h.Modification(sigma=-1.0), ParameterError, ["sigma must be non-negative", "sigma=-1"]),
+    "dead_zone nan": (lambda: h.Modification(dead_zone=np.nan), ParameterError, ["dead_zone must be finite"]),
+    # fuzzy bases (17): non-empty, strictly increasing centres, widths > 0
+    "no inputs": (lambda: h.FuzzyBasis([]), ParameterError, ["centres must list the centres", "[]"]),
+    "empty centres": (lambda: h.FuzzyBasis([[0.0, 1.0], []]), ParameterError, ["centres[1] must be non-empty"]),
+    "decreasing": (lambda: h.FuzzyBasis([[0.0, 2.0, 1.0]]), ParameterError, ["strictly increasing", "[0.0, 2.0, 1.0]"]),
+    "repeated": (lambda: h.FuzzyBasis([[0.0, 1.0, 1.0]]), ParameterError, ["strictly increasing", "[0.0, 1.0, 1.0]"]),
+    "width=0": (
+        lambda: h.FuzzyBasis([[0.0, 1.0]], widths=0.0),
+        ParameterError, ["widths must be finite and > 0", "[0.0]"],
+    ),
+    "width<0": (lambda: h.FuzzyBasis([[0.0, 1.0]], widths=[-1.0]), ParameterError, ["widths", "[-1.0]"]),
+    "centre inf": (lambda: h.FuzzyBasis([[0.0, np.inf]]), ParameterError, ["centres[0] must be finite", "inf"]),
+    # shapes
+    "theta_f0 length": (
+        lambda: CTRL.replace(theta_f0=np.zeros(24)),
+        ParameterError, ["theta_f0 must have length 25", "24"],
+    ),
+    "theta_g0 length": (
+        lambda: CTRL.replace(theta_g0=np.ones(25)),
+        ParameterError, ["theta_g0 must have length 9", "25"],
+    ),
+    "theta_g0 nan": (lambda: CTRL.replace(theta_g0=np.full(9, np.nan)), ParameterError, ["theta_g0 must be finite"]),
+    "g-hat(0) <= 0": (lambda: CTRL.replace(theta_g0=np.zeros(9)), ParameterError, ["g-hat <= 0", "projection"]),
+    "x0 order (scenario)": (lambda: SC.replace(x0=[0.3]), ParameterError, ["x0 must have length 2", "length 1"]),
+    "x0 order (simulate)": (_sim(x0=[0.3, 0.0, 0.0]), ParameterError, ["x0 must have length 2", "length 3"]),
+    "x0 nan": (_sim(x0=[np.nan, 0.0]), ParameterError, ["x0 must be finite", "nan"]),
+    "z0 length": (_sim(z0=np.zeros(3)), ParameterError, ["z0 must have length 34", "length 3"]),
+    # times
+    "T=0": (_sim(T=0.0), ParameterError, ["T must be positive", "T=0"]),
+    "T<0 (scenario)": (lambda: SC.replace(T=-1.0), ParameterError, ["T must be positive", "T=-1"]),
+    "T=inf": (_sim(T=np.inf), ParameterError, ["T must be finite", "inf"]),
+    "dt=0": (_sim(dt=0.0), ParameterError, ["dt must be positive", "dt=0"]),
+    "Ts<0": (_sim(dt=-1e-3, mode="sampled"), ParameterError, ["dt must be positive", "dt=-0.001"]),
+    "Ts>T": (_sim(T=1.0, dt=2.0, mode="sampled"), ParameterError, ["dt must not exceed T", "dt=2", "T=1"]),
+    "T not k dt": (_sim(T=1.0, dt=0.3), ParameterError, ["whole number of dt steps", "dt=0.3"]),
+    "grid repeats": (
+        lambda: check_grid("t_eval", [0.0, 1.0, 1.0]),
+        ParameterError, ["t_eval must be strictly increasing", "t_eval[2]=1"],
+    ),
+    "grid decreases": (
+        lambda: check_grid("t_eval", [0.0, 2.0, 1.0]),
+        ParameterError, ["strictly increasing", "t_eval[2]=1"],
+    ),
+    "grid one point": (lambda: check_grid("t_eval", [0.0]), ParameterError, ["at least two points"]),
+    "mse window": (lambda: h.simulate(SC, T=0.01, mode="sampled").mse(after=5.0), ParameterError, ["no samples", "5"]),
+    # the other simulate options
+    "mode": (_sim(mode="euler"), ParameterError, ["mode must be one of", "'euler'"]),
+    "controller": (_sim(controller="nope"), ParameterError, ["controller must be one of", "'nope'"]),
+    "tau=0": (_sim(tau=0.0), ParameterError, ["tau must be positive", "tau=0"]),
+    "sign_eps<0": (_sim(sign_eps=-1.0), ParameterError, ["sign_eps must be non-negative", "sign_eps=-1"]),
+    "max_num_steps": (_sim(max_num_steps=0), ParameterError, ["max_num_steps must be a positive integer", "0"]),
+    "substeps": (_sim(mode="sampled", substeps=0), ParameterError, ["substeps must be a positive integer", "0"]),
+    "state_bound": (_sim(state_bound=-1.0), ParameterError, ["state_bound must be positive", "-1"]),
+    # references: an order-2 plant needs y_m, y_m', y_m''
+    "too few derivatives": (
+        lambda: SC.replace(reference=h.Reference(derivatives=[lambda t: ca.sin(t), lambda t: ca.cos(t)])),
+        ParameterError, ["gives 1 derivatives but 2 are needed"],
+    ),
+    "reference not scalar": (
+        lambda: h.Reference(lambda t: ca.vertcat(t, t)),
+        ParameterError, ["must be scalar", "(2, 1)"],
+    ),
+    "reference raises": (lambda: h.Reference(lambda t: t + "x"), ParameterError, ["must build a CasADi expression"]),
+    "reference both": (
+        lambda: h.Reference(lambda t: t, derivatives=[lambda t: t]),
+        ParameterError, ["exactly one of fn"],
+    ),
+    # plants and examples
+    "plant n=0": (
+        lambda: h.Plant(0, F=lambda x, t: 0, g=lambda x, t: 1, hysteresis=PLANT.hysteresis),
+        ParameterError, ["n must be a positive integer", "n=0"],
+    ),
+    "plant F vector": (
+        lambda: h.Plant(2, F=lambda x, t: x, g=lambda x, t: 1, hysteresis=PLANT.hysteresis),
+        ParameterError, ["F must be scalar", "(2, 1)"],
+    ),
+    "example name": (lambda: h.examples.get("example9"), ParameterError, ["example must be one of", "'example9'"]),
+    "seed": (lambda: h.examples.example1(seed=-1), ParameterError, ["seed must be a non-negative integer", "-1"]),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_bad_input_raises_one_typed_error(case):
+    fn, exc_type, fragments = CASES[case]
+    with pytest.raises(exc_type) as info:
+        fn()
+    assert isinstance(info.value, HysfuzzError)
+    msg = str(info.value)
+    for f in fragments:
+        assert f in msg, f"{f!r} not in {msg!r}"
+
+
+def test_hierarchy():
+    assert issubclass(ParameterError, HysfuzzError) and issubclass(ParameterError, ValueError)
+    assert issubclass(DesignError, ParameterError)
+    assert issubclass(SimulationError, HysfuzzError) and issubclass(SimulationError, RuntimeError)
+    assert issubclass(OutputExistsError, HysfuzzError) and issubclass(OutputExistsError, FileExistsError)
+
+
+def test_validation_happens_before_any_work():
+    # a bad argument late in the list is reported although the run would take long: nothing is integrated
+    with pytest.raises(ParameterError, match="substeps"):
+        h.simulate(SC, mode="sampled", T=1e6, substeps=-1)
+
+
+# -- CLI: one line on stderr, exit status 2 ------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "args, fragments",
+    [
+        (["design", "--k", "-1", "1"], ["k = [-1, 1] is not Hurwitz"]),
+        (["design", "--k", "10", "0"], ["k = [10, 0] is not Hurwitz"]),
+        (["design", "--k", "10", "1", "--q", "-5"], ["Q must be positive definite", "Q=-5"]),
+        (["design", "--k", "10", "1", "--q", "0"], ["Q must be positive definite", "Q=0"]),
+        (["design", "--k", "10", "1", "--q", "nan"], ["Q must be finite", "nan"]),
+        (["design", "--k", "10", "1", "--q", "inf"], ["Q must be finite", "inf"]),
+        (["design", "--k", "nan", "1"], ["k", "nan"]),
+        (["design", "--poles", "1", "-2"], ["not Hurwitz"]),
+        (["design", "--poles", "-1+2j", "-3"], ["complex-conjugate pairs"]),
+    ],
+)
+def test_cli_design_errors_are_one_line(args, fragments):
+    assert_cli_error(args, *fragments)
