@@ -1,7 +1,7 @@
 """Long runs (#8): parameter drift of the plain adaptive laws under a bounded disturbance, the robust
 modifications that stop it, and example 1 over 600 s in both modes.
 
-The 600-s runs take about 2.5 minutes together on one core, beyond the suite's budget: they are marked
+The 600-s runs take about 3 minutes together, beyond the suite's budget: they are marked
 ``slow`` and run only when asked for, ``HYSFUZZ_LONG=1 python -m pytest -m slow tests/test_long_run.py``
 (docs/failure-modes.md records their measured result). The drift test (about 10 s) runs by default.
 """
@@ -102,4 +102,7 @@ def test_example1_plain_continuous_fails_by_ghat_drift():
         h.simulate(SC, CTRL, mode="continuous", T=600.0, max_num_steps=20_000)
     err = info.value
     assert 200.0 < err.time < 300.0
-    assert abs(err.state["g_hat"]) < 0.05 < err.partial.diagnostics["g_hat"].min() * 10
+    assert abs(err.state["g_hat"]) < 0.05
+    g = err.partial.diagnostics["g_hat"]
+    assert g[err.partial.t <= 200.0].min() > 0.1  # a slow drift, not a start-up fault
+    assert err.partial.t[-1] > 241.0  # kept up to the stall, not lost with its 1-s chunk
