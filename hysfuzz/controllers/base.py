@@ -83,6 +83,15 @@ class Controller(ABC):
         """Named scalar signals worth recording (e.g. the estimates f-hat, g-hat). Default: none."""
         return {}
 
+    def project(self, z: SX) -> SX:
+        """Map a controller state after a sampled (explicit Euler) step back into its admissible set.
+
+        The continuous-time laws keep their parameters in a set through :meth:`rate` (e.g. Wang's projection);
+        one Euler step can still leave it by a whole step's change. :meth:`step_function` applies this map after
+        each step. Default: the identity.
+        """
+        return z
+
     def failure(self, diag: dict[str, np.ndarray]) -> tuple[np.ndarray, str] | None:
         """Given recorded diagnostics, a boolean mask of samples where the controller has failed and a hint.
 
@@ -183,10 +192,11 @@ class Controller(ABC):
     def step_function(self, sample_time: float) -> ca.Function:
         r"""The sampled controller: ``(z, x, r, m) -> (z_next, u, m_next)`` for one sample period.
 
-        ``m = [v_{k-1}, s_{k-1}]`` is the direction memory; the command is ``u_k = law(x_k, z_k, r_k, s_k)`` with
+        ``m = [v_ext, s_prev]`` is the direction memory; the command is ``u_k = law(x_k, z_k, r_k, s_k)`` with
         ``s_k`` from :meth:`direction`; the adaptation law is integrated over the period by explicit Euler,
-        :math:`z_{k+1} = z_k + T_s\,\dot z(x_k, z_k, r_k, s_k)`: the scheme of the simulator's ``sampled``
-        mode and of the generated C code.
+        :math:`z_{k+1} = \Pi(z_k + T_s\,\dot z(x_k, z_k, r_k, s_k))` with :math:`\Pi` = :meth:`project` (the
+        identity unless the controller bounds its state): the scheme of the simulator's ``sampled`` mode and of
+        the generated C code.
 
         Parameters
         ----------
@@ -199,7 +209,7 @@ class Controller(ABC):
         v = self.uncompensated(x, z, r)
         s, m_next = self.direction(v, m)
         u = self.law(x, z, r, s)
-        z_next = z + Ts * self.rate(x, z, r, s)
+        z_next = self.project(z + Ts * self.rate(x, z, r, s))
         return ca.Function(
             f"{self.name}_step", [z, x, r, m], [z_next, u, m_next],
             ["z", "x", "r", "m"], ["z_next", "u", "m_next"],
