@@ -88,4 +88,5 @@ nav:
   - Modelling choices: modelling-choices.md
   - Reproduction results: results.md
   - Code generation: codegen.md
+  - Failure modes: failure-modes.md
   - API reference: api.md

@@ -156,11 +156,11 @@ def test_iafc_law_finite_where_ghat_at_least_eps(x, r, tf, tg, s, eps):
     u = float(CTRL.law_function(x, z, r, s))
     zdot = np.asarray(CTRL.rate_function(x, z, r, s)).ravel()
     assert np.isfinite(u) and np.all(np.isfinite(zdot))
-    u_cmd, s_cmd = (float(v) for v in ca.Function("cmd", *_cmd_args())(x, z, r, 0.0))
-    assert np.isfinite(u_cmd) and s_cmd in (-1.0, 0.0, 1.0)
+    # the sampled step (direction detector included) from rest and from a moving state
+    for m in ([0.0, 0.0], [float(u) + 1.0, 1.0], [float(u) - 1.0, -1.0]):
+        z_next, u_cmd, m_next = STEP(z, x, r, m)
+        assert np.isfinite(float(u_cmd)) and np.all(np.isfinite(np.asarray(z_next)))
+        assert float(m_next[1]) in (-1.0, 0.0, 1.0)
 
 
-def _cmd_args():
-    x, z, r, u_prev = ca.SX.sym("x", 2), ca.SX.sym("z", 34), ca.SX.sym("r", 3), ca.SX.sym("u_prev")
-    u, s = CTRL.command(x, z, r, u_prev)
-    return [x, z, r, u_prev], [u, s]
+STEP = CTRL.step_function(1e-3)
