@@ -18,6 +18,7 @@ import json
 import os
 import tempfile
 import time
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from . import _compiled
 from ._validate import finite_vector, nonnegative, positive
 from .controllers.base import Controller, smooth_sign
 from .errors import OutputExistsError, ParameterError, SimulationError
@@ -314,18 +316,19 @@ def simulate(
             positive("max_step", max_step)
         settings = dict(dt=dt, tau=tau, sign_eps=sign_eps, rtol=rtol, atol=atol, max_num_steps=max_num_steps,
                         max_step=max_step, chunk=chunk)
-        runner = _Continuous(scenario, ctrl, settings)
+        runner = _runner(_Continuous, scenario, ctrl, settings)
     else:
         if not isinstance(substeps, int) or substeps < 1:
             raise ParameterError(f"substeps must be a positive integer (got {substeps!r})")
         settings = dict(dt=dt, substeps=substeps)
-        runner = _Sampled(scenario, ctrl, settings)
+        runner = _runner(_Sampled, scenario, ctrl, settings)
+    settings = dict(settings)
     settings["T"] = T
     t0 = time.perf_counter()
     X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0])
-    X, failure = runner.run(X0, t_grid)
+    X, failure, Y = runner.run(X0, t_grid)
     wall = time.perf_counter() - t0
-    res = runner.result(X, t_grid[: X.shape[0]], settings, wall)
+    res = runner.result(X, t_grid[: X.shape[0]], settings, wall, Y)
     # controller-specific failures (e.g. g-hat reaching zero) and blow-ups, located to the first bad sample
     bad = ~np.all(np.isfinite(X), axis=1) | (np.max(np.abs(X), axis=1) > state_bound)
     hint_blowup = "the closed loop diverged: check the gains, the initial state, or enable projection"
@@ -359,6 +362,41 @@ def simulate(
     return partial
 
 
+#: Compile the sampled loop to C (see :mod:`hysfuzz._compiled`): None = whenever a C compiler is found,
+#: False = always the CasADi virtual machine, True = compile (falls back to the VM if compilation fails).
+COMPILE: bool | None = None
+
+_RUNNER_CACHE: dict[tuple, tuple[tuple[weakref.ref, ...], _Loop]] = {}
+_RUNNER_CACHE_SIZE = 32
+
+
+def clear_cache() -> None:
+    """Forget the closed-loop Functions and integrators built by :func:`simulate` (compiled files stay on disk)."""
+    _RUNNER_CACHE.clear()
+
+
+def _runner(cls: type[_Loop], scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> _Loop:
+    """The runner of (scenario's plant and reference, controller, settings), built once and reused.
+
+    The key is the identity of the plant, reference and controller objects (weakly referenced, so a dead object
+    never matches a new one at the same address) and the settings that shape the Functions.
+    """
+    objs = (scenario.plant, scenario.reference, ctrl)
+    key = (cls.__name__, *map(id, objs), tuple(sorted((k, v) for k, v in settings.items())), COMPILE)
+    hit = _RUNNER_CACHE.get(key)
+    if hit is not None and all(r() is o for r, o in zip(hit[0], objs, strict=True)):
+        return hit[1]
+    runner = cls(scenario, ctrl, settings)
+    try:
+        refs = tuple(weakref.ref(o) for o in objs)
+    except TypeError:  # an object that cannot be weakly referenced: do not cache
+        return runner
+    if len(_RUNNER_CACHE) >= _RUNNER_CACHE_SIZE:
+        _RUNNER_CACHE.pop(next(iter(_RUNNER_CACHE)))
+    _RUNNER_CACHE[key] = (refs, runner)
+    return runner
+
+
 def _truncate(res: SimulationResult, i: int) -> SimulationResult:
     cut = {k: getattr(res, k)[:i] for k in ("t", "x", "u", "u_cmd", "s", "omega", "r", "z")}
     return SimulationResult(**cut, diagnostics={k: v[:i] for k, v in res.diagnostics.items()},
@@ -377,16 +415,27 @@ class _Loop:
         self.ref = scenario.reference.function(pl.n)
         self.X = SX.sym("X", self.nX)
         self.t = SX.sym("t")
+        self.diagnostic_names = ctrl.diagnostic_names
+        self._output_maps: dict[int, ca.Function] = {}
+
+    def _output_map_n(self, n: int) -> ca.Function:
+        if n not in self._output_maps:
+            self._output_maps[n] = self.output_map.map(n)
+        return self._output_maps[n]
 
     def split(self, X: SX) -> tuple[SX, SX, SX, SX]:
         n, nh = self.n, self.nh
         return X[:n], X[n : n + nh], X[n + nh], X[n + nh + 1 :]
 
-    def result(self, X: np.ndarray, t: np.ndarray, settings: dict[str, Any], wall: float) -> SimulationResult:
-        out = np.asarray(self.output_map.map(t.size)(X.T, t.reshape(1, -1)))
+    def result(self, X: np.ndarray, t: np.ndarray, settings: dict[str, Any], wall: float,
+               Y: np.ndarray | None = None) -> SimulationResult:
+        if Y is not None and Y.shape[0] == t.size:
+            out = Y.T
+        else:
+            out = np.asarray(self._output_map_n(t.size)(ca.DM(np.asfortranarray(X.T)), ca.DM(t.reshape(1, -1))))
         u_cmd, s, w = out[0], out[1], out[2]
         r = out[3 : 4 + self.n].T
-        diag = {nm: out[4 + self.n + j] for j, nm in enumerate(self.ctrl.diagnostic_names)}
+        diag = {nm: out[4 + self.n + j] for j, nm in enumerate(self.diagnostic_names)}
         n, nh = self.n, self.nh
         x, ua, z = X[:, :n], X[:, n + nh], X[:, n + nh + 1 :]
         return SimulationResult(
@@ -410,10 +459,10 @@ class _Continuous(_Loop):
         uadot = (u - ua) / settings["tau"]
         w = hy.output(ua, h)
         Xdot = ca.vertcat(pl.rhs(x, w, t), hy.state_rate(ua, uadot, h), uadot, ctrl.rate(x, z, r, s))
-        self.rhs = ca.Function("closed_loop_rhs", [self.X, t], [Xdot])
+        self.rhs = ca.Function("closed_loop_rhs", [self.X, t], [Xdot], {"cse": True})
         diag = ctrl.diagnostics(x, z, r, s)
         self.output_map = ca.Function(
-            "closed_loop_outputs", [self.X, t], [ca.vertcat(u, s, w, r, *diag.values())]
+            "closed_loop_outputs", [self.X, t], [ca.vertcat(u, s, w, r, *diag.values())], {"cse": True}
         )
         # the integrator takes the chunk's start time as a parameter p, so one integrator serves every chunk
         p = SX.sym("t_start")
@@ -456,22 +505,24 @@ class _Continuous(_Loop):
                     "(see the state), or stiff beyond the step limit: raise max_num_steps, loosen rtol/atol, "
                     "increase tau or sign_eps, or try mode='sampled'"
                 )
-                return out[: k + 1], (k + 1, "the integrator failed", hint)
+                return out[: k + 1], (k + 1, "the integrator failed", hint), None
             Xs = np.asarray(sol["xf"]).T
             out[k + 1 : k + m + 1] = Xs
             if not np.all(np.isfinite(Xs)):
                 bad = int(np.argmax(~np.all(np.isfinite(Xs), axis=1)))
                 return out[: k + bad + 1], (k + bad + 1, "a state became non-finite",
-                                            "the closed loop diverged: check the gains or enable projection")
+                                            "the closed loop diverged: check the gains or enable projection"), None
             k += m
             Xk = Xs[-1]
-        return out, None
+        return out, None, None
 
 
 class _Sampled(_Loop):
     mode = "sampled"
 
-    def __init__(self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> None:
+    def __init__(
+        self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any], params: SX | None = None
+    ) -> None:
         super().__init__(scenario, ctrl, settings)
         pl, hy = scenario.plant, scenario.plant.hysteresis
         Ts = settings["dt"]
@@ -479,8 +530,14 @@ class _Sampled(_Loop):
         x, h, u_prev, z = self.split(self.X)
         t = self.t
         r = self.ref(t)
-        step = ctrl.step_function(Ts)
-        z_next, u = step(z, x, r, u_prev)
+        if params is None:
+            step = ctrl.step_function(Ts)
+            z_next, u = step(z, x, r, u_prev)
+        else:
+            # a parametric loop (hysfuzz.sweep) has free symbols, which a Function cannot hold: the same
+            # scheme as Controller.step_function (command, then explicit Euler of the adaptive law), inlined
+            u, s_cmd = ctrl.command(x, z, r, u_prev)
+            z_next = z + Ts * ctrl.rate(x, z, r, s_cmd)
         s = ca.sign(u - u_prev)
         h_new = hy.exact_step(u_prev, u, h)
         w = hy.output(u, h_new)
@@ -497,19 +554,40 @@ class _Sampled(_Loop):
         X_next = ca.vertcat(xk, h_new, u, z_next)
         diag = ctrl.diagnostics(x, z, r, s)
         outs = ca.vertcat(u, s, w, r, *diag.values())
-        self.output_map = ca.Function("sampled_outputs", [self.X, t], [outs])
-        self.sample = ca.Function("closed_loop_sample", [self.X, t], [X_next], ["X", "t"], ["X_next"])
+        # params: free symbols of a parametric scenario (hysfuzz.sweep), an input of every Function below
+        self.params = SX(0, 1) if params is None else params
+        pin = [self.params] if params is not None else []
+        self.output_map = ca.Function("sampled_outputs", [self.X, t, *pin], [outs])
+        self.sample = ca.Function("closed_loop_sample", [self.X, t, *pin], [X_next], ["X", "t", *(["p"] * bool(pin))],
+                                  ["X_next"])
+        # one sample and its recorded signals, common subexpressions merged: what the compiled loop runs
+        self.io = ca.Function("hysfuzz_io", [self.X, t, self.params], [X_next, outs], ["X", "t", "p"], ["X_next", "y"],
+                              {"cse": True})
         self._cache: dict[int, ca.Function] = {}
+        self._loop: _compiled.CompiledLoop | None | bool = False  # False: not tried yet
 
     def recorded_u(self, ua: np.ndarray, u_cmd: np.ndarray) -> np.ndarray:
         return u_cmd  # the value held over [t_k, t_k + Ts)
 
-    def run(self, X0: np.ndarray, t_grid: np.ndarray):
+    def compiled(self) -> _compiled.CompiledLoop | None:
+        """The compiled loop (built or loaded on first use), or None for the virtual machine (see COMPILE)."""
+        if COMPILE is False:
+            return None
+        if self._loop is False:
+            self._loop = _compiled.compile_loop(self.io)
+        return self._loop
+
+    def run(self, X0: np.ndarray, t_grid: np.ndarray, p: Any = None):
+        loop = self.compiled()
+        if loop is not None:
+            X, Y, _ = loop.run(X0, t_grid, p)
+            return X, None, Y
         N = t_grid.size - 1
         if N not in self._cache:
             self._cache[N] = self.sample.mapaccum("closed_loop_run", N)
-        Xs = np.asarray(self._cache[N](X0, t_grid[:-1].reshape(1, -1))).T
-        return np.vstack([X0, Xs]), None
+        pin = [] if self.params.numel() == 0 else [np.zeros(0) if p is None else p]
+        Xs = np.asarray(self._cache[N](X0, t_grid[:-1].reshape(1, -1), *pin)).T
+        return np.vstack([X0, Xs]), None, None
 
 
 def check_grid(name: str, t: Any) -> np.ndarray:

@@ -1,0 +1,202 @@
+"""Compiled sampled-mode loops: CasADi C code generation of one sample, a C driver loop, gcc, ctypes.
+
+The sampled closed loop is one CasADi Function ``io(X_k, t_k, p) -> (X_{k+1}, y_k)`` (the state update and
+the recorded signals at t_k). This module generates its C code with :class:`casadi.CodeGenerator`, appends a
+small driver that loops it over the grid (writing straight into numpy arrays, no copies) and, optionally,
+accumulates run metrics without storing the trajectory, compiles the source with the system C compiler and
+loads it with :mod:`ctypes` (whose calls release the GIL, so threads run loops in parallel).
+
+Compiled libraries are cached on disk under ``$HYSFUZZ_CACHE_DIR`` (default ``~/.cache/hysfuzz``), named by a
+hash of the generated source and the compiler flags, and written atomically, so a second process (or a Dask
+worker on the same file system) loads the library instead of compiling it. The arithmetic is plain IEEE C
+(``-O3``, no ``-ffast-math``, no ``-march``): the results are those of the CasADi virtual machine to rounding.
+
+When no C compiler is found (or compilation fails) :func:`compile_loop` returns None and the caller falls back
+to the CasADi virtual machine.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["CompiledLoop", "compile_loop", "compiler", "cache_dir", "FLAGS", "N_ACC_FIXED"]
+
+FLAGS = ("-O3", "-fPIC", "-shared", "-fno-fast-math")
+#: the fixed accumulators before the per-output min/max: see ``_DRIVER``
+N_ACC_FIXED = 7
+_DRIVER_VERSION = "2"
+
+# The driver. io: (X[nX], t, p[np]) -> (X_next[nX], y[ny]); y[0] = u, y[3] = y_m (layout of simulate._Loop).
+# acc: [sum e^2, sum e^2 for t >= t_after, count t >= t_after, max|e|, max|u|, max_j |X_j|, first non-finite k
+#       (or -1)], then min(y_i), max(y_i) for each i.
+_DRIVER = r"""
+#include <stdlib.h>
+#include <math.h>
+#include <string.h>
+
+#define HF_NX %(nX)d
+#define HF_NY %(ny)d
+#define HF_NACC %(nacc)d
+
+static int hf_isfinite(double v) { return v == v && v - v == 0.0; }
+
+/* store != 0: X_out has (N+1) x nX, Y_out (N+1) x ny, row-major; store == 0: only acc and X_out's last row. */
+int hysfuzz_loop(const double* X0, const double* t, long N, const double* p, double* X_out, double* Y_out,
+                 double* acc, double t_after, int store) {
+  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+  %(fn)s_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  const casadi_real** arg = (const casadi_real**) malloc(sizeof(casadi_real*) * (sz_arg > 3 ? sz_arg : 3));
+  casadi_real** res = (casadi_real**) malloc(sizeof(casadi_real*) * (sz_res > 2 ? sz_res : 2));
+  casadi_int* iw = (casadi_int*) malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
+  casadi_real* w = (casadi_real*) malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
+  double bufA[HF_NX], bufB[HF_NX], ybuf[HF_NY], scratch[HF_NX];
+  double *cur, *nxt;
+  long k;
+  int i;
+  if (!arg || !res || !iw || !w) { free(arg); free(res); free(iw); free(w); return -1; }
+  acc[0] = 0; acc[1] = 0; acc[2] = 0; acc[3] = 0; acc[4] = 0; acc[5] = 0; acc[6] = -1;
+  for (i = 0; i < HF_NY; ++i) { acc[7 + 2 * i] = INFINITY; acc[8 + 2 * i] = -INFINITY; }
+  if (store) { memcpy(X_out, X0, sizeof(double) * HF_NX); cur = X_out; }
+  else { memcpy(bufA, X0, sizeof(double) * HF_NX); cur = bufA; }
+  for (k = 0; k <= N; ++k) {
+    double *y = store ? Y_out + k * HF_NY : ybuf;
+    if (k < N) nxt = store ? X_out + (k + 1) * HF_NX : (cur == bufA ? bufB : bufA);
+    else nxt = scratch;
+    arg[0] = cur; arg[1] = t + k; arg[2] = p;
+    res[0] = nxt; res[1] = y;
+    if (%(fn)s(arg, res, iw, w, 0)) { free(arg); free(res); free(iw); free(w); return 1; }
+    {
+      double e = y[3] - cur[0], e2 = e * e, ae = fabs(e), au = fabs(y[0]);
+      int finite = 1;
+      acc[0] += e2;
+      if (t[k] >= t_after - 1e-12) { acc[1] += e2; acc[2] += 1; }
+      if (ae > acc[3] || ae != ae) acc[3] = ae;
+      if (au > acc[4] || au != au) acc[4] = au;
+      for (i = 0; i < HF_NX; ++i) {
+        double a = fabs(cur[i]);
+        if (a > acc[5] || a != a) acc[5] = a;
+        if (!hf_isfinite(cur[i])) finite = 0;
+      }
+      for (i = 0; i < HF_NY; ++i) {
+        if (y[i] < acc[7 + 2 * i] || y[i] != y[i]) acc[7 + 2 * i] = y[i];
+        if (y[i] > acc[8 + 2 * i] || y[i] != y[i]) acc[8 + 2 * i] = y[i];
+      }
+      if (!finite && acc[6] < 0) acc[6] = (double) k;
+    }
+    if (k < N) cur = nxt;
+  }
+  if (!store) memcpy(X_out, cur, sizeof(double) * HF_NX);
+  free(arg); free(res); free(iw); free(w);
+  return 0;
+}
+"""
+
+_lock = threading.Lock()
+
+
+def compiler() -> str | None:
+    """The C compiler used: ``$CC`` if set, else ``cc``, ``gcc`` or ``clang`` on the PATH; None if none."""
+    cand = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
+    for c in cand:
+        path = shutil.which(c)
+        if path:
+            return path
+    return None
+
+
+def cache_dir() -> Path:
+    """Where compiled loops are kept: ``$HYSFUZZ_CACHE_DIR`` or ``~/.cache/hysfuzz``."""
+    return Path(os.environ.get("HYSFUZZ_CACHE_DIR") or Path.home() / ".cache" / "hysfuzz")
+
+
+class CompiledLoop:
+    """A loaded compiled loop of ``io`` (see the module docstring); thread-safe, GIL released while it runs."""
+
+    def __init__(self, path: Path, nX: int, ny: int, n_p: int) -> None:
+        self.path, self.nX, self.ny, self.n_p = path, nX, ny, n_p
+        self.n_acc = N_ACC_FIXED + 2 * ny
+        lib = ctypes.CDLL(str(path))
+        f = lib.hysfuzz_loop
+        dp = ctypes.POINTER(ctypes.c_double)
+        f.argtypes = [dp, dp, ctypes.c_long, dp, dp, dp, dp, ctypes.c_double, ctypes.c_int]
+        f.restype = ctypes.c_int
+        self._lib, self._f = lib, f
+
+    @staticmethod
+    def _ptr(a: np.ndarray):
+        return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+    def run(self, X0: np.ndarray, t: np.ndarray, p: np.ndarray | None = None, *, store: bool = True,
+            t_after: float = 0.0) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+        """Loop over the grid ``t`` (N + 1 points) from ``X0``.
+
+        Returns ``(X, Y, acc)``: with ``store`` X is (N + 1, nX) and Y (N + 1, ny); without, X is the final
+        state (nX,), Y None; ``acc`` the accumulators of the driver (module source).
+        """
+        X0 = np.ascontiguousarray(X0, dtype=float)
+        t = np.ascontiguousarray(t, dtype=float)
+        N = t.size - 1
+        pv = np.ascontiguousarray(np.zeros(1) if p is None or np.size(p) == 0 else p, dtype=float)
+        acc = np.empty(self.n_acc)
+        if store:
+            X = np.empty((N + 1, self.nX))
+            Y = np.empty((N + 1, self.ny))
+        else:
+            X = np.empty(self.nX)
+            Y = np.empty(1)
+        rc = self._f(self._ptr(X0), self._ptr(t), N, self._ptr(pv), self._ptr(X), self._ptr(Y), self._ptr(acc),
+                     float(t_after), int(store))
+        if rc != 0:
+            raise RuntimeError(f"compiled loop {self.path.name} returned {rc}")
+        return X, (Y if store else None), acc
+
+
+def source(io: ca.Function) -> str:
+    """The C source of the compiled loop of ``io`` (CasADi-generated code of ``io`` plus the driver)."""
+    nX, ny = io.size1_out(0), io.size1_out(1)
+    cg = ca.CodeGenerator(f"{io.name()}.c", {"with_header": False, "casadi_real": "double",
+                                            "casadi_int": "long long int"})
+    cg.add(io)
+    return cg.dump() + _DRIVER % {"nX": nX, "ny": ny, "nacc": N_ACC_FIXED + 2 * ny, "fn": io.name()}
+
+
+_LOADED: dict[str, CompiledLoop] = {}
+
+
+def compile_loop(io: ca.Function) -> CompiledLoop | None:
+    """Compile (or load from the disk cache) the loop of ``io``; None when no compiler is available or it fails."""
+    cc = compiler()
+    if cc is None:
+        return None
+    src = source(io)
+    key = hashlib.sha256("\0".join([_DRIVER_VERSION, " ".join(FLAGS), ca.__version__, src]).encode()).hexdigest()
+    with _lock:
+        if key in _LOADED:
+            return _LOADED[key]
+        d = cache_dir()
+        so = d / f"loop_{key[:24]}.so"
+        try:
+            if not so.exists():
+                d.mkdir(parents=True, exist_ok=True)
+                with tempfile.TemporaryDirectory(dir=d) as tmp:
+                    c_file = Path(tmp) / "loop.c"
+                    c_file.write_text(src)
+                    out = Path(tmp) / "loop.so"
+                    subprocess.run([cc, *FLAGS, str(c_file), "-o", str(out), "-lm"], check=True,
+                                   capture_output=True, timeout=300)
+                    os.replace(out, so)  # atomic: concurrent compilers of the same source are harmless
+            loop = CompiledLoop(so, io.size1_out(0), io.size1_out(1), io.size1_in(2))
+        except (OSError, subprocess.SubprocessError):
+            return None
+        _LOADED[key] = loop
+        return loop

@@ -1,0 +1,84 @@
+"""The compiled sampled loop and the runner cache against the CasADi virtual machine."""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+import pytest
+
+import hysfuzz as h
+from hysfuzz import _compiled
+
+S = importlib.import_module("hysfuzz.simulate")
+
+needs_cc = pytest.mark.skipif(_compiled.compiler() is None, reason="no C compiler")
+
+
+def _short(**kw):
+    return h.examples.example1(**kw).replace(T=2.0)
+
+
+@needs_cc
+def test_compiled_equals_vm(monkeypatch):
+    sc = _short()
+    monkeypatch.setattr(S, "COMPILE", None)
+    rc = h.simulate(sc, mode="sampled")
+    monkeypatch.setattr(S, "COMPILE", False)
+    rv = h.simulate(sc, mode="sampled")
+    for k in ("x", "z", "u", "u_cmd", "s", "omega", "r"):
+        np.testing.assert_allclose(getattr(rc, k), getattr(rv, k), rtol=0, atol=1e-12, err_msg=k)
+    for k in rv.diagnostics:
+        np.testing.assert_allclose(rc.diagnostics[k], rv.diagnostics[k], rtol=1e-12, atol=1e-12, err_msg=k)
+
+
+@needs_cc
+def test_compiled_loop_accumulators_match_the_trajectory():
+    sc = _short(seed=3)
+    ctrl = sc.controller("iafc")
+    runner = S._runner(S._Sampled, sc, ctrl, {"dt": 1e-3, "substeps": 4})
+    loop = runner.compiled()
+    X0 = np.concatenate([sc.x0, sc.initial_hysteresis_state(), [sc.u0], ctrl.initial_state()])
+    t = 1e-3 * np.arange(2001)
+    X, Y, _ = loop.run(X0, t)
+    Xf, none, acc = loop.run(X0, t, store=False, t_after=1.0)
+    assert none is None
+    np.testing.assert_array_equal(Xf, X[-1])
+    e = Y[:, 3] - X[:, 0]
+    np.testing.assert_allclose(acc[0], np.sum(e**2), rtol=1e-12)
+    np.testing.assert_allclose(acc[1], np.sum(e[t >= 1.0 - 1e-12] ** 2), rtol=1e-12)
+    assert acc[2] == np.count_nonzero(t >= 1.0 - 1e-12)
+    assert acc[3] == np.max(np.abs(e)) and acc[4] == np.max(np.abs(Y[:, 0]))
+    assert acc[5] == np.max(np.abs(X)) and acc[6] == -1
+    np.testing.assert_array_equal(acc[7::2], Y.min(axis=0))
+    np.testing.assert_array_equal(acc[8::2], Y.max(axis=0))
+
+
+def test_runner_cache_reuses_and_separates():
+    sc = _short()
+    ctrl = sc.controller("iafc")
+    st = {"dt": 1e-3, "substeps": 4}
+    r1 = S._runner(S._Sampled, sc, ctrl, st)
+    assert S._runner(S._Sampled, sc, ctrl, dict(st)) is r1
+    assert S._runner(S._Sampled, sc, ctrl, {"dt": 1e-3, "substeps": 2}) is not r1
+    c2 = ctrl.replace(gamma1=20.0)
+    assert S._runner(S._Sampled, sc, c2, st) is not r1
+    # a changed controller gives the result of a fresh build (no stale cache)
+    a = h.simulate(sc, c2, mode="sampled").mse()
+    S.clear_cache()
+    b = h.simulate(sc, c2, mode="sampled").mse()
+    assert a == b
+
+
+def test_vm_fallback_without_compiler(monkeypatch):
+    monkeypatch.setattr(_compiled, "compiler", lambda: None)
+    monkeypatch.setattr(_compiled, "_LOADED", {})
+    S.clear_cache()
+    sc = _short()
+    res = h.simulate(sc, mode="sampled")
+    runner = S._runner(S._Sampled, sc, sc.controller("iafc"), {"dt": 1e-3, "substeps": 4})
+    assert runner.compiled() is None
+    # example 1 over 2 s: the same numbers as the compiled path (or the VM, when it is the only one)
+    S.clear_cache()
+    monkeypatch.undo()
+    assert h.simulate(sc, mode="sampled").mse() == pytest.approx(res.mse(), rel=1e-12)
