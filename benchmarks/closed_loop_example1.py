@@ -1,0 +1,187 @@
+"""Benchmark: example 1 with the IAFC over 20 s, hysfuzz against python-control and scipy on the same loop.
+
+Run:  python benchmarks/closed_loop_example1.py [--repeats 10] [--baseline-repeats 1] [--budget 120]
+
+All solvers integrate the same continuous closed loop (tau = 1e-3, sign_eps = 1e-4, rtol = 1e-8, atol = 1e-10,
+output grid 1 ms): hysfuzz's CasADi model, and a numpy transcription of it (``_baseline.py``) for the others.
+A comparison counts only when both MSEs agree to 3 significant digits. The sampled mode (1 kHz, zero-order
+hold, RK4 plant) is a different discretisation: its MSE is compared between its compiled and VM paths, and
+its target is absolute (< 10 ms a run). python-control's default solver (RK45, explicit) cannot cross this
+stiff loop in reasonable time: it runs under a wall budget and its time is extrapolated from the simulated
+time it reached (a lower bound on the ratio; no MSE).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import _baseline as bl  # noqa: E402
+
+import hysfuzz as hf  # noqa: E402
+
+S = importlib.import_module("hysfuzz.simulate")
+RTOL, ATOL, TAU, EPS, T_END, DT = 1e-8, 1e-10, 1e-3, 1e-4, 20.0, 1e-3
+
+
+def machine() -> str:
+    model = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    return (f"{model}, nproc = {os.cpu_count()}, Python {platform.python_version()}, "
+            f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+
+
+def timed(fn, repeats: int):
+    ts, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts)), ts, out
+
+
+class _OverBudget(Exception):
+    pass
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=10, help="runs of each hysfuzz mode (median reported)")
+    ap.add_argument("--baseline-repeats", type=int, default=1, help="runs of each scipy/python-control solver")
+    ap.add_argument("--budget", type=float, default=120.0, help="wall budget (s) of python-control's RK45")
+    ap.add_argument("--skip-slow", action="store_true", help="hysfuzz only (no baselines)")
+    args = ap.parse_args(argv)
+
+    import control as ct
+    from scipy.integrate import solve_ivp
+
+    print(f"machine: {machine()}")
+    sc = hf.examples.example1()
+    te = DT * np.arange(int(round(T_END / DT)) + 1)
+    rhs = bl.make_rhs(tau=TAU, sign_eps=EPS)
+    X0 = bl.initial_state()
+    rows: list[tuple[str, float, float | None, str]] = []
+
+    # -- hysfuzz
+    t0 = time.perf_counter()
+    r = hf.simulate(sc, mode="continuous", tau=TAU, sign_eps=EPS, rtol=RTOL, atol=ATOL)
+    cold_c = time.perf_counter() - t0
+    med_c, _, r = timed(lambda: hf.simulate(sc, mode="continuous", tau=TAU, sign_eps=EPS, rtol=RTOL, atol=ATOL),
+                        args.repeats)
+    mse_c = r.mse()
+    rows.append(("hysfuzz continuous (CVODES)", med_c, mse_c, f"first call {cold_c:.3f} s (builds)"))
+
+    S.COMPILE = False
+    S.clear_cache()
+    med_vm, _, rv = timed(lambda: hf.simulate(sc, mode="sampled"), max(3, args.repeats // 3))
+    S.COMPILE = None
+    S.clear_cache()
+    t0 = time.perf_counter()
+    hf.simulate(sc, mode="sampled")
+    cold_s = time.perf_counter() - t0
+    med_s, _, rs = timed(lambda: hf.simulate(sc, mode="sampled"), max(args.repeats, 20))
+    loop_ts, cpu_ts = [], []
+    for _ in range(max(args.repeats, 20)):
+        c0 = time.thread_time()
+        loop_ts.append(hf.simulate(sc, mode="sampled").wall_s)
+        cpu_ts.append(time.thread_time() - c0)
+    med_loop = float(np.median(loop_ts))
+    med_cpu = float(np.median(cpu_ts))
+    rows.append(("hysfuzz sampled, compiled C (simulate() call)", med_s, rs.mse(),
+                 f"loop alone {med_loop * 1e3:.2f} ms; CPU time of the call {med_cpu * 1e3:.2f} ms; "
+                 f"first call {cold_s:.3f} s (build, load or compile)"))
+    rows.append(("hysfuzz sampled, CasADi VM (simulate() call)", med_vm, rv.mse(), "COMPILE = False"))
+
+    # -- baselines
+    if not args.skip_slow:
+        for method in ("BDF", "LSODA"):
+            med, _, sol = timed(lambda m=method: solve_ivp(rhs, (0, T_END), X0, method=m, t_eval=te, rtol=RTOL,
+                                                           atol=ATOL), args.baseline_repeats)
+            ok = sol.status == 0
+            rows.append((f"scipy solve_ivp {method}, numpy rhs", med, bl.mse(sol.t, sol.y[0]) if ok else None,
+                         f"nfev {sol.nfev}" + ("" if ok else f", failed: {sol.message}")))
+
+        def upd(t, x, u, params):
+            return rhs(t, x)
+
+        sys_ = ct.nlsys(upd, None, states=38, inputs=0, outputs=38, name="example1_iafc")
+        med, _, resp = timed(lambda: ct.input_output_response(
+            sys_, T=te, X0=X0, solve_ivp_method="BDF", solve_ivp_kwargs={"rtol": RTOL, "atol": ATOL}),
+            args.baseline_repeats)
+        rows.append(("python-control input_output_response, BDF", med, bl.mse(resp.time, resp.states[0]), ""))
+
+        reached = [0.0]
+        start = [0.0]
+
+        def upd_budget(t, x, u, params):
+            if time.perf_counter() - start[0] > args.budget:
+                raise _OverBudget
+            reached[0] = max(reached[0], t)
+            return rhs(t, x)
+
+        sys_b = ct.nlsys(upd_budget, None, states=38, inputs=0, outputs=38, name="example1_iafc_rk45")
+        start[0] = time.perf_counter()
+        try:
+            resp = ct.input_output_response(sys_b, T=te, X0=X0, solve_ivp_kwargs={"rtol": RTOL, "atol": ATOL})
+            wall = time.perf_counter() - start[0]
+            rows.append(("python-control input_output_response, default (RK45)", wall,
+                         bl.mse(resp.time, resp.states[0]), ""))
+        except _OverBudget:
+            est = args.budget * T_END / max(reached[0], 1e-12)
+            rows.append(("python-control input_output_response, default (RK45)", est, None,
+                         f"over the {args.budget:g} s budget at t = {reached[0]:.4g} s of 20 s; "
+                         f"time extrapolated (a lower bound), no MSE"))
+
+    # -- report
+    print(f"\nexample 1, IAFC, T = {T_END:g} s, rtol = {RTOL:g}, atol = {ATOL:g}, tau = {TAU:g}, "
+          f"sign_eps = {EPS:g}; medians of {args.repeats} (hysfuzz) / {args.baseline_repeats} (baselines) runs\n")
+    print(f"{'solver':52s} {'wall (s)':>10s} {'MSE':>12s} {'vs hysfuzz cont.':>17s}  notes")
+    for name, wall, mse, note in rows:
+        ratio = wall / med_c
+        ms = f"{mse:.6e}" if mse is not None else "-"
+        print(f"{name:52s} {wall:10.4g} {ms:>12s} {ratio:16.1f}x  {note}")
+
+    def agree(a, b):
+        return a is not None and b is not None and f"{a:.2e}" == f"{b:.2e}"
+
+    print("\nchecks:")
+    print(f"  compiled and VM sampled MSE agree to 3 digits: {agree(rs.mse(), rv.mse())} "
+          f"({rs.mse():.6e} vs {rv.mse():.6e})")
+    by = {name: (wall, mse) for name, wall, mse, _ in rows}
+    for name, target in (("scipy solve_ivp BDF, numpy rhs", 20.0),
+                         ("python-control input_output_response, default (RK45)", 100.0)):
+        if name in by:
+            wall, mse = by[name]
+            valid = agree(mse, mse_c) or mse is None
+            print(f"  {name}: {wall / med_c:.1f}x slower than hysfuzz continuous (target >= {target:g}x): "
+                  f"{'met' if wall / med_c >= target else 'NOT met'}"
+                  + ("" if mse is None else f"; MSEs agree: {agree(mse, mse_c)}")
+                  + ("" if valid else " (comparison void)"))
+    for name in ("scipy solve_ivp LSODA, numpy rhs", "python-control input_output_response, BDF"):
+        if name in by and by[name][1] is not None:
+            print(f"  {name}: MSEs agree with hysfuzz continuous: {agree(by[name][1], mse_c)}")
+    print(f"  sampled mode, 20 s at 1 kHz: loop {med_loop * 1e3:.2f} ms, simulate() {med_s * 1e3:.2f} ms "
+          f"CPU {med_cpu * 1e3:.2f} ms (target < 10 ms): "
+          f"{'met' if med_s < 0.010 else ('loop met' if med_loop < 0.010 else 'NOT met')}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

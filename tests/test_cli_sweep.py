@@ -1,0 +1,33 @@
+"""The `hysfuzz sweep` verb: table, summary, plot, and the no-overwrite rule."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+from click.testing import CliRunner
+
+import hysfuzz as h
+from hysfuzz.cli import main
+
+
+def test_sweep_verb_writes_table_and_plot(tmp_path):
+    out, png = tmp_path / "a.csv", tmp_path / "a.png"
+    args = ["sweep", "example1", "--param", "plant.a", "--range", "0.5", "1.5", "--runs", "3", "--T", "1",
+            "--out", str(out), "--plot", str(png), "--quiet"]
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 0, r.output
+    assert "3 runs (3 ok, 0 failed)" in r.output
+    rows = list(csv.DictReader(out.open()))
+    assert [float(x["plant.a"]) for x in rows] == [0.5, 1.0, 1.5]
+    direct = h.simulate(h.examples.example1(a=1.0), mode="sampled", T=1.0).mse()
+    assert np.isclose(float(rows[1]["mse"]), direct, rtol=1e-10)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    again = CliRunner().invoke(main, args)
+    assert again.exit_code == 2 and "exists" in again.output
+
+
+def test_sweep_verb_bad_parameter(tmp_path):
+    r = CliRunner().invoke(main, ["sweep", "example1", "--param", "seed", "--range", "-3", "-1", "--runs", "2",
+                                  "--out", str(tmp_path / "s.csv")])
+    assert r.exit_code == 2 and "seed" in r.output
