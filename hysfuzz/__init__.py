@@ -20,6 +20,7 @@ from .plant import Plant
 from .reference import Reference, sinusoid
 from .scenario import Scenario
 from .simulate import SimulationResult, simulate
+from .sweep import SweepResult, sweep
 
 try:
     __version__ = version("hysfuzz")
@@ -31,5 +32,5 @@ __all__ = [
     "HysfuzzError", "HysteresisModel", "IAFC", "Modification", "OutputExistsError", "ParameterError",
     "Plant", "Projection", "Reference", "Scenario", "SimulationError", "SimulationResult", "check_hurwitz",
     "companion", "design", "examples", "gains_from_poles", "gaussian", "lyapunov_P", "simulate", "sinusoid",
-    "__version__",
+    "sweep", "SweepResult", "__version__",
 ]

@@ -34,11 +34,11 @@ __all__ = ["CompiledLoop", "compile_loop", "compiler", "cache_dir", "FLAGS", "N_
 FLAGS = ("-O3", "-fPIC", "-shared", "-fno-fast-math")
 #: the fixed accumulators before the per-output min/max: see ``_DRIVER``
 N_ACC_FIXED = 7
-_DRIVER_VERSION = "2"
+_DRIVER_VERSION = "3"
 
 # The driver. io: (X[nX], t, p[np]) -> (X_next[nX], y[ny]); y[0] = u, y[3] = y_m (layout of simulate._Loop).
 # acc: [sum e^2, sum e^2 for t >= t_after, count t >= t_after, max|e|, max|u|, max_j |X_j|, first non-finite k
-#       (or -1)], then min(y_i), max(y_i) for each i.
+#       (or -1)], then min(y_i), max(y_i) for each i (only when the trajectory is not stored: else +-inf).
 _DRIVER = r"""
 #include <stdlib.h>
 #include <math.h>
@@ -87,9 +87,11 @@ int hysfuzz_loop(const double* X0, const double* t, long N, const double* p, dou
         if (a > acc[5] || a != a) acc[5] = a;
         if (!hf_isfinite(cur[i])) finite = 0;
       }
-      for (i = 0; i < HF_NY; ++i) {
-        if (y[i] < acc[7 + 2 * i] || y[i] != y[i]) acc[7 + 2 * i] = y[i];
-        if (y[i] > acc[8 + 2 * i] || y[i] != y[i]) acc[8 + 2 * i] = y[i];
+      if (!store) {  /* stored trajectories carry their own min / max */
+        for (i = 0; i < HF_NY; ++i) {
+          if (y[i] < acc[7 + 2 * i] || y[i] != y[i]) acc[7 + 2 * i] = y[i];
+          if (y[i] > acc[8 + 2 * i] || y[i] != y[i]) acc[8 + 2 * i] = y[i];
+        }
       }
       if (!finite && acc[6] < 0) acc[6] = (double) k;
     }

@@ -242,10 +242,12 @@ def sweep(example: str, param: str, range_: tuple[float, float], runs: int, rand
 
     Example: hysfuzz sweep example1 --param plant.a --range 0.5 1.5 --runs 21 --out a.csv --plot a.png
     """
+    import importlib
     from pathlib import Path
 
-    from . import sweep as _sw
     from .errors import OutputExistsError, ParameterError
+
+    _sw = importlib.import_module("hysfuzz.sweep")  # the module (hysfuzz.sweep is the function)
 
     lo, hi = range_
     if runs < 1:

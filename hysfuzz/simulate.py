@@ -10,6 +10,12 @@ Both modes are honest about du/dt, which (2), (20) and (27) need (``controllers.
   u_k - u_{k-1}; the hysteresis jumps by its exact update over that increment; the plant is integrated between
   samples by fixed-step RK4 with the hysteresis output held; the adaptive laws advance by explicit Euler. The
   whole run is one CasADi ``mapaccum`` of the step; this is exactly what the exported C code runs.
+
+Speed: the closed-loop Functions and integrators are built once per (plant, reference, controller, settings) and
+reused by later calls (:func:`clear_cache` forgets them). The sampled loop is compiled to C when a compiler is
+found (:mod:`hysfuzz._compiled`: CasADi code generation of one sample plus a driver loop, cached on disk by a hash
+of the source) and gives the VM's numbers to rounding; set ``COMPILE = False`` in this module for the CasADi
+virtual machine (``importlib.import_module("hysfuzz.simulate").COMPILE = False``).
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ from .controllers.base import Controller, smooth_sign
 from .errors import OutputExistsError, ParameterError, SimulationError
 from .scenario import Scenario
 
-__all__ = ["simulate", "SimulationResult", "MODES"]
+__all__ = ["simulate", "SimulationResult", "MODES", "clear_cache"]
 
 MODES = ("continuous", "sampled")
 SX = ca.SX
@@ -326,11 +332,14 @@ def simulate(
     settings["T"] = T
     t0 = time.perf_counter()
     X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0])
-    X, failure, Y = runner.run(X0, t_grid)
+    X, failure, Y, max_abs = runner.run(X0, t_grid)
     wall = time.perf_counter() - t0
     res = runner.result(X, t_grid[: X.shape[0]], settings, wall, Y)
     # controller-specific failures (e.g. g-hat reaching zero) and blow-ups, located to the first bad sample
-    bad = ~np.all(np.isfinite(X), axis=1) | (np.max(np.abs(X), axis=1) > state_bound)
+    if max_abs is not None and max_abs <= state_bound:  # the compiled loop saw every state finite and bounded
+        bad = np.zeros(X.shape[0], dtype=bool)
+    else:
+        bad = ~np.all(np.isfinite(X), axis=1) | (np.max(np.abs(X), axis=1) > state_bound)
     hint_blowup = "the closed loop diverged: check the gains, the initial state, or enable projection"
     mask_hint = ctrl.failure(res.diagnostics)
     if failure is None and (np.any(bad) or (mask_hint is not None and np.any(mask_hint[0]))):
@@ -505,16 +514,16 @@ class _Continuous(_Loop):
                     "(see the state), or stiff beyond the step limit: raise max_num_steps, loosen rtol/atol, "
                     "increase tau or sign_eps, or try mode='sampled'"
                 )
-                return out[: k + 1], (k + 1, "the integrator failed", hint), None
+                return out[: k + 1], (k + 1, "the integrator failed", hint), None, None
             Xs = np.asarray(sol["xf"]).T
             out[k + 1 : k + m + 1] = Xs
             if not np.all(np.isfinite(Xs)):
                 bad = int(np.argmax(~np.all(np.isfinite(Xs), axis=1)))
-                return out[: k + bad + 1], (k + bad + 1, "a state became non-finite",
-                                            "the closed loop diverged: check the gains or enable projection"), None
+                hint = "the closed loop diverged: check the gains or enable projection"
+                return out[: k + bad + 1], (k + bad + 1, "a state became non-finite", hint), None, None
             k += m
             Xk = Xs[-1]
-        return out, None, None
+        return out, None, None, None
 
 
 class _Sampled(_Loop):
@@ -580,14 +589,15 @@ class _Sampled(_Loop):
     def run(self, X0: np.ndarray, t_grid: np.ndarray, p: Any = None):
         loop = self.compiled()
         if loop is not None:
-            X, Y, _ = loop.run(X0, t_grid, p)
-            return X, None, Y
+            X, Y, acc = loop.run(X0, t_grid, p)
+            # acc[5] = max |X| (NaN-propagating), acc[6] = first non-finite sample or -1
+            return X, None, Y, (float(acc[5]) if acc[6] < 0 else None)
         N = t_grid.size - 1
         if N not in self._cache:
             self._cache[N] = self.sample.mapaccum("closed_loop_run", N)
         pin = [] if self.params.numel() == 0 else [np.zeros(0) if p is None else p]
         Xs = np.asarray(self._cache[N](X0, t_grid[:-1].reshape(1, -1), *pin)).T
-        return np.vstack([X0, Xs]), None, None
+        return np.vstack([X0, Xs]), None, None, None
 
 
 def check_grid(name: str, t: Any) -> np.ndarray:

@@ -38,10 +38,11 @@ import itertools
 import json
 import math
 import os
+import pickle
 import re
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import Executor, ThreadPoolExecutor, as_completed
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +63,9 @@ METRICS = ("mse", "mse_after", "max_abs_e", "max_abs_u")
 SYMBOLIC_CONTROLLER_ATTRS = ("gamma1", "gamma2", "c", "d", "beta")
 _RUNTIME = re.compile(r"^(x0|z0)(\[(\d+)\])?$|^(u0|omega0)$")
 _ROW_FIXED = ("run",)
+#: local sweeps of at least this many runs use one process per core (measured faster than threads, see
+#: docs/performance.md); smaller ones, unpicklable builders and ``workers=`` use threads in this process
+_PROCESS_MIN_RUNS = 200
 _ROW_TAIL = ("status", "error", *METRICS, "wall_s")
 
 
@@ -572,6 +576,7 @@ def sweep(
     workers: int | None = None,
     chunk_size: int | None = None,
     progress: bool = True,
+    processes: bool = True,
     **simulate_kwargs: Any,
 ) -> SweepResult:
     """Run many variants of a closed loop and tabulate their metrics.
@@ -612,6 +617,10 @@ def sweep(
         default: in this process, runs of a chunk on ``workers`` threads.
     workers : int, optional
         Threads for the local run (default ``os.cpu_count()``); with an executor, threads per task (default 1).
+    processes : bool
+        Without an executor, run sweeps of 200 runs or more on a ``ProcessPoolExecutor`` with one process per
+        core (measured faster than threads, docs/performance.md) when the scenario source pickles and
+        ``workers`` is not given; else threads in this process.
     chunk_size : int, optional
         Runs per task (default: about four chunks per worker, at most 100 runs, so that per-task overhead
         stays small and progress and the output file advance steadily).
@@ -715,6 +724,17 @@ def sweep(
                 trajs[row["run"]] = res
         bar.update(len(results))
 
+    own = None
+    if executor is None and processes and ncpu > 1 and len(todo) >= _PROCESS_MIN_RUNS and workers is None:
+        try:
+            pickle.dumps(spec)
+        except Exception:  # a lambda or local build function: stay with threads
+            pass
+        else:
+            own = executor = ProcessPoolExecutor(ncpu)
+            spec = dataclasses.replace(spec, threads=1)
+            cs = chunk_size or max(1, min(100, math.ceil(len(todo) / (4 * ncpu))))
+            chunks = [todo[i : i + cs] for i in range(0, len(todo), cs)]
     try:
         if executor is None:
             for ch in chunks:
@@ -730,6 +750,8 @@ def sweep(
                 raise
     finally:
         bar.close()
+        if own is not None:
+            own.shutdown(cancel_futures=True)
     return SweepResult(table=_table(rows, columns), trajectories=trajs, path=path,
                        wall_s=time.perf_counter() - t0, parameters=names)
 

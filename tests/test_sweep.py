@@ -12,7 +12,7 @@ import pytest
 import hysfuzz as h
 from hysfuzz.errors import OutputExistsError, ParameterError
 
-SW = importlib.import_module("hysfuzz.sweep")
+SW = importlib.import_module("hysfuzz.sweep")  # the module (hysfuzz.sweep is the function)
 T = 2.0  # short runs keep the file fast; the sweep is the same for 20 s
 
 
