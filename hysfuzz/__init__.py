@@ -28,6 +28,7 @@ from .plant import Plant
 from .reference import Reference, sinusoid
 from .scenario import Scenario
 from .simulate import SimulationResult, simulate
+from .sweep import SweepResult, sweep
 
 try:
     __version__ = version("hysfuzz")
@@ -40,5 +41,5 @@ __all__ = [
     "HysteresisModel", "IAFC", "Modification", "OutputExistsError", "ParameterError", "Plant", "PrandtlIshlinskii",
     "Projection", "Reference", "Scenario", "SimulationError", "SimulationResult", "check_hurwitz", "codegen",
     "companion", "design", "examples", "gains_from_poles", "gaussian", "lyapunov_P", "simulate", "sinusoid",
-    "__version__",
+    "sweep", "SweepResult", "__version__",
 ]

@@ -13,6 +13,12 @@ Both modes are honest about du/dt, which (2), (20) and (27) need (``controllers.
   its exact update over that increment; the plant is integrated between samples by fixed-step RK4 with the
   hysteresis output held; the adaptive laws advance by explicit Euler. The whole run is one CasADi
   ``mapaccum`` of the step; this is exactly what the exported C code runs.
+
+Speed: the closed-loop Functions and integrators are built once per (plant, reference, controller, settings) and
+reused by later calls (:func:`clear_cache` forgets them). The sampled loop is compiled to C when a compiler is
+found (:mod:`hysfuzz._compiled`: CasADi code generation of one sample plus a driver loop, cached on disk by a hash
+of the source) and gives the VM's numbers to rounding; set ``COMPILE = False`` in this module for the CasADi
+virtual machine (``importlib.import_module("hysfuzz.simulate").COMPILE = False``).
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ import json
 import os
 import tempfile
 import time
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,12 +35,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from . import _compiled
 from ._validate import finite_vector, nonnegative, positive
 from .controllers.base import Controller, smooth_sign
 from .errors import OutputExistsError, ParameterError, SimulationError
 from .scenario import Scenario
 
-__all__ = ["simulate", "sampled_plant_step", "SimulationResult", "MODES"]
+__all__ = ["simulate", "sampled_plant_step", "SimulationResult", "MODES", "clear_cache"]
 
 MODES = ("continuous", "sampled")
 SX = ca.SX
@@ -331,21 +339,25 @@ def simulate(
             positive("max_step", max_step)
         settings = dict(dt=dt, tau=tau, tau_s=tau_s, sign_eps=sign_eps, rtol=rtol, atol=atol,
                         max_num_steps=max_num_steps, max_step=max_step, chunk=chunk)
-        runner = _Continuous(scenario, ctrl, settings)
+        runner = _runner(_Continuous, scenario, ctrl, settings)
     else:
         if not isinstance(substeps, int) or substeps < 1:
             raise ParameterError(f"substeps must be a positive integer (got {substeps!r})")
         settings = dict(dt=dt, substeps=substeps)
-        runner = _Sampled(scenario, ctrl, settings)
+        runner = _runner(_Sampled, scenario, ctrl, settings)
+    settings = dict(settings)
     settings["T"] = T
     t_grid = dt * np.arange(N + 1)  # after every check: nothing is allocated for a bad call
     t0 = time.perf_counter()
     X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0, runner.initial_aux(scenario.u0)])
-    X, failure = runner.run(X0, t_grid)
+    X, failure, Y, max_abs = runner.run(X0, t_grid)
     wall = time.perf_counter() - t0
-    res = runner.result(X, t_grid[: X.shape[0]], settings, wall)
+    res = runner.result(X, t_grid[: X.shape[0]], settings, wall, Y)
     # controller-specific failures (e.g. g-hat reaching zero) and blow-ups, located to the first bad sample
-    bad = ~np.all(np.isfinite(X), axis=1) | (np.max(np.abs(X), axis=1) > state_bound)
+    if max_abs is not None and max_abs <= state_bound:  # the compiled loop saw every state finite and bounded
+        bad = np.zeros(X.shape[0], dtype=bool)
+    else:
+        bad = ~np.all(np.isfinite(X), axis=1) | (np.max(np.abs(X), axis=1) > state_bound)
     hint_blowup = "the closed loop diverged: check the gains, the initial state, or enable projection"
     mask_hint = ctrl.failure(res.diagnostics)
     i_bad = int(np.argmax(bad)) if np.any(bad) else X.shape[0]
@@ -381,6 +393,41 @@ def simulate(
     return partial
 
 
+#: Compile the sampled loop to C (see :mod:`hysfuzz._compiled`): None = whenever a C compiler is found,
+#: False = always the CasADi virtual machine, True = compile (falls back to the VM if compilation fails).
+COMPILE: bool | None = None
+
+_RUNNER_CACHE: dict[tuple, tuple[tuple[weakref.ref, ...], _Loop]] = {}
+_RUNNER_CACHE_SIZE = 32
+
+
+def clear_cache() -> None:
+    """Forget the closed-loop Functions and integrators built by :func:`simulate` (compiled files stay on disk)."""
+    _RUNNER_CACHE.clear()
+
+
+def _runner(cls: type[_Loop], scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> _Loop:
+    """The runner of (scenario's plant and reference, controller, settings), built once and reused.
+
+    The key is the identity of the plant, reference and controller objects (weakly referenced, so a dead object
+    never matches a new one at the same address) and the settings that shape the Functions.
+    """
+    objs = (scenario.plant, scenario.reference, ctrl)
+    key = (cls.__name__, *map(id, objs), tuple(sorted((k, v) for k, v in settings.items())), COMPILE)
+    hit = _RUNNER_CACHE.get(key)
+    if hit is not None and all(r() is o for r, o in zip(hit[0], objs, strict=True)):
+        return hit[1]
+    runner = cls(scenario, ctrl, settings)
+    try:
+        refs = tuple(weakref.ref(o) for o in objs)
+    except TypeError:  # an object that cannot be weakly referenced: do not cache
+        return runner
+    if len(_RUNNER_CACHE) >= _RUNNER_CACHE_SIZE:
+        _RUNNER_CACHE.pop(next(iter(_RUNNER_CACHE)))
+    _RUNNER_CACHE[key] = (refs, runner)
+    return runner
+
+
 def _truncate(res: SimulationResult, i: int) -> SimulationResult:
     cut = {k: getattr(res, k)[:i] for k in ("t", "x", "u", "u_cmd", "s", "omega", "r", "z")}
     return SimulationResult(**cut, diagnostics={k: v[:i] for k, v in res.diagnostics.items()},
@@ -399,6 +446,13 @@ class _Loop:
         self.ref = scenario.reference.function(pl.n)
         self.X = SX.sym("X", self.nX)
         self.t = SX.sym("t")
+        self.diagnostic_names = ctrl.diagnostic_names
+        self._output_maps: dict[int, ca.Function] = {}
+
+    def _output_map_n(self, n: int) -> ca.Function:
+        if n not in self._output_maps:
+            self._output_maps[n] = self.output_map.map(n)
+        return self._output_maps[n]
 
     def split(self, X: SX) -> tuple[SX, SX, SX, SX, SX]:
         """x, hysteresis state, hysteresis input, controller state, auxiliary (direction) states."""
@@ -406,11 +460,15 @@ class _Loop:
         i = n + nh + 1
         return X[:n], X[n : n + nh], X[n + nh], X[i : i + nz], X[i + nz :]
 
-    def result(self, X: np.ndarray, t: np.ndarray, settings: dict[str, Any], wall: float) -> SimulationResult:
-        out = np.asarray(self.output_map.map(t.size)(X.T, t.reshape(1, -1)))
+    def result(self, X: np.ndarray, t: np.ndarray, settings: dict[str, Any], wall: float,
+               Y: np.ndarray | None = None) -> SimulationResult:
+        if Y is not None and Y.shape[0] == t.size:
+            out = Y.T
+        else:
+            out = np.asarray(self._output_map_n(t.size)(ca.DM(np.asfortranarray(X.T)), ca.DM(t.reshape(1, -1))))
         u_cmd, s, w = out[0], out[1], out[2]
         r = out[3 : 4 + self.n].T
-        diag = {nm: out[4 + self.n + j] for j, nm in enumerate(self.ctrl.diagnostic_names)}
+        diag = {nm: out[4 + self.n + j] for j, nm in enumerate(self.diagnostic_names)}
         n, nh = self.n, self.nh
         x, ua, z = X[:, :n], X[:, n + nh], X[:, n + nh + 1 : n + nh + 1 + self.nz]
         return SimulationResult(
@@ -443,10 +501,10 @@ class _Continuous(_Loop):
         uadot = (u - ua) / settings["tau"]
         w = hy.output(ua, h)
         Xdot = ca.vertcat(pl.rhs(x, w, t), hy.state_rate(ua, uadot, h), uadot, ctrl.rate(x, z, r, s), pdot)
-        self.rhs = ca.Function("closed_loop_rhs", [self.X, t], [Xdot])
+        self.rhs = ca.Function("closed_loop_rhs", [self.X, t], [Xdot], {"cse": True})
         diag = ctrl.diagnostics(x, z, r, s)
         self.output_map = ca.Function(
-            "closed_loop_outputs", [self.X, t], [ca.vertcat(u, s, w, r, *diag.values())]
+            "closed_loop_outputs", [self.X, t], [ca.vertcat(u, s, w, r, *diag.values())], {"cse": True}
         )
         # the integrator takes the chunk's start time as a parameter p, so one integrator serves every chunk
         p = SX.sym("t_start")
@@ -499,16 +557,16 @@ class _Continuous(_Loop):
                     "(see the state), or stiff beyond the step limit: raise max_num_steps, loosen rtol/atol, "
                     "increase tau or sign_eps, or try mode='sampled'"
                 )
-                return out[: k + 1], (k + 1, "the integrator failed", hint)
+                return out[: k + 1], (k + 1, "the integrator failed", hint), None, None
             Xs = np.asarray(sol["xf"]).T
             out[k + 1 : k + m + 1] = Xs
             if not np.all(np.isfinite(Xs)):
                 bad = int(np.argmax(~np.all(np.isfinite(Xs), axis=1)))
-                return out[: k + bad + 1], (k + bad + 1, "a state became non-finite",
-                                            "the closed loop diverged: check the gains or enable projection")
+                hint = "the closed loop diverged: check the gains or enable projection"
+                return out[: k + bad + 1], (k + bad + 1, "a state became non-finite", hint), None, None
             k += m
             Xk = Xs[-1]
-        return out, None
+        return out, None, None, None
 
     def _step_until_failure(self, Xk: np.ndarray, t_grid: np.ndarray, k: int, m: int):
         """Integrate output steps k+1..k+m one at a time; the finite states reached and the error (or None)."""
@@ -547,19 +605,26 @@ def sampled_plant_step(scenario: Scenario, sample_time: float, substeps: int = 4
     pl, hy = scenario.plant, scenario.plant.hysteresis
     x, h = SX.sym("x", pl.n), SX.sym("h", hy.n_states)
     u_prev, u, t = SX.sym("u_prev"), SX.sym("u"), SX.sym("t")
+    xk, h_new, w = _plant_sample_expressions(scenario, Ts, int(substeps), x, h, u_prev, u, t)
+    return ca.Function("plant_sample", [x, h, u_prev, u, t], [xk, h_new, w],
+                       ["x", "h", "u_prev", "u", "t"], ["x_next", "h_new", "w"])
+
+
+def _plant_sample_expressions(scenario: Scenario, Ts: float, M: int, x: SX, h: SX, u_prev: SX, u: SX, t: SX):
+    """The expressions of :func:`sampled_plant_step` (also for plants with free symbols, as in sweeps)."""
+    pl, hy = scenario.plant, scenario.plant.hysteresis
     h_new = hy.exact_step(u_prev, u, h)
     w = hy.output(u, h_new)
-    hstep = Ts / int(substeps)
+    hstep = Ts / M
     xk = x
-    for j in range(int(substeps)):
+    for j in range(M):
         tj = t + j * hstep
         k1 = pl.rhs(xk, w, tj)
         k2 = pl.rhs(xk + hstep / 2 * k1, w, tj + hstep / 2)
         k3 = pl.rhs(xk + hstep / 2 * k2, w, tj + hstep / 2)
         k4 = pl.rhs(xk + hstep * k3, w, tj + hstep)
         xk = xk + hstep / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("plant_sample", [x, h, u_prev, u, t], [xk, h_new, w],
-                       ["x", "h", "u_prev", "u", "t"], ["x_next", "h_new", "w"])
+    return xk, h_new, w
 
 
 class _Sampled(_Loop):
@@ -570,33 +635,61 @@ class _Sampled(_Loop):
     def initial_aux(u0: float) -> np.ndarray:
         return Controller.initial_memory(u0)
 
-    def __init__(self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> None:
+    def __init__(
+        self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any], params: SX | None = None
+    ) -> None:
         super().__init__(scenario, ctrl, settings)
         Ts = settings["dt"]
         M = settings["substeps"]
         x, h, u_prev, z, mem = self.split(self.X)
         t = self.t
         r = self.ref(t)
-        step = ctrl.step_function(Ts)
-        z_next, u, mem_next = step(z, x, r, mem)
+        if params is None:
+            z_next, u, mem_next = ctrl.step_function(Ts)(z, x, r, mem)
+        else:
+            # a parametric loop (hysfuzz.sweep) has free symbols, which a Function cannot hold: the same
+            # expressions as Controller.step_function, inlined
+            z_next, u, mem_next = ctrl.step_expressions(z, x, r, mem, Ts)
         s = mem_next[1]
-        xk, h_new, w = sampled_plant_step(scenario, Ts, M)(x, h, u_prev, u, t)
+        xk, h_new, w = _plant_sample_expressions(scenario, Ts, M, x, h, u_prev, u, t)
         X_next = ca.vertcat(xk, h_new, u, z_next, mem_next)
         diag = ctrl.diagnostics(x, z, r, s)
         outs = ca.vertcat(u, s, w, r, *diag.values())
-        self.output_map = ca.Function("sampled_outputs", [self.X, t], [outs])
-        self.sample = ca.Function("closed_loop_sample", [self.X, t], [X_next], ["X", "t"], ["X_next"])
+        # params: free symbols of a parametric scenario (hysfuzz.sweep), an input of every Function below
+        self.params = SX(0, 1) if params is None else params
+        pin = [self.params] if params is not None else []
+        self.output_map = ca.Function("sampled_outputs", [self.X, t, *pin], [outs])
+        self.sample = ca.Function("closed_loop_sample", [self.X, t, *pin], [X_next], ["X", "t", *(["p"] * bool(pin))],
+                                  ["X_next"])
+        # one sample and its recorded signals, common subexpressions merged: what the compiled loop runs
+        self.io = ca.Function("hysfuzz_io", [self.X, t, self.params], [X_next, outs], ["X", "t", "p"], ["X_next", "y"],
+                              {"cse": True})
         self._cache: dict[int, ca.Function] = {}
+        self._loop: _compiled.CompiledLoop | None | bool = False  # False: not tried yet
 
     def recorded_u(self, ua: np.ndarray, u_cmd: np.ndarray) -> np.ndarray:
         return u_cmd  # the value held over [t_k, t_k + Ts)
 
-    def run(self, X0: np.ndarray, t_grid: np.ndarray):
+    def compiled(self) -> _compiled.CompiledLoop | None:
+        """The compiled loop (built or loaded on first use), or None for the virtual machine (see COMPILE)."""
+        if COMPILE is False:
+            return None
+        if self._loop is False:
+            self._loop = _compiled.compile_loop(self.io)
+        return self._loop
+
+    def run(self, X0: np.ndarray, t_grid: np.ndarray, p: Any = None):
+        loop = self.compiled()
+        if loop is not None:
+            X, Y, acc = loop.run(X0, t_grid, p)
+            # acc[5] = max |X| (NaN-propagating), acc[6] = first non-finite sample or -1
+            return X, None, Y, (float(acc[5]) if acc[6] < 0 else None)
         N = t_grid.size - 1
         if N not in self._cache:
             self._cache[N] = self.sample.mapaccum("closed_loop_run", N)
-        Xs = np.asarray(self._cache[N](X0, t_grid[:-1].reshape(1, -1))).T
-        return np.vstack([X0, Xs]), None
+        pin = [] if self.params.numel() == 0 else [np.zeros(0) if p is None else p]
+        Xs = np.asarray(self._cache[N](X0, t_grid[:-1].reshape(1, -1), *pin)).T
+        return np.vstack([X0, Xs]), None, None, None
 
 
 def check_grid(name: str, t: Any) -> np.ndarray:

@@ -206,14 +206,19 @@ class Controller(ABC):
         Ts = positive("sample_time", sample_time)
         x, z, r, _ = self._symbols()
         m = SX.sym("m", 2)
-        v = self.uncompensated(x, z, r)
-        s, m_next = self.direction(v, m)
-        u = self.law(x, z, r, s)
-        z_next = self.project(z + Ts * self.rate(x, z, r, s))
+        z_next, u, m_next = self.step_expressions(z, x, r, m, Ts)
         return ca.Function(
             f"{self.name}_step", [z, x, r, m], [z_next, u, m_next],
             ["z", "x", "r", "m"], ["z_next", "u", "m_next"],
         )
+
+    def step_expressions(self, z: SX, x: SX, r: SX, m: SX, Ts: float) -> tuple[SX, SX, SX]:
+        """The expressions of :meth:`step_function` for given symbols: ``(z_next, u, m_next)``."""
+        v = self.uncompensated(x, z, r)
+        s, m_next = self.direction(v, m)
+        u = self.law(x, z, r, s)
+        z_next = self.project(z + Ts * self.rate(x, z, r, s))
+        return z_next, u, m_next
 
     # -- conveniences -----------------------------------------------------------------------------------------
     def check_state(self, z: Any, name: str = "z0") -> np.ndarray:

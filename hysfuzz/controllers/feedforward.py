@@ -121,21 +121,16 @@ class FeedForwardCompensated(Controller):
     def failure(self, diag: dict[str, np.ndarray]) -> tuple[np.ndarray, str] | None:
         return self.inner.failure(diag)
 
-    def step_function(self, sample_time: float) -> ca.Function:
-        """The sampled controller ``(z, x, r, m) -> (z_next, u, m_next)`` with the compensator inside (Notes)."""
-        Ts = positive("sample_time", sample_time)
-        x, z, r, _ = self._symbols()
-        m = SX.sym("m", 2)
+    def step_expressions(self, z: SX, x: SX, r: SX, m: SX, Ts: float) -> tuple[SX, SX, SX]:
+        """One sample ``(z_next, u, m_next)`` with the compensator inside (Notes); see
+        :meth:`Controller.step_function`."""
         zi, h, v_prev = self._parts(z)
         s, m_next = self.inner.direction(self.inner.uncompensated(x, zi, r), m)
         v = self.inner.law(x, zi, r, s)
-        zi_next = zi + Ts * self.inner.rate(x, zi, r, s)
+        zi_next = self.inner.project(zi + Ts * self.inner.rate(x, zi, r, s))
         h_next = self.compensator.exact_step(v_prev, v, h) if self.compensator.n_states else SX(0, 1)
         u = self.compensator.output(v, h_next)
-        z_next = ca.vertcat(zi_next, h_next, v)
-        return ca.Function(
-            f"{self.name}_step", [z, x, r, m], [z_next, u, m_next], ["z", "x", "r", "m"], ["z_next", "u", "m_next"]
-        )
+        return ca.vertcat(zi_next, h_next, v), u, m_next
 
     def __repr__(self) -> str:
         return f"FeedForwardCompensated({self.inner!r}, {self.compensator!r})"
