@@ -89,4 +89,6 @@ nav:
   - Reproduction results: results.md
   - Code generation: codegen.md
   - Failure modes: failure-modes.md
+  - Sweeps: sweep.md
+  - Performance: performance.md
   - API reference: api.md

@@ -45,6 +45,7 @@ def test_docs_build_strict(tmp_path):
 # ------------------------------------------------------------------------------------------------------------
 # The Python examples of the README and of the pages run as printed (each file's blocks in order, in one
 # fresh interpreter, in a temporary directory), so the documentation cannot drift from the code.
+# blocks fenced ```python are executed; ```py marks an illustration too large to run here (a cluster sweep)
 FENCE = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 PAGES_WITH_CODE = [p for p in PAGES if FENCE.search(p.read_text(encoding="utf-8"))]
