@@ -350,7 +350,12 @@ def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | Non
         return
     click.echo(report.markdown(), nl=False)
     for ex, w in report.winners().items():
-        click.echo(f"{ex}: lower MSE ours: {w['ours'] or '- (one controller)'}; paper: {w['paper'] or 'not given'}")
+        failed = [r.controller for r in report.records if r.example == ex and r.status != "ok"]
+        ours = w["ours"] or ("- (" + ", ".join(failed) + " failed)" if failed else "- (one controller)")
+        click.echo(f"{ex}: lower MSE ours: {ours}; paper: {w['paper'] or 'not given'}")
+    for r in report.records:
+        if r.status != "ok":
+            click.echo(f"{r.example} {r.controller} failed: {r.message}", err=True)
     click.echo(f"wrote {len(report.files)} files into {out} in {report.wall_s:.1f} s")
     if page is not None:
         click.echo(f"wrote {page}")

@@ -197,7 +197,7 @@ class ReproductionReport:
             rows.append({
                 "example": r.example,
                 "controller": r.controller,
-                f"MSE 0-{self.T:g} s": _fmt(r.mse) if r.status == "ok" else f"failed ({r.status})",
+                f"MSE 0-{self.T:g} s": _fmt(r.mse) if r.status == "ok" else f"failed{_failed_at(r.message)}",
                 f"MSE 1-{self.T:g} s": _fmt(r.mse_after_1s) if r.mse_after_1s is not None else "-",
                 "paper MSE": _fmt(r.paper_mse),
                 "paper table": table.split(" (")[0],
@@ -319,6 +319,16 @@ def _check_grid(T: float, dt: float) -> tuple[float, float]:
     if dt > T:
         raise ParameterError(f"dt must not exceed T (got dt={dt:g}, T={T:g})")
     return T, dt
+
+
+def _failed_at(message: str) -> str:
+    """' at t = 0.005 s (diverged)' from a SimulationError message, for the table."""
+    import re
+
+    m = re.search(r"at t = ([0-9.eE+-]+) s", message or "")
+    why = "diverged" if "non-finite or exceeded" in (message or "") else (
+        "g-hat reached 0" if "g-hat" in (message or "") else "integrator" if "integrator" in (message or "") else "")
+    return (f" at t = {m.group(1)} s" if m else "") + (f" ({why})" if why else "")
 
 
 def _record(sc: Scenario, ctrl: str, res: SimulationResult, T: float, dt: float) -> RunRecord:
