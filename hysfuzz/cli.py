@@ -31,6 +31,7 @@ from typing import Any
 import click
 import numpy as np
 
+from ._io import atomic_write
 from .errors import HysfuzzError
 
 __all__ = ["main", "HysfuzzGroup", "HysfuzzCommand", "NumberListOption"]
@@ -413,27 +414,7 @@ def study_hysteresis(out: str, mode: str, T: float | None, no_compensation: bool
 
 
 def _write_json(path: Any, obj: Any, force: bool) -> None:
-    import os
-    import tempfile
-    from pathlib import Path
-
-    from .errors import OutputExistsError
-
-    path = Path(path)
-    if path.exists() and not force:
-        raise OutputExistsError(f"{path} exists; pass --force to overwrite it")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(obj, fh, indent=1, default=float)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda fh: json.dump(obj, fh, indent=1, default=float), binary=False, force=force)
 
 
 # ---------------------------------------------------------------------------------- sweep
@@ -494,24 +475,11 @@ def sweep(example: str, param: str, range_: tuple[float, float], runs: int, rand
     for _, row in tab[tab["status"] != "ok"].head(5).iterrows():
         click.echo(f"run {row['run']} ({param} = {row[param]}) failed: {row['error']}")
     if plot is not None:
-        import os
-        import tempfile
-
         import matplotlib
 
         matplotlib.use("Agg")
         from .sweep_plots import plot_sweep
 
         fig = plot_sweep(res, param, metric)
-        p = Path(plot)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=p.suffix)
-        os.close(fd)
-        try:
-            fig.savefig(tmp)
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, p)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        atomic_write(plot, lambda fh: fig.savefig(fh, format=Path(plot).suffix.lstrip(".") or "png"))
         click.echo(f"plot -> {plot}")

@@ -20,7 +20,6 @@ import json
 import math
 import os
 import platform
-import tempfile
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -30,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from . import examples as _examples
+from ._io import atomic_write
 from ._validate import positive
 from .errors import OutputExistsError, ParameterError
 from .scenario import Scenario
@@ -49,8 +49,6 @@ UNITS: dict[str, tuple[str, str]] = {
     "example2": ("rad", "N"),
     "example3": ("rad", "N m"),
 }
-_UMASK = os.umask(0)
-os.umask(_UMASK)
 #: dots per inch of the PNG figures (small files for the docs)
 DPI = 90
 
@@ -258,17 +256,7 @@ def _csv_num(v: float | None, missing: str = "") -> str:
 
 # ------------------------------------------------------------------------------------------------ files
 def _atomic_write(path: Path, data: bytes) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write(path, lambda fh: fh.write(data))
 
 
 def _save_figure(fig: Any, path: Path) -> Path:

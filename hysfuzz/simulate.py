@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import time
 import weakref
 from dataclasses import dataclass, field
@@ -36,9 +35,10 @@ import casadi as ca
 import numpy as np
 
 from . import _compiled
+from ._io import atomic_write, refuse_existing
 from ._validate import finite_vector, nonnegative, positive
 from .controllers.base import Controller, smooth_sign
-from .errors import OutputExistsError, ParameterError, SimulationError
+from .errors import ParameterError, SimulationError
 from .scenario import Scenario
 
 __all__ = ["simulate", "sampled_plant_step", "SimulationResult", "MODES", "clear_cache"]
@@ -156,8 +156,7 @@ class SimulationResult:
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
-        if path.exists() and not force:
-            raise OutputExistsError(f"{path} exists; pass force=True (CLI: --force) to overwrite it")
+        refuse_existing(path, force)
         arrays = {k: getattr(self, k) for k in ("t", "x", "u", "u_cmd", "s", "omega", "r", "z")}
         arrays.update({f"diag_{k}": v for k, v in self.diagnostics.items()})
         meta = {
@@ -166,17 +165,7 @@ class SimulationResult:
             "message": self.message, "diagnostics": list(self.diagnostics),
         }
         arrays["meta"] = np.array(json.dumps(meta, default=str))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)
-            _usual_permissions(tmp)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return atomic_write(path, lambda fh: np.savez(fh, **arrays), force=force)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> SimulationResult:
@@ -193,9 +182,7 @@ class SimulationResult:
 
     def to_csv(self, path: str | os.PathLike, *, force: bool = False) -> Path:
         """Write t, y, y_ref, e, u, u_cmd, omega, the states, diagnostics and parameters as CSV (atomically)."""
-        path = Path(path)
-        if path.exists() and not force:
-            raise OutputExistsError(f"{path} exists; pass force=True (CLI: --force) to overwrite it")
+        path = refuse_existing(path, force)
         cols = {"t": self.t, "y": self.y, "y_ref": self.y_ref, "e": self.e, "u": self.u, "u_cmd": self.u_cmd,
                 "s": self.s, "omega": self.omega}
         for i in range(self.x.shape[1]):
@@ -205,24 +192,10 @@ class SimulationResult:
             for j in range(arr.shape[1]):
                 cols[f"{nm}_{j}"] = arr[:, j]
         data = np.column_stack(list(cols.values()))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as fh:
-                np.savetxt(fh, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
-            _usual_permissions(tmp)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
-
-
-def _usual_permissions(path: str) -> None:
-    # mkstemp creates 0600 files; a saved result gets the permissions of a file written with open()
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
+        return atomic_write(
+            path, lambda fh: np.savetxt(fh, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g"),
+            binary=False, force=force,
+        )
 
 
 # ------------------------------------------------------------------------------------------------------------

@@ -7,23 +7,15 @@ atomically.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from .errors import OutputExistsError
+from ._io import atomic_write
 from .hysteresis import HysteresisModel
 from .study import HysteresisStudy
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
 
 __all__ = ["test_input", "model_loop_figure", "loops_figure", "study_figure", "save_figure"]
 
@@ -112,17 +104,5 @@ def study_figure(study: HysteresisStudy, *, mode: str | None = None, amplitude: 
 
 def save_figure(fig: Figure, path: str | os.PathLike, *, force: bool = False, dpi: int = 100) -> Path:
     """Write ``fig`` to ``path`` atomically (temporary file, then rename); no overwrite unless ``force``."""
-    path = Path(path)
-    if path.exists() and not force:
-        raise OutputExistsError(f"{path} exists; pass force=True (CLI: --force) to overwrite it")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format=path.suffix.lstrip(".") or "png", dpi=dpi)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    return atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi), force=force)
