@@ -1,9 +1,10 @@
 """Long runs (#8): parameter drift of the plain adaptive laws under a bounded disturbance, the robust
 modifications that stop it, and example 1 over 600 s in both modes.
 
-The 600-s runs take about 3 minutes together, beyond the suite's budget: they are marked
-``slow`` and run only when asked for, ``HYSFUZZ_LONG=1 python -m pytest -m slow tests/test_long_run.py``
-(docs/failure-modes.md records their measured result). The drift test (about 10 s) runs by default.
+The drift tests (about 10 s together, sampled mode, Ts = 5 ms) run by default. The 600-s runs take about
+80 s together, beyond the suite's budget: they are marked ``slow`` and run only when asked for,
+``HYSFUZZ_LONG=1 python -m pytest -m slow tests/test_long_run.py`` (docs/failure-modes.md records their
+measured results).
 """
 
 from __future__ import annotations
@@ -21,56 +22,115 @@ SC = h.examples.example1()
 CTRL = SC.controller("iafc")
 LONG = pytest.mark.skipif(not os.environ.get("HYSFUZZ_LONG"), reason="600-s runs: set HYSFUZZ_LONG=1")
 PROJ = h.Projection(eps=0.1, M_g=4.0, M_f=15.0)
+SAMPLED = dict(mode="sampled", dt=5e-3)
+ETA0 = CTRL.basis_g(np.zeros(2))  # eta(0): g-hat at the set-point x = 0 is theta_g^T eta(0)
+DEAD_ZONE = 0.2
 
 
-def _disturbed() -> h.Scenario:
-    """Example 1 with a bounded disturbance d(t) = sin(7 t), |d| <= 1, added to the plant's last equation."""
+def _disturbed(amplitude: float = 1.0, regulation: bool = False) -> h.Scenario:
+    """Example 1 with d(t) = amplitude sin(7 t) added to the plant's last equation (the channel of (37)).
+
+    ``regulation``: the set-point y_m = 0 from rest, x(0) = [0, 0], instead of the paper's tracking task.
+    """
     p = SC.plant
     plant = h.Plant(2, F=lambda x, t: p.F(x, t), g=lambda x, t: p.g(x, t), hysteresis=p.hysteresis,
-                    disturbance=lambda x, t: ca.sin(7.0 * t), name="example1_disturbed")
-    return SC.replace(plant=plant, name="example1_disturbed")
+                    disturbance=lambda x, t: amplitude * ca.sin(7.0 * t), name="example1_disturbed")
+    if not regulation:
+        return SC.replace(plant=plant, name="example1_disturbed")
+    return SC.replace(plant=plant, name="example1_regulation", reference=h.Reference(lambda t: 0 * t, name="0"),
+                      x0=[0.0, 0.0])
 
 
-def _window_max(r, a, b, v):
-    m = (r.t >= a) & (r.t <= b)
-    return float(v[m].max())
+def _window_means(r, v, width):
+    edges = np.arange(0.0, r.t[-1] - width + 1e-9, width)
+    return np.array([v[(r.t >= a) & (r.t < a + width)].mean() for a in edges])
+
+
+def _sigma_bound_holds(r, sigma):
+    """The sigma-modification's bound on the sampled (Euler) laws, derived in the test below."""
+    c = CTRL
+    p = r.diagnostics["ePb"]
+    v = c.c * r.diagnostics["u_iafc"] + c.c * c.beta * r.y_ref - r.s * c.d  # the multiplier of (27)
+    ng, nf = np.linalg.norm(r.theta_g, axis=1), np.linalg.norm(r.theta_f, axis=1)
+    return (ng.max() <= max(ng[0], np.abs(p * v).max() / sigma) * (1 + 1e-12)
+            and nf.max() <= max(nf[0], np.abs(p).max() / sigma) * (1 + 1e-12))
 
 
 @pytest.fixture(scope="module")
-def drift_runs():
-    sc = _disturbed()
-    kw = dict(mode="sampled", T=300.0, dt=5e-3)
+def regulation_runs():
+    """y_m = 0 under d(t) = 2 sin(7 t): the plain law, a dead zone, sigma-modification."""
+    sc = _disturbed(2.0, regulation=True)
+    kw = dict(SAMPLED, raise_on_failure=False)
+    plain = h.simulate(sc, CTRL, T=200.0, **kw)
+    dead = h.simulate(sc, CTRL.replace(modification=h.Modification(dead_zone=DEAD_ZONE)), T=300.0, **kw)
+    leaky = h.simulate(sc, CTRL.replace(modification=h.Modification(sigma=0.01)), T=200.0, **kw)
+    return plain, dead, leaky
+
+
+def test_plain_law_drifts_in_regulation(regulation_runs):
+    plain, _, _ = regulation_runs
+    # Mechanism (derivation, docs/failure-modes.md): with y_m = 0, (27) reads theta_g' = -gamma2 p eta (k^T e - f_hat)
+    # / g_hat, and p k^T e = (25 e + 5 e')(e + 10 e') = 25 e^2 + 255 e e' + 50 e'^2, whose time average is
+    # 25 <e^2> + 50 <e'^2> > 0 (<e e'> = <(e^2/2)'> -> 0): any residual error pushes theta_g down along eta(0).
+    e = plain.error_vector
+    q = plain.diagnostics["ePb"] * (e[:, 0] + 10.0 * e[:, 1])  # p k^T e, k^T e transcribed from k = [10, 1]
+    assert np.all(_window_means(plain, q, 20.0) > 0)
+    # and so g-hat at the set-point falls in every 20-s window, steadily, until the g-hat fault
+    g0 = plain.theta_g @ ETA0
+    means = _window_means(plain, g0, 20.0)
+    assert np.all(np.diff(means) < 0), means
+    assert plain.status == "failed" and "g-hat" in plain.message
+    assert 60.0 < plain.t[-1] < 180.0  # measured 116.2 s (288 s without the disturbance, 198 s with amplitude 1)
+    assert plain.theta_g[-1] @ ETA0 < 0.2 * means[0]  # not a start-up fault: g-hat(0) had fallen from ~0.5
+
+
+def test_dead_zone_stops_the_drift(regulation_runs):
+    _, dead, _ = regulation_runs
+    assert dead.status == "ok" and dead.t[-1] == pytest.approx(300.0)
+    p = dead.diagnostics["ePb"]
+    # the dead zone's rule, exactly (sampled Euler: z_{k+1} = z_k + Ts * 0): no change while |p_k| < delta
+    quiet = np.abs(p[:-1]) < DEAD_ZONE
+    assert quiet.mean() > 0.9
+    assert np.array_equal(dead.z[1:][quiet], dead.z[:-1][quiet])
+    # after the transient |p| never reaches delta again, so the parameters are constant: bounded, no drift
+    late = dead.t >= 150.0
+    assert np.abs(p[late]).max() < DEAD_ZONE  # measured 0.18
+    assert np.array_equal(dead.z[late], np.broadcast_to(dead.z[late][0], dead.z[late].shape))
+    g0 = dead.theta_g @ ETA0
+    assert g0.min() > 0.15  # measured 0.223, where the plain law went on to the fault (g-hat <= 1e-6)
+    # the price: a larger residual error, |25 e + 5 e'| < delta (measured MSE 5.3e-6 after 150 s)
+    assert dead.mse(after=150.0) < 2e-5
+
+
+def test_sigma_modification_bounds_but_leaks_g_hat_in_regulation(regulation_runs):
+    plain, _, leaky = regulation_runs
+    # sigma-modification bounds the parameters (the bound below holds up to the fault) but leaks theta_g
+    # towards 0, the direction the drift already goes: g-hat fails sooner (measured 66.8 s against 116.2 s)
+    assert _sigma_bound_holds(leaky, 0.01)
+    assert leaky.status == "failed" and "g-hat" in leaky.message
+    assert leaky.t[-1] < plain.t[-1]
+
+
+@pytest.fixture(scope="module")
+def tracking_runs():
+    sc = _disturbed(1.0)
+    kw = dict(SAMPLED, T=150.0)
     sigma = 0.01
     plain = h.simulate(sc, CTRL, **kw)
     leaky = h.simulate(sc, CTRL.replace(modification=h.Modification(sigma=sigma)), **kw)
     return plain, leaky, sigma
 
 
-def test_plain_law_drifts(drift_runs):
-    plain, _, _ = drift_runs
-    ng = np.linalg.norm(plain.theta_g, axis=1)
-    # |theta_g| keeps growing: every 50-s window reaches a higher maximum than the one before it
-    peaks = [_window_max(plain, a, a + 50, ng) for a in range(50, 300, 50)]
-    assert all(b > a for a, b in zip(peaks, peaks[1:], strict=False)), peaks
-    assert ng[-1] > ng[0]
-
-
-def test_sigma_modification_keeps_parameters_bounded(drift_runs):
-    plain, leaky, sigma = drift_runs
+def test_sigma_modification_keeps_parameters_bounded(tracking_runs):
+    # the paper's tracking task under d(t) = sin(7 t): here the plain law does not drift (the reference excites
+    # the loop; measured |theta_g| window maxima 2.29, 1.80, ... 1.74 over 600 s) and sigma only adds its bound
+    plain, leaky, sigma = tracking_runs
     assert leaky.status == "ok"
-    c = CTRL
-    p = leaky.diagnostics["ePb"]
-    v = c.c * leaky.diagnostics["u_iafc"] + c.c * c.beta * leaky.y_ref - leaky.s * c.d  # the multiplier of (27)
     # derivation: theta+ = (1 - Ts gamma sigma) theta - Ts gamma p eta v with |eta| <= 1 (non-negative, sums
     # to one) gives |theta_k| <= max(|theta_0|, max_j |p_j v_j| / sigma) for every k; the same for theta_f with v = 1
-    ng, nf = np.linalg.norm(leaky.theta_g, axis=1), np.linalg.norm(leaky.theta_f, axis=1)
-    assert ng.max() <= max(ng[0], np.abs(p * v).max() / sigma) * (1 + 1e-12)
-    assert nf.max() <= max(nf[0], np.abs(p).max() / sigma) * (1 + 1e-12)
-    # and, unlike the plain law (test above), no growth: the second half stays below the first half's maximum
-    assert _window_max(leaky, 150, 300, ng) <= _window_max(leaky, 0, 150, ng)
-    assert _window_max(leaky, 150, 300, nf) <= _window_max(leaky, 0, 150, nf)
+    assert _sigma_bound_holds(leaky, sigma)
     # at the price of a small bias only: the tracking error stays of the plain law's size
-    assert leaky.mse(after=200) < 2 * plain.mse(after=200) + 1e-6
+    assert leaky.mse(after=100) < 2 * plain.mse(after=100) + 1e-6
 
 
 @pytest.mark.slow
@@ -90,19 +150,22 @@ def test_example1_600s_with_projection(mode):
 @LONG
 def test_example1_600s_plain_sampled():
     r = h.simulate(SC, CTRL, mode="sampled", T=600.0)
-    assert r.status == "ok" and r.diagnostics["g_hat"].min() > 0.1
+    assert r.status == "ok" and r.diagnostics["g_hat"].min() > 0.1  # measured 0.23
     assert r.mse(after=580.0) < SC.paper_mse["iafc"]
 
 
 @pytest.mark.slow
 @LONG
 def test_example1_plain_continuous_fails_by_ghat_drift():
-    # the paper's law without projection, integrated by CVODES: theta_g drifts until g-hat crosses 0 (t ~ 241.5 s)
+    # the paper's law without projection, integrated by CVODES: theta_g,1 falls steadily (0.29 at 20 s, -0.38 at
+    # 154 s) until g-hat reaches 0 at t ~ 154.4 s, where CVODES stalls (the sampled loop above does not drift so)
     with pytest.raises(SimulationError) as info:
         h.simulate(SC, CTRL, mode="continuous", T=600.0, max_num_steps=20_000)
     err = info.value
-    assert 200.0 < err.time < 300.0
+    assert 120.0 < err.time < 200.0
     assert abs(err.state["g_hat"]) < 0.05
     g = err.partial.diagnostics["g_hat"]
-    assert g[err.partial.t <= 200.0].min() > 0.1  # a slow drift, not a start-up fault
-    assert err.partial.t[-1] > 241.0  # kept up to the stall, not lost with its 1-s chunk
+    assert g[err.partial.t <= 100.0].min() > 0.1  # a slow drift, not a start-up fault (measured 0.21)
+    th1 = err.partial.theta_g[:, 0]
+    assert th1[np.searchsorted(err.partial.t, 20.0)] > 0 > th1[-1]
+    assert err.partial.t[-1] > err.time - 0.01  # kept up to the stall, not lost with its 1-s chunk
