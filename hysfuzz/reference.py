@@ -100,7 +100,9 @@ class Reference:
 
     def function(self, order: int) -> ca.Function:
         """CasADi Function ``t -> r`` with ``r = [y_m, ..., y_m^(order)]`` as one column."""
-        return ca.Function("reference", [self._t], [ca.vertcat(*self.expressions(order))], ["t"], ["r"])
+        # dense: a constant reference has structurally zero derivatives, and every consumer (the compiled loop,
+        # the generated C code) reads r as a plain array of order + 1 numbers
+        return ca.Function("reference", [self._t], [ca.densify(ca.vertcat(*self.expressions(order)))], ["t"], ["r"])
 
     def __call__(self, t: Any, order: int = 0) -> np.ndarray:
         """Numeric values: shape ``(order + 1, N)`` for ``N`` times (``(order + 1,)`` for a scalar t)."""

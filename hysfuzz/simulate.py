@@ -625,9 +625,9 @@ class _Sampled(_Loop):
             z_next, u, mem_next = ctrl.step_expressions(z, x, r, mem, Ts)
         s = mem_next[1]
         xk, h_new, w = _plant_sample_expressions(scenario, Ts, M, x, h, u_prev, u, t)
-        X_next = ca.vertcat(xk, h_new, u, z_next, mem_next)
+        X_next = ca.densify(ca.vertcat(xk, h_new, u, z_next, mem_next))
         diag = ctrl.diagnostics(x, z, r, s)
-        outs = ca.vertcat(u, s, w, r, *diag.values())
+        outs = ca.densify(ca.vertcat(u, s, w, r, *diag.values()))  # dense: the compiled loop reads plain arrays
         # params: free symbols of a parametric scenario (hysfuzz.sweep), an input of every Function below
         self.params = SX(0, 1) if params is None else params
         pin = [self.params] if params is not None else []

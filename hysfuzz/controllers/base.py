@@ -126,14 +126,15 @@ class Controller(ABC):
     def law_function(self) -> ca.Function:
         """CasADi Function ``(x, z, r, s) -> u`` of :meth:`law`."""
         x, z, r, s = self._symbols()
-        return ca.Function(f"{self.name}_law", [x, z, r, s], [self.law(x, z, r, s)], ["x", "z", "r", "s"], ["u"])
+        return ca.Function(f"{self.name}_law", [x, z, r, s], [ca.densify(self.law(x, z, r, s))], ["x", "z", "r", "s"],
+                           ["u"])
 
     @cached_property
     def rate_function(self) -> ca.Function:
         """CasADi Function ``(x, z, r, s) -> zdot`` of :meth:`rate`."""
         x, z, r, s = self._symbols()
         return ca.Function(
-            f"{self.name}_rate", [x, z, r, s], [self.rate(x, z, r, s)], ["x", "z", "r", "s"], ["zdot"]
+            f"{self.name}_rate", [x, z, r, s], [ca.densify(self.rate(x, z, r, s))], ["x", "z", "r", "s"], ["zdot"]
         )
 
     @cached_property
@@ -206,7 +207,7 @@ class Controller(ABC):
         Ts = positive("sample_time", sample_time)
         x, z, r, _ = self._symbols()
         m = SX.sym("m", 2)
-        z_next, u, m_next = self.step_expressions(z, x, r, m, Ts)
+        z_next, u, m_next = (ca.densify(e) for e in self.step_expressions(z, x, r, m, Ts))
         return ca.Function(
             f"{self.name}_step", [z, x, r, m], [z_next, u, m_next],
             ["z", "x", "r", "m"], ["z_next", "u", "m_next"],
