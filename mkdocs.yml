@@ -83,6 +83,8 @@ nav:
       - The hysteresis model: notebooks/01_hysteresis.ipynb
       - Design checks: notebooks/02_design_checks.ipynb
       - IAFC on example 1: notebooks/03_iafc_example1.ipynb
+      - IAFC against ABC: notebooks/04_comparison.ipynb
+      - C code generation: notebooks/05_codegen.ipynb
       - Other hysteresis models: notebooks/06_hysteresis_models.ipynb
   - Differences from the paper: differences.md
   - Modelling choices: modelling-choices.md
