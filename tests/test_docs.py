@@ -34,11 +34,14 @@ def test_docs_build_strict(tmp_path):
     # the pages the issue asks for, the notebooks and the API reference are all there
     for page in ("index.html", "getting-started/index.html", "theory/index.html", "differences/index.html",
                  "api/index.html", "notebooks/01_hysteresis/index.html", "notebooks/02_design_checks/index.html",
-                 "notebooks/03_iafc_example1/index.html"):
+                 "notebooks/03_iafc_example1/index.html", "notebooks/04_comparison/index.html",
+                 "notebooks/05_codegen/index.html", "notebooks/06_hysteresis_models/index.html",
+                 "guide/cli/index.html", "results/index.html", "codegen/index.html"):
         assert (site / page).is_file(), f"{page} missing from the built site"
     api = (site / "api" / "index.html").read_text(encoding="utf-8")
     for name in ("hysfuzz.simulate.simulate", "hysfuzz.controllers.iafc.IAFC",
-                 "hysfuzz.hysteresis.backlash.BacklashLike"):
+                 "hysfuzz.hysteresis.backlash.BacklashLike", "hysfuzz.controllers.backstepping.AdaptiveBackstepping",
+                 "hysfuzz.reproduce.reproduce", "hysfuzz.codegen.export", "hysfuzz.sweep.sweep"):
         assert f'id="{name}"' in api, f"{name} missing from the API reference"
 
 
@@ -99,3 +102,39 @@ def test_readme_example_runs_and_matches_its_text(tmp_path):
     assert 5.5e-4 < mse < 5.9e-4
     assert mse_after < mse / 10
     assert (tmp_path / "example1.png").stat().st_size > 1000
+
+
+# ------------------------------------------------------------------------------------------------------------
+# The lists of notebooks and verbs in the README and on the pages stay complete.
+NOTEBOOK_FILES = sorted(p.name for p in (ROOT / "notebooks").glob("*.ipynb"))
+
+
+@pytest.mark.parametrize("page", ["README.md", "docs/index.md", "docs/getting-started.md", "mkdocs.yml"])
+def test_every_notebook_is_listed(page):
+    text = (ROOT / page).read_text(encoding="utf-8")
+    missing = [nb for nb in NOTEBOOK_FILES if nb not in text]
+    assert not missing, f"{page} does not list {missing}"
+
+
+def _verbs() -> list[str]:
+    import click
+
+    from hysfuzz.cli import main
+
+    out = []
+    for name, cmd in main.commands.items():
+        if isinstance(cmd, click.Group):
+            out += [f"{name} {sub}" for sub in cmd.commands]
+        else:
+            out.append(name)
+    return sorted(out)
+
+
+def test_every_verb_is_documented():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    cli_page = (ROOT / "docs" / "guide" / "cli.md").read_text(encoding="utf-8")
+    verbs = _verbs()
+    assert {"design", "run", "reproduce", "codegen", "sweep", "study hysteresis"} <= set(verbs)
+    for verb in verbs:
+        assert f"`hysfuzz {verb}" in readme, f"the README's CLI table lacks hysfuzz {verb}"
+        assert f"## `hysfuzz {verb}`" in cli_page, f"docs/guide/cli.md has no section for hysfuzz {verb}"

@@ -46,8 +46,9 @@ def _time_limit(seconds: int, what: str):
 
 
 def test_notebooks_exist():
-    assert [p.name for p in NOTEBOOKS][:3] == [
-        "01_hysteresis.ipynb", "02_design_checks.ipynb", "03_iafc_example1.ipynb"
+    assert [p.name for p in NOTEBOOKS][:6] == [
+        "01_hysteresis.ipynb", "02_design_checks.ipynb", "03_iafc_example1.ipynb", "04_comparison.ipynb",
+        "05_codegen.ipynb", "06_hysteresis_models.ipynb",
     ]
 
 
