@@ -505,7 +505,7 @@ def reproduce(
         targets = _targets(_out_dir(out), scenarios)
         _refuse_existing(targets.values(), force)
     jobs = [(sc, c) for sc in scenarios for c in sc.controllers]
-    from tqdm.auto import tqdm
+    from tqdm import tqdm  # the console bar (stderr): tqdm.auto warns in notebooks without ipywidgets
 
     t0 = time.perf_counter()
     records, results = [], {}

@@ -703,7 +703,7 @@ def sweep(
     cs = chunk_size or max(1, min(100, math.ceil(len(todo) / (4 * n_workers)) if todo else 1))
     chunks = [todo[i : i + cs] for i in range(0, len(todo), cs)]
 
-    from tqdm.auto import tqdm
+    from tqdm import tqdm  # the console bar (stderr): tqdm.auto warns in notebooks without ipywidgets
 
     label = scenario if isinstance(scenario, str) else getattr(scenario, "name", "sweep")
     bar = tqdm(total=len(plan), initial=len(done), disable=not progress, desc=f"sweep {label}", unit="run")
