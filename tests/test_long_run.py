@@ -111,6 +111,30 @@ def test_sigma_modification_bounds_but_leaks_g_hat_in_regulation(regulation_runs
     assert leaky.t[-1] < plain.t[-1]
 
 
+def test_sigma_towards_the_initial_parameters_stops_the_drift():
+    """Leakage towards theta(0) instead of 0 (Modification(toward="initial")) bounds the drift without the fault.
+
+    Derivation (sampled, Euler): theta+ - theta0 = (1 - Ts gamma sigma)(theta - theta0) - Ts gamma p eta v with
+    |eta| <= 1, so |theta_k - theta0| <= max_j |p_j v_j| / sigma for every k (theta_f: v = 1).
+    """
+    sigma = 0.01
+    sc = _disturbed(2.0, regulation=True)
+    ctrl = CTRL.replace(modification=h.Modification(sigma=sigma, toward="initial"))
+    r = h.simulate(sc, ctrl, T=300.0, **SAMPLED)  # the plain law fails by g-hat at 116 s in this set-up
+    assert r.status == "ok"
+    c = CTRL
+    p = r.diagnostics["ePb"]
+    v = c.c * r.diagnostics["u_iafc"] + c.c * c.beta * r.y_ref - r.s * c.d
+    dg = np.linalg.norm(r.theta_g - c.theta_g0, axis=1)
+    df = np.linalg.norm(r.theta_f - c.theta_f0, axis=1)
+    assert dg.max() <= np.abs(p * v).max() / sigma * (1 + 1e-12)
+    assert df.max() <= np.abs(p).max() / sigma * (1 + 1e-12)
+    g0 = r.theta_g @ ETA0
+    assert g0.min() > 0.25  # measured 0.314 (it starts at 0.62); the plain law fell to the fault
+    means = _window_means(r, g0, 50.0)
+    assert abs(means[-1] - means[-2]) < 0.01  # levelled off (measured 0.316 at 300 s)
+
+
 @pytest.fixture(scope="module")
 def tracking_runs():
     sc = _disturbed(1.0)

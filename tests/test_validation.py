@@ -56,6 +56,7 @@ CASES = {
     "projection M_g": (lambda: h.Projection(M_g=-1.0), ParameterError, ["projection M_g must be positive", "M_g=-1"]),
     "sigma<0": (lambda: h.Modification(sigma=-1.0), ParameterError, ["sigma must be non-negative", "sigma=-1"]),
     "dead_zone nan": (lambda: h.Modification(dead_zone=np.nan), ParameterError, ["dead_zone must be finite"]),
+    "toward": (lambda: h.Modification(sigma=0.1, toward="prior"), ParameterError, ["toward must be", "prior"]),
     # fuzzy bases (17): non-empty, strictly increasing centres, widths > 0
     "no inputs": (lambda: h.FuzzyBasis([]), ParameterError, ["centres must list the centres", "[]"]),
     "empty centres": (lambda: h.FuzzyBasis([[0.0, 1.0], []]), ParameterError, ["centres[1] must be non-empty"]),

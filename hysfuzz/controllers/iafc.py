@@ -71,6 +71,11 @@ class Modification:
         e-modification (Narendra-Annaswamy): adds :math:`-\gamma\,\nu\,|e^T P b|\,\theta`, ``>= 0``.
     dead_zone : float
         Adaptation stops while :math:`|e^T P b| <` ``dead_zone`` (units of :math:`e^T P b`), ``>= 0``.
+    toward : {"zero", "initial"}
+        What the sigma- and e-modification leak towards: ``"zero"`` (the textbook form, :math:`-\gamma\sigma
+        \theta`) or ``"initial"`` (:math:`-\gamma\sigma(\theta - \theta(0))`, a prior; Ioannou and Sun's
+        leakage with a nominal :math:`\theta_0`). Leaking to zero pulls g-hat towards 0, the direction in which
+        the IAFC fails; leaking to theta(0) does not.
 
     Notes
     -----
@@ -81,11 +86,14 @@ class Modification:
     sigma: float = 0.0
     e_mod: float = 0.0
     dead_zone: float = 0.0
+    toward: str = "zero"
 
     def __post_init__(self) -> None:
         nonnegative("sigma", self.sigma)
         nonnegative("e_mod", self.e_mod)
         nonnegative("dead_zone", self.dead_zone)
+        if self.toward not in ("zero", "initial"):
+            raise ParameterError(f"toward must be 'zero' or 'initial' (got {self.toward!r})")
 
 
 class IAFC(Controller):
@@ -297,8 +305,10 @@ class IAFC(Controller):
                 rg = ca.if_else(active, rg, ca.DM.zeros(rg.shape))
             leak = mod.sigma + mod.e_mod * ca.fabs(p)
             if mod.sigma > 0 or mod.e_mod > 0:
-                rf = rf - self.gamma1 * leak * q["theta_f"]
-                rg = rg - self.gamma2 * leak * q["theta_g"]
+                prior_f = self.theta_f0 if mod.toward == "initial" else 0.0
+                prior_g = self.theta_g0 if mod.toward == "initial" else 0.0
+                rf = rf - self.gamma1 * leak * (q["theta_f"] - prior_f)
+                rg = rg - self.gamma2 * leak * (q["theta_g"] - prior_g)
         proj = self.projection
         if proj is not None:
             th_g = q["theta_g"]
