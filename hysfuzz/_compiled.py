@@ -9,7 +9,8 @@ loads it with :mod:`ctypes` (whose calls release the GIL, so threads run loops i
 Compiled libraries are cached on disk under ``$HYSFUZZ_CACHE_DIR`` (default ``~/.cache/hysfuzz``), named by a
 hash of the generated source and the compiler flags, and written atomically, so a second process (or a Dask
 worker on the same file system) loads the library instead of compiling it. The arithmetic is plain IEEE C
-(``-O3``, no ``-ffast-math``, no ``-march``): the results are those of the CasADi virtual machine to rounding.
+(``-O3 -fno-plt``, no ``-ffast-math``, no ``-march``, so no FMA contraction): the results are those of the CasADi
+virtual machine to rounding.
 
 When no C compiler is found (or compilation fails) :func:`compile_loop` returns None and the caller falls back
 to the CasADi virtual machine.
@@ -31,10 +32,10 @@ import numpy as np
 
 __all__ = ["CompiledLoop", "compile_loop", "compiler", "cache_dir", "FLAGS", "N_ACC_FIXED"]
 
-FLAGS = ("-O3", "-fPIC", "-shared", "-fno-fast-math")
+FLAGS = ("-O3", "-fPIC", "-shared", "-fno-fast-math", "-fno-plt")
 #: the fixed accumulators before the per-output min/max: see ``_DRIVER``
 N_ACC_FIXED = 7
-_DRIVER_VERSION = "3"
+_DRIVER_VERSION = "4"
 
 # The driver. io: (X[nX], t, p[np]) -> (X_next[nX], y[ny]); y[0] = u, y[3] = y_m (layout of simulate._Loop).
 # acc: [sum e^2, sum e^2 for t >= t_after, count t >= t_after, max|e|, max|u|, max_j |X_j|, first non-finite k
@@ -43,6 +44,7 @@ _DRIVER = r"""
 #include <stdlib.h>
 #include <math.h>
 #include <string.h>
+#include <stdint.h>
 
 #define HF_NX %(nX)d
 #define HF_NY %(ny)d
@@ -59,13 +61,15 @@ int hysfuzz_loop(const double* X0, const double* t, long N, const double* p, dou
   casadi_real** res = (casadi_real**) malloc(sizeof(casadi_real*) * (sz_res > 2 ? sz_res : 2));
   casadi_int* iw = (casadi_int*) malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
   casadi_real* w = (casadi_real*) malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
-  double bufA[HF_NX], bufB[HF_NX], ybuf[HF_NY], scratch[HF_NX];
+  double bufA[HF_NX], bufB[HF_NX], ybuf[HF_NY], scratch[HF_NX], ymin[HF_NY], ymax[HF_NY];
   double *cur, *nxt;
+  /* the accumulators live in locals (acc could alias the state buffers, which would force a load and a store
+     per element) and are written to acc at the end; same comparisons in the same order as before */
+  double se2 = 0, se2_after = 0, n_after = 0, emax = 0, umax = 0, xmax = 0, first_bad = -1;
   long k;
   int i;
   if (!arg || !res || !iw || !w) { free(arg); free(res); free(iw); free(w); return -1; }
-  acc[0] = 0; acc[1] = 0; acc[2] = 0; acc[3] = 0; acc[4] = 0; acc[5] = 0; acc[6] = -1;
-  for (i = 0; i < HF_NY; ++i) { acc[7 + 2 * i] = INFINITY; acc[8 + 2 * i] = -INFINITY; }
+  for (i = 0; i < HF_NY; ++i) { ymin[i] = INFINITY; ymax[i] = -INFINITY; }
   if (store) { memcpy(X_out, X0, sizeof(double) * HF_NX); cur = X_out; }
   else { memcpy(bufA, X0, sizeof(double) * HF_NX); cur = bufA; }
   for (k = 0; k <= N; ++k) {
@@ -77,26 +81,42 @@ int hysfuzz_loop(const double* X0, const double* t, long N, const double* p, dou
     if (%(fn)s(arg, res, iw, w, 0)) { free(arg); free(res); free(iw); free(w); return 1; }
     {
       double e = y[3] - cur[0], e2 = e * e, ae = fabs(e), au = fabs(y[0]);
-      int finite = 1;
-      acc[0] += e2;
-      if (t[k] >= t_after - 1e-12) { acc[1] += e2; acc[2] += 1; }
-      if (ae > acc[3] || ae != ae) acc[3] = ae;
-      if (au > acc[4] || au != au) acc[4] = au;
-      for (i = 0; i < HF_NX; ++i) {
-        double a = fabs(cur[i]);
-        if (a > acc[5] || a != a) acc[5] = a;
-        if (!hf_isfinite(cur[i])) finite = 0;
+      se2 += e2;
+      if (t[k] >= t_after - 1e-12) { se2_after += e2; n_after += 1; }
+      if (ae > emax || ae != ae) emax = ae;
+      if (au > umax || au != au) umax = au;
+      {
+        /* max |X_j| on the bit patterns: with the sign bit cleared, the IEEE order of magnitudes is the
+           unsigned integer order, and every NaN is above inf, so the maximum propagates NaN; four independent
+           maxima break the dependency chain of one */
+        uint64_t m0 = 0, m1 = 0, m2 = 0, m3 = 0, b;
+        const uint64_t mask = 0x7fffffffffffffffULL;
+        double a;
+        for (i = 0; i + 3 < HF_NX; i += 4) {
+          memcpy(&b, cur + i, 8); b &= mask; m0 = b > m0 ? b : m0;
+          memcpy(&b, cur + i + 1, 8); b &= mask; m1 = b > m1 ? b : m1;
+          memcpy(&b, cur + i + 2, 8); b &= mask; m2 = b > m2 ? b : m2;
+          memcpy(&b, cur + i + 3, 8); b &= mask; m3 = b > m3 ? b : m3;
+        }
+        for (; i < HF_NX; ++i) { memcpy(&b, cur + i, 8); b &= mask; m0 = b > m0 ? b : m0; }
+        m0 = m1 > m0 ? m1 : m0; m2 = m3 > m2 ? m3 : m2; m0 = m2 > m0 ? m2 : m0;
+        memcpy(&a, &m0, 8);
+        if (a > xmax || a != a) xmax = a;
       }
+      /* xmax propagates NaN and keeps inf, so it is non-finite from the first non-finite state on */
+      if (first_bad < 0 && !hf_isfinite(xmax)) first_bad = (double) k;
       if (!store) {  /* stored trajectories carry their own min / max */
         for (i = 0; i < HF_NY; ++i) {
-          if (y[i] < acc[7 + 2 * i] || y[i] != y[i]) acc[7 + 2 * i] = y[i];
-          if (y[i] > acc[8 + 2 * i] || y[i] != y[i]) acc[8 + 2 * i] = y[i];
+          if (y[i] < ymin[i] || y[i] != y[i]) ymin[i] = y[i];
+          if (y[i] > ymax[i] || y[i] != y[i]) ymax[i] = y[i];
         }
       }
-      if (!finite && acc[6] < 0) acc[6] = (double) k;
     }
     if (k < N) cur = nxt;
   }
+  acc[0] = se2; acc[1] = se2_after; acc[2] = n_after; acc[3] = emax; acc[4] = umax; acc[5] = xmax;
+  acc[6] = first_bad;
+  for (i = 0; i < HF_NY; ++i) { acc[7 + 2 * i] = ymin[i]; acc[8 + 2 * i] = ymax[i]; }
   if (!store) memcpy(X_out, cur, sizeof(double) * HF_NX);
   free(arg); free(res); free(iw); free(w);
   return 0;

@@ -38,7 +38,9 @@ def test_compiled_loop_accumulators_match_the_trajectory():
     ctrl = sc.controller("iafc")
     runner = S._runner(S._Sampled, sc, ctrl, {"dt": 1e-3, "substeps": 4})
     loop = runner.compiled()
-    X0 = np.concatenate([sc.x0, sc.initial_hysteresis_state(), [sc.u0], ctrl.initial_state()])
+    X0 = np.concatenate([sc.x0, sc.initial_hysteresis_state(), [sc.u0], ctrl.initial_state(),
+                         runner.initial_aux(sc.u0)])
+    assert X0.size == loop.nX
     t = 1e-3 * np.arange(2001)
     X, Y, _ = loop.run(X0, t)
     Xf, none, acc = loop.run(X0, t, store=False, t_after=1.0)
@@ -52,6 +54,31 @@ def test_compiled_loop_accumulators_match_the_trajectory():
     assert acc[5] == np.max(np.abs(X)) and acc[6] == -1
     np.testing.assert_array_equal(acc[7::2], Y.min(axis=0))
     np.testing.assert_array_equal(acc[8::2], Y.max(axis=0))
+
+
+@needs_cc
+def test_compiled_loop_locates_the_first_non_finite_sample():
+    # theta_g(0) = 1e-200: g-hat ~ 1e-200, the IAFC's command overflows and the state is non-finite from k = 1
+    sc = _short()
+    ctrl = sc.controller("iafc")
+    runner = S._runner(S._Sampled, sc, ctrl, {"dt": 1e-3, "substeps": 4})
+    loop = runner.compiled()
+    z0 = ctrl.initial_state()
+    z0[ctrl.blocks["theta_f"]:] = 1e-200
+    X0 = np.concatenate([sc.x0, sc.initial_hysteresis_state(), [sc.u0], z0, runner.initial_aux(sc.u0)])
+    t = 1e-3 * np.arange(201)
+    X, _, acc = loop.run(X0, t)
+    bad = ~np.all(np.isfinite(X), axis=1)
+    first = int(np.argmax(bad))
+    assert bad.any() and first >= 1 and np.all(np.isfinite(X[:first]))
+    assert acc[6] == first
+    assert np.isnan(acc[5]) == np.isnan(np.max(np.abs(X))) and not np.isfinite(acc[5])
+    _, _, acc2 = loop.run(X0, t, store=False)
+    assert acc2[6] == first and not np.isfinite(acc2[5])
+    # and a finite run: the maximum magnitude over every state, bit for bit
+    X, _, acc = loop.run(np.concatenate([sc.x0, sc.initial_hysteresis_state(), [sc.u0], ctrl.initial_state(),
+                                         runner.initial_aux(sc.u0)]), t)
+    assert acc[5] == np.max(np.abs(X)) and acc[6] == -1
 
 
 def test_runner_cache_reuses_and_separates():
