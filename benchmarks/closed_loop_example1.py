@@ -2,19 +2,23 @@
 
 Run:  python benchmarks/closed_loop_example1.py [--repeats 10] [--baseline-repeats 1] [--budget 120]
 
-All solvers integrate the same continuous closed loop (tau = 1e-3, sign_eps = 1e-4, rtol = 1e-8, atol = 1e-10,
-output grid 1 ms): hysfuzz's CasADi model, and a numpy transcription of it (``_baseline.py``) for the others.
-A comparison counts only when both MSEs agree to 3 significant digits. The sampled mode (1 kHz, zero-order
-hold, RK4 plant) is a different discretisation: its MSE is compared between its compiled and VM paths, and
-its target is absolute (< 10 ms a run). python-control's default solver (RK45, explicit) cannot cross this
-stiff loop in reasonable time: it runs under a wall budget and its time is extrapolated from the simulated
-time it reached (a lower bound on the ratio; no MSE).
+All solvers integrate the same continuous closed loop with the simulator's defaults (actuator tau = 1e-3,
+direction detector: play operator of half-width 0.1 on the uncompensated command relaxed with tau_s = tau,
+smooth sign tanh((v - p) / sign_eps) with sign_eps = 0.03), the same tolerances rtol = 1e-8, atol = 1e-10 and
+the 1 ms output grid: hysfuzz's CasADi model, and a numpy transcription of it (``_baseline.py``) for the others.
+The transcription is checked against hysfuzz's CasADi right-hand side at random states before anything is
+timed. A comparison counts only when both MSEs agree to 3 significant digits. The sampled mode (1 kHz,
+zero-order hold, RK4 plant) is a different discretisation: its MSE is compared between its compiled and VM
+paths, and its target is absolute (< 10 ms a run). python-control's default solver (RK45, explicit) runs under
+a wall budget; if it does not finish, its time is extrapolated from the simulated time it reached (a lower
+bound on the ratio; no MSE).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import os
 import platform
 import sys
@@ -31,7 +35,48 @@ import _baseline as bl  # noqa: E402
 import hysfuzz as hf  # noqa: E402
 
 S = importlib.import_module("hysfuzz.simulate")
-RTOL, ATOL, TAU, EPS, T_END, DT = 1e-8, 1e-10, 1e-3, 1e-4, 20.0, 1e-3
+RTOL, ATOL, T_END, DT = 1e-8, 1e-10, 20.0, 1e-3
+# the simulator's defaults, read from its signature so the baselines cannot drift from them
+_DEFAULTS = inspect.signature(hf.simulate).parameters
+TAU, EPS = _DEFAULTS["tau"].default, _DEFAULTS["sign_eps"].default
+TAU_S = TAU if _DEFAULTS["tau_s"].default is None else _DEFAULTS["tau_s"].default
+
+
+def check_baseline(sc, rhs, n: int = 200, seed: int = 1) -> float:
+    """Largest relative difference between the numpy rhs and hysfuzz's CasADi rhs (``_Continuous.rhs``).
+
+    States are drawn at random, with p placed within +-2 band of the uncompensated command v so that both
+    sides of the clip and the steep part of the tanh are exercised; raises if the difference exceeds 1e-12.
+    """
+    ctrl = sc.controller("iafc")
+    settings = dict(dt=DT, tau=TAU, tau_s=TAU_S, sign_eps=EPS, rtol=RTOL, atol=ATOL, max_num_steps=200_000,
+                    max_step=None, chunk=1.0)
+    loop = S._Continuous(sc, ctrl, settings)
+    assert loop.nX == bl.N_STATES, (loop.nX, bl.N_STATES)
+    v_of = casadi_v(sc, ctrl)
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    band = float(ctrl.direction_band)
+    for _ in range(n):
+        X = np.concatenate([rng.uniform(-1, 1, 2), rng.uniform(-2, 2, 2), rng.uniform(-1, 2, 25),
+                            rng.uniform(0.3, 2, 9), [0.0]])
+        t = rng.uniform(0, 20)
+        X[38] = float(v_of(X, t)) + rng.uniform(-2 * band, 2 * band)
+        a = np.asarray(loop.rhs(X, t)).ravel()
+        b = rhs(t, X)
+        worst = max(worst, float(np.max(np.abs(a - b) / np.maximum(1.0, np.abs(a)))))
+    if worst > 1e-12:
+        raise SystemExit(f"the numpy baseline differs from hysfuzz's rhs by {worst:.3g} (relative): fix _baseline.py")
+    return worst
+
+
+def casadi_v(sc, ctrl):
+    """hysfuzz's uncompensated command v(X, t), only to place p near v in :func:`check_baseline`."""
+    import casadi as ca
+
+    X, t = ca.SX.sym("X", bl.N_STATES), ca.SX.sym("t")
+    r = sc.reference.function(2)(t)
+    return ca.Function("v", [X, t], [ctrl.uncompensated(X[:2], X[4:38], r)])
 
 
 def machine() -> str:
@@ -75,18 +120,21 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {machine()}")
     sc = hf.examples.example1()
     te = DT * np.arange(int(round(T_END / DT)) + 1)
-    rhs = bl.make_rhs(tau=TAU, sign_eps=EPS)
+    rhs = bl.make_rhs(tau=TAU, sign_eps=EPS, tau_s=TAU_S, band=float(sc.controller("iafc").direction_band))
     X0 = bl.initial_state()
+    worst = check_baseline(sc, rhs)
+    print(f"numpy baseline rhs vs hysfuzz's CasADi rhs at 200 random states: max relative difference {worst:.2e}")
     rows: list[tuple[str, float, float | None, str]] = []
 
     # -- hysfuzz
     t0 = time.perf_counter()
-    r = hf.simulate(sc, mode="continuous", tau=TAU, sign_eps=EPS, rtol=RTOL, atol=ATOL)
+    kw = dict(mode="continuous", tau=TAU, tau_s=TAU_S, sign_eps=EPS, rtol=RTOL, atol=ATOL)
+    r = hf.simulate(sc, **kw)
     cold_c = time.perf_counter() - t0
-    med_c, _, r = timed(lambda: hf.simulate(sc, mode="continuous", tau=TAU, sign_eps=EPS, rtol=RTOL, atol=ATOL),
-                        args.repeats)
+    med_c, ts_c, r = timed(lambda: hf.simulate(sc, **kw), args.repeats)
     mse_c = r.mse()
-    rows.append(("hysfuzz continuous (CVODES)", med_c, mse_c, f"first call {cold_c:.3f} s (builds)"))
+    rows.append(("hysfuzz continuous (CVODES)", med_c, mse_c,
+                 f"min {min(ts_c):.3f} s, max {max(ts_c):.3f} s; first call {cold_c:.3f} s (builds)"))
 
     S.COMPILE = False
     S.clear_cache()
@@ -121,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         def upd(t, x, u, params):
             return rhs(t, x)
 
-        sys_ = ct.nlsys(upd, None, states=38, inputs=0, outputs=38, name="example1_iafc")
+        sys_ = ct.nlsys(upd, None, states=bl.N_STATES, inputs=0, outputs=bl.N_STATES, name="example1_iafc")
         med, _, resp = timed(lambda: ct.input_output_response(
             sys_, T=te, X0=X0, solve_ivp_method="BDF", solve_ivp_kwargs={"rtol": RTOL, "atol": ATOL}),
             args.baseline_repeats)
@@ -136,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
             reached[0] = max(reached[0], t)
             return rhs(t, x)
 
-        sys_b = ct.nlsys(upd_budget, None, states=38, inputs=0, outputs=38, name="example1_iafc_rk45")
+        sys_b = ct.nlsys(upd_budget, None, states=bl.N_STATES, inputs=0, outputs=bl.N_STATES, name="example1_iafc_rk45")
         start[0] = time.perf_counter()
         try:
             resp = ct.input_output_response(sys_b, T=te, X0=X0, solve_ivp_kwargs={"rtol": RTOL, "atol": ATOL})
@@ -151,7 +199,8 @@ def main(argv: list[str] | None = None) -> int:
 
     # -- report
     print(f"\nexample 1, IAFC, T = {T_END:g} s, rtol = {RTOL:g}, atol = {ATOL:g}, tau = {TAU:g}, "
-          f"sign_eps = {EPS:g}; medians of {args.repeats} (hysfuzz) / {args.baseline_repeats} (baselines) runs\n")
+          f"tau_s = {TAU_S:g}, sign_eps = {EPS:g}; medians of {args.repeats} (hysfuzz) / "
+          f"{args.baseline_repeats} (baselines) runs\n")
     print(f"{'solver':52s} {'wall (s)':>10s} {'MSE':>12s} {'vs hysfuzz cont.':>17s}  notes")
     for name, wall, mse, note in rows:
         ratio = wall / med_c
