@@ -506,6 +506,11 @@ class _Continuous(_Loop):
         N = t_grid.size - 1
         out = np.empty((N + 1, self.nX))
         out[0] = X0
+        # the recorded signals, evaluated chunk by chunk on the integrator's own DM output (converting the whole
+        # trajectory back to a DM afterwards costs more than the integration of a short run)
+        ny = self.output_map.size1_out(0)
+        Y = np.empty((N + 1, ny))
+        Y[0] = np.asarray(self.output_map(X0, t_grid[0])).ravel()
         k = 0
         Xk = X0
         while k < N:
@@ -531,15 +536,17 @@ class _Continuous(_Loop):
                     "increase tau or sign_eps, or try mode='sampled'"
                 )
                 return out[: k + 1], (k + 1, "the integrator failed", hint), None, None
-            Xs = np.asarray(sol["xf"]).T
+            xf = sol["xf"]
+            Xs = np.asarray(xf).T
             out[k + 1 : k + m + 1] = Xs
+            Y[k + 1 : k + m + 1] = np.asarray(self._output_map_n(m)(xf, ca.DM(t_grid[k + 1 : k + m + 1]).T)).T
             if not np.all(np.isfinite(Xs)):
                 bad = int(np.argmax(~np.all(np.isfinite(Xs), axis=1)))
                 hint = "the closed loop diverged: check the gains or enable projection"
                 return out[: k + bad + 1], (k + bad + 1, "a state became non-finite", hint), None, None
             k += m
             Xk = Xs[-1]
-        return out, None, None, None
+        return out, None, Y, None
 
     def _step_until_failure(self, Xk: np.ndarray, t_grid: np.ndarray, k: int, m: int):
         """Integrate output steps k+1..k+m one at a time; the finite states reached and the error (or None)."""
