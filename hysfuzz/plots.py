@@ -73,6 +73,15 @@ def _title(results: Sequence[SimulationResult], what: str, title: str | None) ->
     return f"{name}: {what}" if name else what
 
 
+def _finish(ax: Axes, xlabel: str, ylabel: str, title: str, legend_loc: str = "best") -> None:
+    """Labels, title, grid and legend: the look every figure of this module shares."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc=legend_loc, fontsize="small")
+
+
 def plot_tracking(
     *results: SimulationResult,
     labels: Sequence[str] | None = None,
@@ -110,11 +119,7 @@ def plot_tracking(
     ax.plot(ref.t, ref.y_ref, "k--", lw=1.2, label="reference $y_m$")
     for r, nm in zip(results, names, strict=True):
         ax.plot(r.t, r.y, lw=1.0, label=f"{nm} $y$")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel(f"output $y$, reference $y_m${_unit(y_unit)}")
-    ax.set_title(_title(results, "output vs reference", title))
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    _finish(ax, "t (s)", f"output $y$, reference $y_m${_unit(y_unit)}", _title(results, "output vs reference", title))
     return fig
 
 
@@ -154,11 +159,7 @@ def plot_control(
     fig, ax = _axes(ax, figsize)
     for r, nm in zip(results, names, strict=True):
         ax.plot(r.t, r.u, lw=0.9, label=nm)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel(f"control input $u${_unit(u_unit)}")
-    ax.set_title(_title(results, "control input", title))
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    _finish(ax, "t (s)", f"control input $u${_unit(u_unit)}", _title(results, "control input", title))
     return fig
 
 
@@ -198,11 +199,7 @@ def plot_error(
     for r, nm in zip(results, names, strict=True):
         ax.plot(r.t, r.e, lw=0.9, label=nm)
     ax.axhline(0.0, color="k", lw=0.6)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel(f"tracking error $e_1 = y_m - y${_unit(y_unit)}")
-    ax.set_title(_title(results, "tracking error", title))
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    _finish(ax, "t (s)", f"tracking error $e_1 = y_m - y${_unit(y_unit)}", _title(results, "tracking error", title))
     return fig
 
 
@@ -241,11 +238,8 @@ def plot_loop(
     fig, ax = _axes(ax, figsize)
     for r, nm in zip(results, names, strict=True):
         ax.plot(r.u, r.omega, lw=0.8, label=nm)
-    ax.set_xlabel(f"hysteresis input $u${_unit(u_unit)}")
-    ax.set_ylabel(f"hysteresis output $w${_unit(u_unit)}")
-    ax.set_title(_title(results, "hysteresis loop", title))
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    _finish(ax, f"hysteresis input $u${_unit(u_unit)}", f"hysteresis output $w${_unit(u_unit)}",
+            _title(results, "hysteresis loop", title))
     return fig
 
 
