@@ -7,6 +7,8 @@ arguments with documented defaults; ``docs/modelling-choices.md`` lists them and
 
 from __future__ import annotations
 
+import inspect
+
 import casadi as ca
 import numpy as np
 
@@ -252,4 +254,8 @@ def get(name: str, **kwargs) -> Scenario:
         fn = EXAMPLES[name]
     except KeyError:
         raise ParameterError(f"example must be one of {sorted(EXAMPLES)} (got {name!r})") from None
+    known = list(inspect.signature(fn).parameters)
+    unknown = sorted(set(kwargs) - set(known))
+    if unknown:
+        raise ParameterError(f"{name} has no parameter {', '.join(map(repr, unknown))} (its parameters: {known})")
     return fn(**kwargs)

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ._validate import positive
 from .controllers.feedforward import FeedForwardCompensated
 from .errors import ParameterError
 from .examples import example1
@@ -230,6 +231,8 @@ def hysteresis_study(
         raise ParameterError("modes must name at least one simulation mode")
     if isinstance(decimate, bool) or not isinstance(decimate, int) or decimate < 1:
         raise ParameterError(f"decimate must be a positive integer (got {decimate!r})")
+    if T is not None:
+        T = positive("T", T)  # before any run
     c, rho = nominal.slope, nominal.displacement_bound
     runs: list[StudyRun] = []
     for mname, model in chosen.items():

@@ -32,7 +32,8 @@ def assert_cli_error(args: Sequence[str], *fragments: str) -> str:
     assert len(lines) == 1, r.stderr
     line = lines[0]
     assert "Traceback" not in r.stderr
-    assert line.startswith(f"hysfuzz {args[0]}: error: "), line
+    # "hysfuzz <verb>: error: ..." (a group's subcommand adds its name: "hysfuzz study hysteresis: error: ...")
+    assert line.startswith(f"hysfuzz {args[0]}") and ": error: " in line, line
     for f in fragments:
         assert f in line, f"{f!r} not in {line!r}"
     return line
