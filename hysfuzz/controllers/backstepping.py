@@ -254,14 +254,17 @@ class AdaptiveBackstepping(Controller):
     # -- interface -------------------------------------------------------------------------------------------
     @property
     def n(self) -> int:
+        """Order n of the plant."""
         return self._n
 
     @property
     def blocks(self) -> dict[str, int]:
+        """The controller state: ``theta_hat`` (p), ``rho_hat`` (1), ``D_hat`` (1)."""
         return {"theta_hat": self.p, "rho_hat": 1, "D_hat": 1}
 
     @property
     def parameters(self) -> dict[str, Any]:
+        """The design parameters (c_i, gamma, Gamma, eta, robust term, initial estimates), JSON-ready."""
         return {
             "n": self._n, "c": self.c.tolist(), "gamma": self.gamma, "Gamma": self.Gamma.tolist(), "eta": self.eta,
             "p": self.p, "phi": str(self._phi_expr), "theta_hat0": self.theta_hat0.tolist(),
@@ -270,6 +273,7 @@ class AdaptiveBackstepping(Controller):
         }
 
     def initial_state(self) -> np.ndarray:
+        """``[theta_hat(0), rho_hat(0), D_hat(0)]``."""
         return np.concatenate([self.theta_hat0, [self.rho_hat0, self.D_hat0]])
 
     def law(self, x: SX, z: SX, r: SX, s: SX) -> SX:
@@ -286,6 +290,7 @@ class AdaptiveBackstepping(Controller):
         )
 
     def diagnostics(self, x: SX, z: SX, r: SX, s: SX) -> dict[str, SX]:
+        """The errors z_1..z_n, abar_n and theta_hat^T phi."""
         q = self._pieces(x, z, r)
         out = {f"z_{i + 1}": q["z"][i] for i in range(self._n)}
         out["abar_n"] = q["abar"]

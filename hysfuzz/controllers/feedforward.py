@@ -74,18 +74,22 @@ class FeedForwardCompensated(Controller):
     # -- interface -------------------------------------------------------------------------------------------
     @property
     def n(self) -> int:
+        """Order n of the plant (that of the inner controller)."""
         return self.inner.n
 
     @property
     def blocks(self) -> dict[str, int]:
+        """The inner controller's blocks, then ``ff_h`` (compensator state) and ``ff_v`` (its input)."""
         return {**self.inner.blocks, "ff_h": self.compensator.n_states, "ff_v": 1}
 
     @property
     def parameters(self) -> dict[str, Any]:
+        """The inner controller's parameters, the compensator, tau and v0."""
         return {"inner": self.inner.parameters, "compensator": repr(self.compensator), "tau": self.tau,
                 "v0": self.v0}
 
     def initial_state(self) -> np.ndarray:
+        """``[inner z(0), compensator state at v0, v0]``."""
         return np.concatenate([self.inner.initial_state(), self.compensator.initial_state(self.v0),
                                [self.v0]])
 
@@ -119,6 +123,7 @@ class FeedForwardCompensated(Controller):
         return out
 
     def failure(self, diag: dict[str, np.ndarray]) -> tuple[np.ndarray, str] | None:
+        """The inner controller's failure rule."""
         return self.inner.failure(diag)
 
     def step_expressions(self, z: SX, x: SX, r: SX, m: SX, Ts: float) -> tuple[SX, SX, SX]:

@@ -245,14 +245,17 @@ class IAFC(Controller):
     # -- interface -------------------------------------------------------------------------------------------
     @property
     def n(self) -> int:
+        """Order n of the plant: the number of gains in k."""
         return int(self.k.size)
 
     @property
     def blocks(self) -> dict[str, int]:
+        """The controller state: ``theta_f`` (basis_f.size) then ``theta_g`` (basis_g.size), (26)-(27)."""
         return {"theta_f": self.basis_f.size, "theta_g": self.basis_g.size}
 
     @property
     def parameters(self) -> dict[str, Any]:
+        """The design parameters (k, c, d, gamma1, gamma2, beta, P, Q, bases, options), JSON-ready."""
         return {
             "k": self.k.tolist(), "c": self.c, "d": self.d, "gamma1": self.gamma1, "gamma2": self.gamma2,
             "beta": self.beta, "P": self.P.tolist(), "Q": None if self.Q is None else self.Q.tolist(),
@@ -264,6 +267,7 @@ class IAFC(Controller):
         }
 
     def initial_state(self) -> np.ndarray:
+        """``[theta_f(0), theta_g(0)]``."""
         return np.concatenate([self.theta_f0, self.theta_g0])
 
     def _pieces(self, x: SX, z: SX, r: SX) -> dict[str, SX]:
@@ -335,10 +339,12 @@ class IAFC(Controller):
         return ca.vertcat(tf, tg)
 
     def diagnostics(self, x: SX, z: SX, r: SX, s: SX) -> dict[str, SX]:
+        """f-hat (18), g-hat (19), e^T P b of (26)-(27) and u_IAFC (20)."""
         q = self._pieces(x, z, r)
         return {"f_hat": q["f_hat"], "g_hat": q["g_hat"], "ePb": q["p"], "u_iafc": self.u_iafc(x, z, r, s)}
 
     def failure(self, diag: dict[str, np.ndarray]) -> tuple[np.ndarray, str] | None:
+        """Samples where g-hat <= 1e-6: (20) divides by c g-hat; the hint names projection."""
         g = diag.get("g_hat")
         if g is None:
             return None
