@@ -1,15 +1,13 @@
 """Long runs (#8): parameter drift of the plain adaptive laws under a bounded disturbance, the robust
 modifications that stop it, and example 1 over 600 s in both modes.
 
-The drift tests (about 10 s together, sampled mode, Ts = 5 ms) run by default. The 600-s runs take about
-80 s together, beyond the suite's budget: they are marked ``slow`` and run only when asked for,
-``HYSFUZZ_LONG=1 python -m pytest -m slow tests/test_long_run.py`` (docs/failure-modes.md records their
-measured results).
+The drift tests (a few seconds, sampled mode, Ts = 5 ms) and the 600-s runs (about 25 s together since the
+sampled loop is compiled and the continuous mode records its signals chunk by chunk) all run by default, in CI;
+the 600-s runs are marked ``slow`` so ``-m "not slow"`` leaves them out of a quick local run
+(docs/failure-modes.md records their measured results).
 """
 
 from __future__ import annotations
-
-import os
 
 import casadi as ca
 import numpy as np
@@ -20,7 +18,6 @@ from hysfuzz.errors import SimulationError
 
 SC = h.examples.example1()
 CTRL = SC.controller("iafc")
-LONG = pytest.mark.skipif(not os.environ.get("HYSFUZZ_LONG"), reason="600-s runs: set HYSFUZZ_LONG=1")
 PROJ = h.Projection(eps=0.1, M_g=4.0, M_f=15.0)
 SAMPLED = dict(mode="sampled", dt=5e-3)
 ETA0 = CTRL.basis_g(np.zeros(2))  # eta(0): g-hat at the set-point x = 0 is theta_g^T eta(0)
@@ -158,7 +155,6 @@ def test_sigma_modification_keeps_parameters_bounded(tracking_runs):
 
 
 @pytest.mark.slow
-@LONG
 @pytest.mark.parametrize("mode", ["sampled", "continuous"])
 def test_example1_600s_with_projection(mode):
     r = h.simulate(SC, CTRL.replace(projection=PROJ), mode=mode, T=600.0)
@@ -171,7 +167,6 @@ def test_example1_600s_with_projection(mode):
 
 
 @pytest.mark.slow
-@LONG
 def test_example1_600s_plain_sampled():
     r = h.simulate(SC, CTRL, mode="sampled", T=600.0)
     assert r.status == "ok" and r.diagnostics["g_hat"].min() > 0.1  # measured 0.23
@@ -179,7 +174,6 @@ def test_example1_600s_plain_sampled():
 
 
 @pytest.mark.slow
-@LONG
 def test_example1_plain_continuous_fails_by_ghat_drift():
     # the paper's law without projection, integrated by CVODES: theta_g,1 falls steadily (0.29 at 20 s, -0.38 at
     # 154 s) until g-hat reaches 0 at t ~ 154.4 s, where CVODES stalls (the sampled loop above does not drift so)
