@@ -130,8 +130,16 @@ class Plant:
     @cached_property
     def rhs_function(self) -> ca.Function:
         """CasADi Function ``(x, w, t) -> xdot`` of (1)."""
+        return self._rhs_function({})
+
+    def _rhs_function(self, opts: dict) -> ca.Function:
         xdot = ca.vertcat(self._x[1:], self._F + self._g * self._w + self._d)
-        return ca.Function("plant_rhs", [self._x, self._w, self._t], [xdot], ["x", "w", "t"], ["xdot"])
+        return ca.Function("plant_rhs", [self._x, self._w, self._t], [xdot], ["x", "w", "t"], ["xdot"], opts)
+
+    def allow_free_symbols(self) -> None:
+        """Let :attr:`rhs_function` hold CasADi symbols other than x, w, t (the parameters of a parametric
+        build, as :func:`hysfuzz.sweep` makes); such a Function can only be called on symbols, not evaluated."""
+        self.__dict__["rhs_function"] = self._rhs_function({"allow_free": True})
 
     def with_hysteresis(self, hysteresis: HysteresisModel) -> Plant:
         """The same plant (F, g, disturbance, name, state names) with another hysteresis input stage."""

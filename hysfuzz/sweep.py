@@ -256,14 +256,6 @@ def _runtime_kwargs(runtime: Mapping[str, Any], sc: Scenario, ctrl: Controller) 
 
 
 # -------------------------------------------------------------------------- the compiled fast path
-def _allow_free_plant(plant: Any) -> None:
-    """Let the plant's rhs Function hold free symbols (parameters of a parametric build)."""
-    xdot = ca.vertcat(plant._x[1:], plant._F + plant._g * plant._w + plant._d)
-    plant.__dict__["rhs_function"] = ca.Function(
-        "plant_rhs", [plant._x, plant._w, plant._t], [xdot], ["x", "w", "t"], ["xdot"], {"allow_free": True}
-    )
-
-
 def _symbolic_controller(ctrl: Controller, attrs: Mapping[str, ca.SX]) -> Controller:
     c = copy.copy(ctrl)
     for nm in ("law_function", "rate_function", "diagnostics_function"):
@@ -284,7 +276,7 @@ class _Template:
         if sym_ctrl:
             ctrl = _symbolic_controller(ctrl, {k: syms[k] for k in sym_ctrl})
         if sym_build:
-            _allow_free_plant(sc.plant)
+            sc.plant.allow_free_symbols()
         self.names = [*sym_build, *sym_ctrl]
         p = ca.vertcat(*[syms[k] for k in self.names]) if self.names else None
         settings = {"dt": spec.sim.get("dt", 1e-3), "substeps": spec.sim.get("substeps", 4)}
