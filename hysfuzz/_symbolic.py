@@ -2,10 +2,36 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 import numpy as np
 
 _CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
+
+
+def scalar_expression(what: str, fn: Any, *symbols: Any, of: str) -> ca.SX:
+    """Build a scalar CasADi expression by calling ``fn(*symbols)``, or raise ParameterError naming ``what``.
+
+    ``of`` names the symbols for the message (e.g. ``"x (n x 1) and t"``). A callable that converts symbols to
+    floats (``float()`` or numpy on a CasADi symbol gives nan) is caught too.
+    """
+    from .errors import ParameterError
+
+    try:
+        e = ca.SX(fn(*symbols))
+    except Exception as exc:  # the callable must accept CasADi symbols
+        raise ParameterError(
+            f"{what} must build a CasADi expression from {of}, a scalar (use casadi functions, not numpy ones): {exc}"
+        ) from None
+    if e.shape != (1, 1):
+        raise ParameterError(f"{what} must be scalar (got shape {e.shape})")
+    if e.is_constant() and not np.isfinite(float(e)):
+        raise ParameterError(
+            f"{what} must build a CasADi expression from {of}; it gave the constant {float(e)} "
+            "(float() or numpy on a CasADi symbol gives nan: use casadi functions)"
+        )
+    return e
 
 
 def is_symbolic(*args: object) -> bool:

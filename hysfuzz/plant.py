@@ -10,6 +10,7 @@ import casadi as ca
 import control
 import numpy as np
 
+from ._symbolic import scalar_expression
 from ._validate import finite_scalar, finite_vector
 from .errors import ParameterError
 from .hysteresis import HysteresisModel
@@ -83,21 +84,7 @@ class Plant:
         self._d = self._expr("disturbance", disturbance) if disturbance is not None else ca.SX(0)
 
     def _expr(self, what: str, fn: Callable[[Expr, Expr], Expr]) -> ca.SX:
-        try:
-            e = ca.SX(fn(self._x, self._t))
-        except Exception as exc:
-            raise ParameterError(
-                f"{what} must build a scalar CasADi expression from x (n x 1) and t "
-                f"(use casadi functions, not numpy ones): {exc}"
-            ) from None
-        if e.shape != (1, 1):
-            raise ParameterError(f"{what} must be scalar (got shape {e.shape})")
-        if e.is_constant() and not np.isfinite(float(e)):
-            raise ParameterError(
-                f"{what} must build a CasADi expression from x and t; it gave the constant {float(e)} "
-                "(float() or numpy on a CasADi symbol gives nan: use casadi functions)"
-            )
-        return e
+        return scalar_expression(what, fn, self._x, self._t, of="x (n x 1) and t")
 
     # -- symbolic pieces -----------------------------------------------------------------------------------
     def F(self, x: Expr, t: Expr = 0.0) -> Expr:

@@ -8,6 +8,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from ._symbolic import scalar_expression
 from .errors import ParameterError
 
 __all__ = ["Reference", "sinusoid"]
@@ -57,17 +58,7 @@ class Reference:
             self._max_order = len(self._exprs) - 1
 
     def _build(self, what: str, fn: Callable[[Any], Any]) -> ca.SX:
-        try:
-            e = fn(self._t)
-            e = ca.SX(e) if not isinstance(e, ca.SX) else e
-        except Exception as exc:  # the callable must accept a CasADi symbol
-            raise ParameterError(
-                f"reference {what} must build a CasADi expression from a symbol t "
-                f"(use casadi.sin, not numpy.sin): {exc}"
-            ) from None
-        if e.shape != (1, 1):
-            raise ParameterError(f"reference {what} must be scalar (got shape {e.shape})")
-        return e
+        return scalar_expression(f"reference {what}", fn, self._t, of="a symbol t")
 
     @property
     def max_order(self) -> int | None:

@@ -9,7 +9,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._symbolic import is_symbolic, ops
+from .._symbolic import is_symbolic, ops, scalar_expression
 from .._validate import finite_scalar, nonnegative, positive
 from ..errors import ParameterError
 from .backlash import BacklashLike
@@ -71,16 +71,8 @@ class GeneralizedDuhem(HysteresisModel):
         for nm, fn in (("f", f), ("g", g)):
             if not callable(fn):
                 raise ParameterError(f"{nm} must be a callable {nm}(w, u) building a CasADi expression (got {fn!r})")
-            try:
-                e = ca.SX(fn(w, u))
-                F = ca.Function(nm, [w, u], [e])
-            except Exception as exc:
-                raise ParameterError(
-                    f"{nm} must build a scalar CasADi expression from w and u (use casadi functions, not numpy "
-                    f"ones): {exc}"
-                ) from None
-            if e.shape != (1, 1):
-                raise ParameterError(f"{nm} must be scalar (got shape {e.shape})")
+            e = scalar_expression(nm, fn, w, u, of="w and u")
+            F = ca.Function(nm, [w, u], [e])
             exprs[nm] = F
         self._f, self._g = exprs["f"], exprs["g"]
         self._slope = None if slope is None else positive("slope", slope)
