@@ -31,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import _baseline as bl  # noqa: E402
+from _machine import cpu_model  # noqa: E402
 
 import hysfuzz as hf  # noqa: E402
 
@@ -80,14 +81,7 @@ def casadi_v(sc, ctrl):
 
 
 def machine() -> str:
-    model = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    model = cpu_model()
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     return (f"{model}, nproc = {os.cpu_count()}, Python {platform.python_version()}, "
             f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")

@@ -16,16 +16,14 @@ from pathlib import Path
 import hysfuzz
 from hysfuzz import codegen
 
+try:
+    from _machine import cpu_model  # run as `python benchmarks/codegen_cost.py`: this folder is on sys.path
+except ImportError:  # imported from elsewhere
+    from benchmarks._machine import cpu_model
+
 
 def machine() -> str:
-    cpu = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = cpu_model()
     cc = codegen.find_compiler()
     ver = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout.splitlines()[0] if cc else "none"
     return f"{cpu}, {platform.system()} {platform.machine()}, {ver}"
