@@ -2,7 +2,7 @@
 
 Independent of the package's CasADi code on purpose (a baseline, not package code): plant (31), backlash-like
 hysteresis (2) driven by the actuator state ``tau u' = u_cmd - u``, the IAFC (20)-(21) and the adaptive laws
-(26)-(27). The controller's sgn(du/dt) is the documented continuous direction detector (``hysfuzz.simulate``,
+(26)-(27). The controller's sgn(du/dt) is the documented continuous direction detector (``hysfuzz.simulation``,
 ``hysfuzz.controllers.base``): with ``v`` the uncompensated command (the law with s = 0), a play operator p of
 half-width ``band`` on v, relaxed with time constant ``tau_s``,
 ``p' = (clip(p, v - band, v + band) - p) / tau_s``, and ``s = tanh((v - p) / sign_eps)``.

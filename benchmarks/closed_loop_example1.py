@@ -17,7 +17,6 @@ bound on the ratio; no MSE).
 from __future__ import annotations
 
 import argparse
-import importlib
 import inspect
 import os
 import platform
@@ -34,8 +33,9 @@ import _baseline as bl  # noqa: E402
 from _machine import cpu_model  # noqa: E402
 
 import hysfuzz as hf  # noqa: E402
+import hysfuzz.simulation as S  # noqa: E402
+from hysfuzz.simulation.continuous import _Continuous  # noqa: E402
 
-S = importlib.import_module("hysfuzz.simulate")
 RTOL, ATOL, T_END, DT = 1e-8, 1e-10, 20.0, 1e-3
 # the simulator's defaults, read from its signature so the baselines cannot drift from them
 _DEFAULTS = inspect.signature(hf.simulate).parameters
@@ -52,7 +52,7 @@ def check_baseline(sc, rhs, n: int = 200, seed: int = 1) -> float:
     ctrl = sc.controller("iafc")
     settings = dict(dt=DT, tau=TAU, tau_s=TAU_S, sign_eps=EPS, rtol=RTOL, atol=ATOL, max_num_steps=200_000,
                     max_step=None, chunk=1.0)
-    loop = S._Continuous(sc, ctrl, settings)
+    loop = _Continuous(sc, ctrl, settings)
     assert loop.nX == bl.N_STATES, (loop.nX, bl.N_STATES)
     v_of = casadi_v(sc, ctrl)
     rng = np.random.default_rng(seed)
@@ -130,10 +130,9 @@ def main(argv: list[str] | None = None) -> int:
     rows.append(("hysfuzz continuous (CVODES)", med_c, mse_c,
                  f"min {min(ts_c):.3f} s, max {max(ts_c):.3f} s; first call {cold_c:.3f} s (builds)"))
 
-    S.COMPILE = False
     S.clear_cache()
-    med_vm, _, rv = timed(lambda: hf.simulate(sc, mode="sampled"), max(3, args.repeats // 3))
-    S.COMPILE = None
+    with S.use_compiled_loop(False):
+        med_vm, _, rv = timed(lambda: hf.simulate(sc, mode="sampled"), max(3, args.repeats // 3))
     S.clear_cache()
     t0 = time.perf_counter()
     hf.simulate(sc, mode="sampled")
@@ -149,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     rows.append(("hysfuzz sampled, compiled C (simulate() call)", med_s, rs.mse(),
                  f"loop alone {med_loop * 1e3:.2f} ms; CPU time of the call {med_cpu * 1e3:.2f} ms; "
                  f"first call {cold_s:.3f} s (build, load or compile)"))
-    rows.append(("hysfuzz sampled, CasADi VM (simulate() call)", med_vm, rv.mse(), "COMPILE = False"))
+    rows.append(("hysfuzz sampled, CasADi VM (simulate() call)", med_vm, rv.mse(), "use_compiled_loop(False)"))
 
     # -- baselines
     if not args.skip_slow:

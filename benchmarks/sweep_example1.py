@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from closed_loop_example1 import machine  # noqa: E402
 
-from hysfuzz.sweep import integers, sweep, uniform  # noqa: E402
+from hysfuzz.sweeps import integers, sweep, uniform  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import codegen, design, examples
+from . import codegen, design, examples, simulation, sweeps
 from .controllers import IAFC, AdaptiveBackstepping, Controller, FeedForwardCompensated, Modification, Projection
 from .design import Design, check_hurwitz, companion, gains_from_poles, lyapunov_P
 from .errors import DesignError, HysfuzzError, OutputExistsError, ParameterError, SimulationError
@@ -27,8 +27,8 @@ from .hysteresis import (
 from .plant import Plant
 from .reference import Reference, sinusoid
 from .scenario import Scenario
-from .simulate import SimulationResult, simulate
-from .sweep import SweepResult, sweep
+from .simulation import SimulationResult, simulate
+from .sweeps import SweepResult, sweep
 
 try:
     __version__ = version("hysfuzz")
@@ -40,6 +40,6 @@ __all__ = [
     "FeedForwardCompensated", "FuzzyApproximator", "FuzzyBasis", "GeneralizedDuhem", "HysfuzzError",
     "HysteresisModel", "IAFC", "Modification", "OutputExistsError", "ParameterError", "Plant", "PrandtlIshlinskii",
     "Projection", "Reference", "Scenario", "SimulationError", "SimulationResult", "check_hurwitz", "codegen",
-    "companion", "design", "examples", "gains_from_poles", "gaussian", "lyapunov_P", "simulate", "sinusoid",
-    "sweep", "SweepResult", "__version__",
+    "companion", "design", "examples", "gains_from_poles", "gaussian", "lyapunov_P", "simulate", "simulation",
+    "sinusoid", "sweep", "sweeps", "SweepResult", "__version__",
 ]

@@ -391,7 +391,7 @@ def study_hysteresis(out: str, mode: str, T: float | None, no_compensation: bool
     from . import study as _study
     from . import study_plots as _plots
     from .errors import OutputExistsError
-    from .simulate import MODES
+    from .simulation import MODES
 
     modes = MODES if mode == "both" else (mode,)
     paths = {k: Path(out) / f"hysteresis_{k}" for k in ("models.png", "study.json")}
@@ -441,12 +441,10 @@ def sweep(example: str, param: str, range_: tuple[float, float], runs: int, rand
 
     Example: hysfuzz sweep example1 --param plant.a --range 0.5 1.5 --runs 21 --out a.csv --plot a.png
     """
-    import importlib
     from pathlib import Path
 
+    from . import sweeps as _sw
     from .errors import OutputExistsError, ParameterError
-
-    _sw = importlib.import_module("hysfuzz.sweep")  # the module (hysfuzz.sweep is the function)
 
     lo, hi = range_
     if runs < 1:
@@ -478,7 +476,7 @@ def sweep(example: str, param: str, range_: tuple[float, float], runs: int, rand
         import matplotlib
 
         matplotlib.use("Agg")
-        from .sweep_plots import plot_sweep
+        from .sweeps.plots import plot_sweep
 
         fig = plot_sweep(res, param, metric)
         atomic_write(plot, lambda fh: fig.savefig(fh, format=Path(plot).suffix.lstrip(".") or "png"))

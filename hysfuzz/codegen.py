@@ -46,7 +46,7 @@ from ._validate import positive
 from .controllers.base import Controller
 from .errors import HysfuzzError, OutputExistsError, ParameterError
 from .scenario import Scenario
-from .simulate import sampled_plant_step, simulate
+from .simulation import sampled_plant_step, simulate
 
 __all__ = [
     "export", "verify", "compile_library", "compile_program", "find_compiler", "closed_loop_difference",

@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 from ._validate import finite_vector, positive
 from .errors import ParameterError
 from .hysteresis import BacklashLike
-from .simulate import SimulationResult
+from .simulation import SimulationResult
 
 __all__ = ["plot_tracking", "plot_control", "plot_error", "plot_loop", "plot_fig2", "plot_fig4"]
 

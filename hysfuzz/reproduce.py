@@ -33,7 +33,7 @@ from ._io import atomic_write
 from ._validate import positive
 from .errors import OutputExistsError, ParameterError
 from .scenario import Scenario
-from .simulate import MODES, SimulationResult, simulate
+from .simulation import MODES, SimulationResult, simulate
 
 __all__ = [
     "RunRecord", "RunReport", "ReproductionReport", "run_example", "reproduce", "write_results_page",

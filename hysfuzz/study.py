@@ -37,7 +37,7 @@ from .hysteresis import (
     PrandtlIshlinskii,
 )
 from .scenario import Scenario
-from .simulate import MODES, simulate
+from .simulation import MODES, simulate
 
 __all__ = ["study_models", "hysteresis_study", "HysteresisStudy", "StudyRun", "MODEL_NAMES"]
 

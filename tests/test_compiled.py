@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
 import pytest
 
 import hysfuzz as h
-from hysfuzz import _compiled
-
-S = importlib.import_module("hysfuzz.simulate")
+from hysfuzz import ParameterError
+from hysfuzz.simulation import compiled as _compiled
+from hysfuzz.simulation import compiled_loop_setting, use_compiled_loop
+from hysfuzz.simulation import run as S
 
 needs_cc = pytest.mark.skipif(_compiled.compiler() is None, reason="no C compiler")
 
@@ -20,12 +19,12 @@ def _short(**kw):
 
 
 @needs_cc
-def test_compiled_equals_vm(monkeypatch):
+def test_compiled_equals_vm():
     sc = _short()
-    monkeypatch.setattr(S, "COMPILE", None)
-    rc = h.simulate(sc, mode="sampled")
-    monkeypatch.setattr(S, "COMPILE", False)
-    rv = h.simulate(sc, mode="sampled")
+    with use_compiled_loop(None):
+        rc = h.simulate(sc, mode="sampled")
+    with use_compiled_loop(False):
+        rv = h.simulate(sc, mode="sampled")
     for k in ("x", "z", "u", "u_cmd", "s", "omega", "r"):
         np.testing.assert_allclose(getattr(rc, k), getattr(rv, k), rtol=0, atol=1e-12, err_msg=k)
     for k in rv.diagnostics:
@@ -109,3 +108,20 @@ def test_vm_fallback_without_compiler(monkeypatch):
     S.clear_cache()
     monkeypatch.undo()
     assert h.simulate(sc, mode="sampled").mse() == pytest.approx(res.mse(), rel=1e-12)
+
+
+def test_use_compiled_loop_sets_restores_and_checks_its_flag():
+    before = compiled_loop_setting()
+    with use_compiled_loop(False):
+        assert compiled_loop_setting() is False
+        runner = S._runner(S._Sampled, _short(), _short().controller("iafc"), {"dt": 1e-3, "substeps": 4})
+        assert runner.compiled() is None  # the virtual machine
+    assert compiled_loop_setting() is before
+    use_compiled_loop(True)  # a plain call sets it for good
+    try:
+        assert compiled_loop_setting() is True
+    finally:
+        use_compiled_loop(before)
+    with pytest.raises(ParameterError, match="flag must be True, False or None"):
+        use_compiled_loop("no")
+    assert compiled_loop_setting() is before

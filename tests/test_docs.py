@@ -39,9 +39,9 @@ def test_docs_build_strict(tmp_path):
                  "guide/cli/index.html", "results/index.html", "codegen/index.html"):
         assert (site / page).is_file(), f"{page} missing from the built site"
     api = (site / "api" / "index.html").read_text(encoding="utf-8")
-    for name in ("hysfuzz.simulate.simulate", "hysfuzz.controllers.iafc.IAFC",
+    for name in ("hysfuzz.simulation.run.simulate", "hysfuzz.controllers.iafc.IAFC",
                  "hysfuzz.hysteresis.backlash.BacklashLike", "hysfuzz.controllers.backstepping.AdaptiveBackstepping",
-                 "hysfuzz.reproduce.reproduce", "hysfuzz.codegen.export", "hysfuzz.sweep.sweep"):
+                 "hysfuzz.reproduce.reproduce", "hysfuzz.codegen.export", "hysfuzz.sweeps.core.sweep"):
         assert f'id="{name}"' in api, f"{name} missing from the API reference"
 
 

@@ -137,22 +137,29 @@ def test_bad_inputs_fail_before_integration(ex1):
 
 def test_constant_reference_compiled_loop_equals_the_virtual_machine(ex1):
     """A constant reference has structurally zero derivatives; the compiled loop must still read r densely."""
-    import importlib
+    import hysfuzz.simulation as sim
 
-    sim = importlib.import_module("hysfuzz.simulate")
     sc = ex1.replace(reference=hysfuzz.Reference(lambda t: 0 * t + 0.1, name="0.1"), x0=[0.0, 0.0])
     runs = []
     for compiled in (True, False):
-        old = sim.COMPILE
-        sim.COMPILE = compiled
         sim.clear_cache()
         try:
-            runs.append(simulate(sc, "iafc", mode="sampled", T=2.0))
+            with sim.use_compiled_loop(compiled):
+                runs.append(simulate(sc, "iafc", mode="sampled", T=2.0))
         finally:
-            sim.COMPILE = old
             sim.clear_cache()
     a, b = runs
     np.testing.assert_array_equal(a.y_ref, 0.1)
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-12)
     for nm in a.diagnostics:
         np.testing.assert_allclose(a.diagnostics[nm], b.diagnostics[nm], rtol=0, atol=1e-10)
+
+
+def test_the_simulation_package_is_not_shadowed_by_the_function():
+    import hysfuzz.simulation as s
+    import hysfuzz.sweeps as w
+
+    s.clear_cache()
+    assert callable(hysfuzz.simulate) and hysfuzz.simulate is s.simulate
+    assert callable(hysfuzz.sweep) and hysfuzz.sweep is w.sweep
+    assert hysfuzz.simulation is s and hysfuzz.sweeps is w

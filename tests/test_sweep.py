@@ -1,8 +1,7 @@
-"""hysfuzz.sweep: grids, draws, the compiled fast path against simulate(), failures, resume, executors, Dask."""
+"""hysfuzz.sweeps: grids, draws, the compiled fast path against simulate(), failures, resume, executors, Dask."""
 
 from __future__ import annotations
 
-import importlib
 import logging
 from concurrent.futures import ThreadPoolExecutor
 
@@ -10,9 +9,10 @@ import numpy as np
 import pytest
 
 import hysfuzz as h
+import hysfuzz.sweeps as SW
 from hysfuzz.errors import OutputExistsError, ParameterError
+from hysfuzz.sweeps import runner
 
-SW = importlib.import_module("hysfuzz.sweep")  # the module (hysfuzz.sweep is the function)
 T = 2.0  # short runs keep the file fast; the sweep is the same for 20 s
 
 
@@ -96,8 +96,8 @@ def test_interrupted_sweep_resumes_from_the_file(tmp_path, monkeypatch):
     # an interruption: two rows kept and half of a third
     out.write_text("".join(lines[:3]) + lines[3][:10])
     calls = []
-    real = SW._one
-    monkeypatch.setattr(SW, "_one", lambda spec, i, p: calls.append(i) or real(spec, i, p))
+    real = runner._one
+    monkeypatch.setattr(runner, "_one", lambda spec, i, p: calls.append(i) or real(spec, i, p))
     again = SW.sweep("example1", params, out=out, T=T, progress=False)
     done_before = {int(ln.split(",")[0]) for ln in lines[1:3]}
     assert sorted(calls) == sorted(set(range(5)) - done_before)

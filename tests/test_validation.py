@@ -13,7 +13,7 @@ from cli_helpers import assert_cli_error
 
 import hysfuzz as h
 from hysfuzz.errors import DesignError, HysfuzzError, OutputExistsError, ParameterError, SimulationError
-from hysfuzz.simulate import check_grid
+from hysfuzz.simulation import check_grid
 
 SC = h.examples.example1()
 CTRL = SC.controller("iafc")

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from .errors import ParameterError
+from ..errors import ParameterError
 
 __all__ = ["plot_sweep"]
 
@@ -18,7 +18,7 @@ def plot_sweep(result: Any, parameter: str | None = None, metric: str = "mse", *
     Parameters
     ----------
     result : SweepResult or pandas.DataFrame
-        What :func:`hysfuzz.sweep.sweep` returned (or its ``table``).
+        What :func:`hysfuzz.sweeps.sweep` returned (or its ``table``).
     parameter : str, optional
         The column on the x axis (default: the first swept parameter).
     metric : str

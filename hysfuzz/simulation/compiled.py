@@ -37,7 +37,7 @@ FLAGS = ("-O3", "-fPIC", "-shared", "-fno-fast-math", "-fno-plt")
 N_ACC_FIXED = 7
 _DRIVER_VERSION = "4"
 
-# The driver. io: (X[nX], t, p[np]) -> (X_next[nX], y[ny]); y[0] = u, y[3] = y_m (layout of simulate._Loop).
+# The driver. io: (X[nX], t, p[np]) -> (X_next[nX], y[ny]); y[0] = u, y[3] = y_m (layout of simulation.loop._Loop).
 # acc: [sum e^2, sum e^2 for t >= t_after, count t >= t_after, max|e|, max|u|, max_j |X_j|, first non-finite k
 #       (or -1)], then min(y_i), max(y_i) for each i (only when the trajectory is not stored: else +-inf).
 _DRIVER = r"""

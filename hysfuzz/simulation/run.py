@@ -1,0 +1,221 @@
+"""simulate(): checks the arguments, builds (or reuses) the runner of the mode, runs it, locates failures."""
+
+from __future__ import annotations
+
+import time
+import weakref
+from typing import Any
+
+import numpy as np
+
+from .._validate import nonnegative, positive
+from ..controllers.base import Controller
+from ..errors import ParameterError, SimulationError
+from ..scenario import Scenario
+from .continuous import _Continuous
+from .loop import _Loop
+from .result import SimulationResult, _truncate
+from .sampled import _Sampled, compiled_loop_setting
+
+__all__ = ["simulate", "MODES", "clear_cache"]
+
+MODES = ("continuous", "sampled")
+
+
+# ------------------------------------------------------------------------------------------------------------
+def _resolve(scenario: Scenario, controller: str | Controller) -> Controller:
+    if not isinstance(scenario, Scenario):
+        raise ParameterError(f"scenario must be a Scenario (got {type(scenario).__name__})")
+    if isinstance(controller, Controller):
+        if controller.n != scenario.plant.n:
+            raise ParameterError(
+                f"controller is designed for order {controller.n} but the plant has order {scenario.plant.n}"
+            )
+        return controller
+    if not isinstance(controller, str):
+        raise ParameterError(f"controller must be a name or a Controller (got {controller!r})")
+    return scenario.controller(controller)
+
+
+def simulate(
+    scenario: Scenario,
+    controller: str | Controller = "iafc",
+    *,
+    mode: str = "continuous",
+    T: float | None = None,
+    dt: float = 1e-3,
+    x0: Any = None,
+    z0: Any = None,
+    tau: float = 1e-3,
+    tau_s: float | None = None,
+    sign_eps: float = 0.03,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_num_steps: int = 200_000,
+    max_step: float | None = None,
+    chunk: float = 1.0,
+    substeps: int = 4,
+    state_bound: float = 1e8,
+    raise_on_failure: bool = True,
+) -> SimulationResult:
+    """Simulate the closed loop of ``scenario`` with one of its controllers.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Plant, reference, initial state, horizon and controllers (e.g. ``hysfuzz.examples.example1()``).
+    controller : str or Controller
+        A name in ``scenario.controllers`` (``"iafc"``, ``"abc"``) or a Controller for the same plant order.
+    mode : {"continuous", "sampled"}
+        See :mod:`hysfuzz.simulation`.
+    T : float, optional
+        Horizon (s); default ``scenario.T``.
+    dt : float
+        Output grid step (continuous) or sample time Ts (sampled), s; ``0 < dt <= T``.
+    x0, z0 : array_like, optional
+        Initial plant and controller states (default the scenario's and the controller's).
+    tau : float
+        Continuous mode: actuator time constant (s), ``tau du/dt = u_cmd - u``.
+    tau_s : float, optional
+        Continuous mode: time constant (s) with which the direction detector's play operator follows the
+        uncompensated command; default ``tau``.
+    sign_eps : float
+        Continuous mode: width (units of u) of the smooth sign ``tanh((v - p) / sign_eps)``; 0 for the exact
+        sign (hard for CVODES). Keep it below the controller's ``direction_band``.
+    rtol, atol : float
+        Continuous mode: CVODES tolerances.
+    max_num_steps : int
+        Continuous mode: CVODES step limit per output chunk.
+    max_step : float, optional
+        Continuous mode: largest CVODES step (s).
+    chunk : float
+        Continuous mode: length (s) of each integrator call; failures are located to a chunk and what was
+        computed before it is kept.
+    substeps : int
+        Sampled mode: RK4 steps of the plant per sample.
+    state_bound : float
+        A state whose magnitude exceeds this is a failure (blow-up).
+    raise_on_failure : bool
+        When False, a failed run returns its partial result with ``status = "failed"`` instead of raising.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ParameterError
+        Bad arguments, before any integration.
+    SimulationError
+        The run failed; ``err.time``, ``err.state``, ``err.hint`` say when, where and why, and
+        ``err.partial`` holds the result up to the failure.
+    """
+    ctrl = _resolve(scenario, controller)
+    if mode not in MODES:
+        raise ParameterError(f"mode must be one of {MODES} (got {mode!r})")
+    T = positive("T", scenario.T if T is None else T)
+    dt = positive("dt", dt)
+    if dt > T:
+        raise ParameterError(f"dt must not exceed T (got dt={dt:g}, T={T:g})")
+    x0 = scenario.plant.check_state(scenario.x0 if x0 is None else x0, "x0")
+    z0 = ctrl.check_state(ctrl.initial_state() if z0 is None else z0, "z0")
+    N = int(round(T / dt))
+    if abs(N * dt - T) > 1e-9 * T:
+        raise ParameterError(f"T must be a whole number of dt steps (got T={T:g}, dt={dt:g})")
+    state_bound = positive("state_bound", state_bound)
+    if mode == "continuous":
+        tau = positive("tau", tau)
+        tau_s = tau if tau_s is None else positive("tau_s", tau_s)
+        sign_eps = nonnegative("sign_eps", sign_eps)
+        positive("rtol", rtol)
+        positive("atol", atol)
+        chunk = positive("chunk", chunk)
+        if not isinstance(max_num_steps, int) or max_num_steps < 1:
+            raise ParameterError(f"max_num_steps must be a positive integer (got {max_num_steps!r})")
+        if max_step is not None:
+            positive("max_step", max_step)
+        settings = dict(dt=dt, tau=tau, tau_s=tau_s, sign_eps=sign_eps, rtol=rtol, atol=atol,
+                        max_num_steps=max_num_steps, max_step=max_step, chunk=chunk)
+        runner = _runner(_Continuous, scenario, ctrl, settings)
+    else:
+        if not isinstance(substeps, int) or substeps < 1:
+            raise ParameterError(f"substeps must be a positive integer (got {substeps!r})")
+        settings = dict(dt=dt, substeps=substeps)
+        runner = _runner(_Sampled, scenario, ctrl, settings)
+    settings = dict(settings)
+    settings["T"] = T
+    t_grid = dt * np.arange(N + 1)  # after every check: nothing is allocated for a bad call
+    t0 = time.perf_counter()
+    X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0, runner.initial_aux(scenario.u0)])
+    X, failure, Y, max_abs = runner.run(X0, t_grid)
+    wall = time.perf_counter() - t0
+    res = runner.result(X, t_grid[: X.shape[0]], settings, wall, Y)
+    # controller-specific failures (e.g. g-hat reaching zero) and blow-ups, located to the first bad sample
+    if max_abs is not None and max_abs <= state_bound:  # the compiled loop saw every state finite and bounded
+        bad = np.zeros(X.shape[0], dtype=bool)
+    else:
+        bad = ~np.all(np.isfinite(X), axis=1) | (np.max(np.abs(X), axis=1) > state_bound)
+    hint_blowup = "the closed loop diverged: check the gains, the initial state, or enable projection"
+    mask_hint = ctrl.failure(res.diagnostics)
+    i_bad = int(np.argmax(bad)) if np.any(bad) else X.shape[0]
+    i_ctrl = int(np.argmax(mask_hint[0])) if mask_hint is not None and np.any(mask_hint[0]) else X.shape[0]
+    if failure is not None and i_ctrl < failure[0]:
+        # the controller failed first (e.g. g-hat reached zero) and the integrator broke down because of it
+        failure = (i_ctrl, "the controller failed (and then the integrator)", f"{mask_hint[1]}; then: {failure[2]}")
+    elif failure is not None and i_bad < failure[0]:
+        failure = (i_bad, "a state became non-finite or exceeded state_bound", hint_blowup)
+    elif failure is None and min(i_bad, i_ctrl) < X.shape[0]:
+        if i_ctrl < i_bad:
+            failure = (i_ctrl, "the controller failed", mask_hint[1])
+        else:
+            failure = (i_bad, "a state became non-finite or exceeded state_bound", hint_blowup)
+    if failure is None:
+        return res
+    i, what, hint = failure
+    i = max(i, 1)
+    partial = _truncate(res, i)
+    partial.status = "failed"
+    names = list(scenario.plant.state_names) + [f"h_{nm}" for nm in scenario.plant.hysteresis.state_names]
+    state = {nm: X[i - 1, j] for j, nm in enumerate(names)}
+    state["u"] = X[i - 1, len(names)]
+    for nm, blk in ctrl.split(X[i - 1, len(names) + 1 :]).items():
+        state[nm] = blk
+    for nm, v in res.diagnostics.items():
+        state[nm] = v[min(i, v.size - 1)]
+    err = SimulationError(f"{mode} simulation of {scenario.name} with {ctrl.name}: {what}",
+                          time=float(t_grid[min(i, N)]), state=state, hint=hint, partial=partial)
+    partial.message = str(err)
+    if raise_on_failure:
+        raise err
+    return partial
+
+_RUNNER_CACHE: dict[tuple, tuple[tuple[weakref.ref, ...], _Loop]] = {}
+_RUNNER_CACHE_SIZE = 32
+
+
+def clear_cache() -> None:
+    """Forget the closed-loop Functions and integrators built by :func:`simulate` (compiled files stay on disk)."""
+    _RUNNER_CACHE.clear()
+
+
+def _runner(cls: type[_Loop], scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> _Loop:
+    """The runner of (scenario's plant and reference, controller, settings), built once and reused.
+
+    The key is the identity of the plant, reference and controller objects (weakly referenced, so a dead object
+    never matches a new one at the same address) and the settings that shape the Functions.
+    """
+    objs = (scenario.plant, scenario.reference, ctrl)
+    key = (cls.__name__, *map(id, objs), tuple(sorted((k, v) for k, v in settings.items())),
+           compiled_loop_setting())
+    hit = _RUNNER_CACHE.get(key)
+    if hit is not None and all(r() is o for r, o in zip(hit[0], objs, strict=True)):
+        return hit[1]
+    runner = cls(scenario, ctrl, settings)
+    try:
+        refs = tuple(weakref.ref(o) for o in objs)
+    except TypeError:  # an object that cannot be weakly referenced: do not cache
+        return runner
+    if len(_RUNNER_CACHE) >= _RUNNER_CACHE_SIZE:
+        _RUNNER_CACHE.pop(next(iter(_RUNNER_CACHE)))
+    _RUNNER_CACHE[key] = (refs, runner)
+    return runner
