@@ -299,7 +299,7 @@ def run(example: str, controller: str, mode: str, T: float | None, dt: float, se
 
     Example: hysfuzz run example1 --mode sampled --out results/
     """
-    from .reproduce import run_example
+    from .reproduction import run_example
 
     rep = run_example(example, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force)
     rec = rep.record
@@ -336,7 +336,7 @@ def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | Non
 
     Example: hysfuzz reproduce --out results/
     """
-    from . import reproduce as _rep
+    from . import reproduction as _rep
 
     report = _rep.reproduce(mode=mode, out=out, force=force, progress=progress, T=T)
     page = None

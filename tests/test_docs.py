@@ -41,7 +41,7 @@ def test_docs_build_strict(tmp_path):
     api = (site / "api" / "index.html").read_text(encoding="utf-8")
     for name in ("hysfuzz.simulate.simulate", "hysfuzz.controllers.iafc.IAFC",
                  "hysfuzz.hysteresis.backlash.BacklashLike", "hysfuzz.controllers.backstepping.AdaptiveBackstepping",
-                 "hysfuzz.reproduce.reproduce", "hysfuzz.codegen.export", "hysfuzz.sweep.sweep"):
+                 "hysfuzz.reproduction.runs.reproduce", "hysfuzz.codegen.export", "hysfuzz.sweep.sweep"):
         assert f'id="{name}"' in api, f"{name} missing from the API reference"
 
 

@@ -1,4 +1,4 @@
-"""Tests of hysfuzz.reproduce and ``hysfuzz reproduce``: every promised file, one record per run, the table."""
+"""Tests of hysfuzz.reproduction and ``hysfuzz reproduce``: every promised file, one record per run, the table."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from click.testing import CliRunner
 
 from hysfuzz import OutputExistsError, ParameterError, examples, simulate
 from hysfuzz.cli import main
-from hysfuzz.reproduce import NOT_GIVEN, reproduce, settling_time, write_results_page
+from hysfuzz.reproduction import NOT_GIVEN, reproduce, settling_time, write_results_page
 
 T_TEST = 2.0  # short horizon: the CLI default is the paper's 20 s
 PAPER = {  # Tables 1 and 4 of the paper; Table 5 gives no numbers
@@ -112,7 +112,7 @@ def test_refuses_to_overwrite_before_running(cli_run, monkeypatch):
     def boom(*a, **k):  # pragma: no cover - must not be reached
         raise AssertionError("simulated although the output exists")
 
-    monkeypatch.setattr("hysfuzz.reproduce.simulate", boom)
+    monkeypatch.setattr("hysfuzz.reproduction.runs.simulate", boom)
     with pytest.raises(OutputExistsError, match="force"):
         reproduce(out=out, progress=False, T=T_TEST)
     r = CliRunner().invoke(main, ["reproduce", "--out", str(out), "--T", str(T_TEST)])
