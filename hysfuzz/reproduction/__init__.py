@@ -5,23 +5,20 @@ every example with every controller in its ``scenario.controllers`` (``"iafc"``,
 defined), compares the mean square errors (34) with the paper's Tables 1, 4 and 5 and writes the table, the
 figures and a JSON summary (the ``hysfuzz reproduce`` verb); :func:`write_results_page` turns a report into the
 Markdown results page ``docs/results.md``.
+
+Modules: :mod:`~hysfuzz.reproduction.records` (the records, the table, CSV and JSON),
+:mod:`~hysfuzz.reproduction.runs` (the runs and their files), :mod:`~hysfuzz.reproduction.page` (the results
+page and its discussion), :mod:`~hysfuzz.reproduction.sensitivity` (the runs behind the discussion) and
+:mod:`~hysfuzz.reproduction.metrics` (settling time and residual error).
 """
 
 from __future__ import annotations
 
-from .runs import (
-    NOT_GIVEN,
-    UNITS,
-    ReproductionReport,
-    RunRecord,
-    RunReport,
-    reproduce,
-    residual_error,
-    run_example,
-    sensitivity_runs,
-    settling_time,
-    write_results_page,
-)
+from .metrics import residual_error, settling_time
+from .page import write_results_page
+from .records import NOT_GIVEN, ReproductionReport, RunRecord, RunReport
+from .runs import UNITS, reproduce, run_example
+from .sensitivity import sensitivity_runs
 
 __all__ = [
     "RunRecord", "RunReport", "ReproductionReport", "run_example", "reproduce", "write_results_page",
