@@ -389,9 +389,9 @@ def study_hysteresis(out: str, mode: str, T: float | None, no_compensation: bool
 
     matplotlib.use("Agg")
     from . import study as _study
-    from . import study_plots as _plots
     from .errors import OutputExistsError
     from .simulate import MODES
+    from .study import plots as _plots
 
     modes = MODES if mode == "both" else (mode,)
     paths = {k: Path(out) / f"hysteresis_{k}" for k in ("models.png", "study.json")}

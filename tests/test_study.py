@@ -12,8 +12,8 @@ from matplotlib.figure import Figure
 from hysfuzz import examples
 from hysfuzz.cli import main
 from hysfuzz.errors import OutputExistsError, ParameterError
-from hysfuzz.study import _assumption_measures, hysteresis_study, study_models
-from hysfuzz.study_plots import model_loop_figure, save_figure, study_figure
+from hysfuzz.study.plots import model_loop_figure, save_figure, study_figure
+from hysfuzz.study.runs import _assumption_measures, hysteresis_study, study_models
 
 
 def test_study_models_share_the_nominal_slope_and_displacement():

@@ -23,11 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from ._validate import positive
-from .controllers.feedforward import FeedForwardCompensated
-from .errors import ParameterError
-from .examples import example1
-from .hysteresis import (
+from .._validate import positive
+from ..controllers.feedforward import FeedForwardCompensated
+from ..errors import ParameterError
+from ..examples import example1
+from ..hysteresis import (
     Backlash,
     BacklashLike,
     BoucWen,
@@ -36,8 +36,8 @@ from .hysteresis import (
     HysteresisModel,
     PrandtlIshlinskii,
 )
-from .scenario import Scenario
-from .simulate import MODES, simulate
+from ..scenario import Scenario
+from ..simulate import MODES, simulate
 
 __all__ = ["study_models", "hysteresis_study", "HysteresisStudy", "StudyRun", "MODEL_NAMES"]
 

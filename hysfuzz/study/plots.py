@@ -1,4 +1,4 @@
-"""Figures of the hysteresis models and of :func:`hysfuzz.study.hysteresis_study` (matplotlib, OO API).
+"""Figures of the hysteresis models and of :func:`hysfuzz.study.runs.hysteresis_study` (matplotlib, OO API).
 
 Every function returns a :class:`matplotlib.figure.Figure`; nothing is shown. :func:`save_figure` writes one
 atomically.
@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from ._io import atomic_write
-from .hysteresis import HysteresisModel
-from .study import HysteresisStudy
+from .._io import atomic_write
+from ..hysteresis import HysteresisModel
+from .runs import HysteresisStudy
 
 __all__ = ["test_input", "model_loop_figure", "loops_figure", "study_figure", "save_figure"]
 
