@@ -1,0 +1,305 @@
+"""The runs of the paper's Section 4: one example with one controller, and every example with every controller.
+
+:func:`run_example` is one closed-loop run with its files (the ``hysfuzz run`` verb); :func:`reproduce` runs
+every example with every controller in its ``scenario.controllers`` (``"iafc"``, and ``"abc"`` where it is
+defined), compares the mean square errors (34) with the paper's Tables 1, 4 and 5 and writes the table, the
+figures and a JSON summary (the ``hysfuzz reproduce`` verb).
+
+Every file is written atomically (temporary file in the same folder, then :func:`os.replace`), and every target
+is checked before any simulation starts: an existing file is an :class:`~hysfuzz.errors.OutputExistsError`
+unless ``force``.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .. import examples as _examples
+from .._validate import positive
+from ..errors import ParameterError
+from ..scenario import Scenario
+from ..simulation import MODES, SimulationResult, simulate
+from ._files import _atomic_write, _out_dir, _refuse_existing, _save_figure
+from .records import ReproductionReport, RunRecord, RunReport
+
+__all__ = ["run_example", "reproduce", "UNITS"]
+
+#: units of the output y and of the input u of each example, for the axis labels (empty: dimensionless)
+UNITS: dict[str, tuple[str, str]] = {
+    "example1": ("", ""),
+    "example2": ("rad", "N"),
+    "example3": ("rad", "N m"),
+}
+
+
+# ------------------------------------------------------------------------------------------------ scenarios
+def _scenario(example: str | Scenario, seed: int | None, notes: list[str]) -> Scenario:
+    if isinstance(example, Scenario):
+        if seed is not None:
+            notes.append(f"seed={seed} ignored: a ready Scenario was given")
+        return example
+    if not isinstance(example, str) or example not in _examples.EXAMPLES:
+        raise ParameterError(f"example must be one of {sorted(_examples.EXAMPLES)} (got {example!r})")
+    fn = _examples.EXAMPLES[example]
+    if seed is None:
+        return fn()
+    if "seed" not in inspect.signature(fn).parameters:
+        notes.append(f"{example} takes no seed (its initial parameters are fixed): seed={seed} ignored")
+        return fn()
+    if example == "example2":
+        notes.append("example2's seed only draws theta_f(0) with theta_f0='uniform'; the default theta_f0='zeros' "
+                     "is used, so the seed has no effect")
+    return fn(seed=seed)
+
+
+def _check_grid(T: float, dt: float) -> tuple[float, float]:
+    T = positive("T", T)
+    dt = positive("dt", dt)
+    if dt > T:
+        raise ParameterError(f"dt must not exceed T (got dt={dt:g}, T={T:g})")
+    return T, dt
+
+
+def _record(sc: Scenario, ctrl: str, res: SimulationResult, T: float, dt: float) -> RunRecord:
+    ok = res.status == "ok"
+    mse = res.mse() if ok else None
+    after = res.mse(after=1.0) if ok and res.t[-1] >= 1.0 else None
+    return RunRecord(
+        example=sc.name, controller=ctrl, mode=res.mode, mse=mse, mse_after_1s=after,
+        paper_mse=sc.paper_mse.get(ctrl), wall_s=float(res.wall_s), T=T, dt=dt, status=res.status,
+        message=res.message, paper_table=str(sc.paper.get("table", "")).split(" (")[0],
+    )
+
+
+def _run_one(sc: Scenario, ctrl: str, mode: str, T: float, dt: float, strict: bool = False) -> SimulationResult:
+    # strict: a failed run raises SimulationError; otherwise its partial result comes back with status "failed"
+    return simulate(sc, ctrl, mode=mode, T=T, dt=dt, raise_on_failure=strict)
+
+
+def _figure_set(name: str, results: Sequence[SimulationResult], labels: Sequence[str]) -> dict[str, Any]:
+    """The paper-style figures of one example: tracking, control input, tracking error, hysteresis loop."""
+    from .. import plots
+
+    y_unit, u_unit = UNITS.get(name, ("", ""))
+    lab = [str(x).upper() for x in labels]
+    return {
+        "tracking": plots.plot_tracking(*results, labels=lab, y_unit=y_unit),
+        "control": plots.plot_control(*results, labels=lab, u_unit=u_unit),
+        "error": plots.plot_error(*results, labels=lab, y_unit=y_unit),
+        "loop": plots.plot_loop(*results, labels=lab, u_unit=u_unit),
+    }
+
+
+# ------------------------------------------------------------------------------------------------ run
+def run_example(
+    example: str | Scenario,
+    controller: str = "iafc",
+    *,
+    mode: str = "continuous",
+    T: float | None = None,
+    dt: float = 1e-3,
+    seed: int | None = None,
+    out: str | os.PathLike | None = None,
+    force: bool = False,
+    data: Sequence[str] = ("npz", "csv"),
+) -> RunReport:
+    """Run one example with one controller, and optionally write its figures and time series.
+
+    Parameters
+    ----------
+    example : str or Scenario
+        ``"example1"``, ``"example2"``, ``"example3"`` or a ready scenario.
+    controller : str
+        A name in ``scenario.controllers``.
+    mode : {"continuous", "sampled"}
+        Simulation mode (see :func:`hysfuzz.simulate`).
+    T : float, optional
+        Horizon (s), default the scenario's (the paper's 20 s).
+    dt : float
+        Sample time (sampled mode) or output grid step (continuous mode), s; ``0 < dt <= T``.
+    seed : int, optional
+        Seed of the example's random initial parameters (example 1; example 2 only with theta_f0="uniform").
+        An example without a seed ignores it, with a note in the report.
+    out : path, optional
+        Folder for ``<example>_<controller>_<mode>_{tracking,control,error,loop}.png`` and the time series
+        ``<example>_<controller>_<mode>.npz`` (loads back with :meth:`SimulationResult.load`) and ``.csv``.
+    force : bool
+        Overwrite existing files in ``out``.
+    data : sequence of {"npz", "csv"}
+        Which time-series files to write into ``out``.
+
+    Returns
+    -------
+    RunReport
+
+    Raises
+    ------
+    ParameterError
+        Unknown example or controller, bad mode, T <= 0, dt > T (before any work).
+    OutputExistsError
+        A target file exists and ``force`` is False (before the simulation).
+    SimulationError
+        The run failed (nothing is written).
+    """
+    t0 = time.perf_counter()
+    notes: list[str] = []
+    if mode not in MODES:
+        raise ParameterError(f"mode must be one of {MODES} (got {mode!r})")
+    bad = set(data) - {"npz", "csv"}
+    if bad:
+        raise ParameterError(f"data must name 'npz' and/or 'csv' (got {sorted(bad)})")
+    sc = _scenario(example, seed, notes)
+    sc.controller(controller)  # unknown controller: ParameterError before any work
+    T, dt = _check_grid(sc.T if T is None else T, dt)
+    if sc.paper_mse.get(controller) is not None and abs(T - sc.T) > 1e-12:
+        notes.append(f"the paper's MSE covers 0-{sc.T:g} s and this run 0-{T:g} s: the ratio is not a comparison")
+    targets: dict[str, Path] = {}
+    if out is not None:
+        d = _out_dir(out)
+        stem = f"{sc.name}_{controller}_{mode}"
+        targets = {k: d / f"{stem}_{k}.png" for k in ("tracking", "control", "error", "loop")}
+        targets.update({k: d / f"{stem}.{k}" for k in data})
+        _refuse_existing(targets.values(), force)
+    res = _run_one(sc, controller, mode, T, dt, strict=True)
+    rec = _record(sc, controller, res, T, dt)
+    files: dict[str, Path] = {}
+    if out is not None:
+        for k, fig in _figure_set(sc.name, [res], [controller]).items():
+            files[k] = _save_figure(fig, targets[k])
+        if "npz" in data:
+            files["npz"] = res.save(targets["npz"], force=force)
+        if "csv" in data:
+            files["csv"] = res.to_csv(targets["csv"], force=force)
+    return RunReport(result=res, record=rec, files=files, notes=notes, total_s=time.perf_counter() - t0)
+
+
+# ------------------------------------------------------------------------------------------------ reproduce
+def _scenarios(examples: Sequence[str | Scenario] | None) -> list[Scenario]:
+    if examples is None:
+        examples = list(_examples.EXAMPLES)
+    if isinstance(examples, (str, Scenario)):
+        examples = [examples]
+    out = []
+    for ex in examples:
+        sc = _scenario(ex, None, [])
+        if not sc.controllers:
+            raise ParameterError(f"{sc.name} has no controllers to run")
+        out.append(sc)
+    names = [sc.name for sc in out]
+    if len(set(names)) != len(names):
+        raise ParameterError(f"examples must have distinct names (got {names})")
+    return out
+
+
+def _targets(out: Path, scenarios: Sequence[Scenario]) -> dict[str, Path]:
+    t = {"table_md": out / "table.md", "table_csv": out / "table.csv", "summary": out / "summary.json",
+         "fig2": out / "fig2_hysteresis_loop.png", "fig4": out / "fig4_displacement.png"}
+    for sc in scenarios:
+        for kind in ("tracking", "control", "error", "loop"):
+            t[f"{sc.name}_{kind}"] = out / f"{sc.name}_{kind}.png"
+    return t
+
+
+def reproduce(
+    mode: str = "continuous",
+    out: str | os.PathLike | None = None,
+    force: bool = False,
+    progress: bool = True,
+    examples: Sequence[str | Scenario] | None = None,
+    *,
+    T: float | None = None,
+    dt: float = 1e-3,
+) -> ReproductionReport:
+    """Run every example with every controller it defines and compare with the paper's Tables 1, 4 and 5.
+
+    Parameters
+    ----------
+    mode : {"continuous", "sampled"}
+        Simulation mode of every run.
+    out : path, optional
+        Folder to write into (nothing is written when None): ``table.md``, ``table.csv``, ``summary.json``
+        (one record per run: ``example``, ``controller``, ``mse``, ``mse_after_1s``, ``paper_mse``,
+        ``wall_s``, ...), ``<example>_{tracking,control,error,loop}.png`` (the paper's Figs 5-11, all
+        controllers on one axes), ``fig2_hysteresis_loop.png`` and ``fig4_displacement.png``.
+    force : bool
+        Overwrite existing files (otherwise OutputExistsError before anything runs).
+    progress : bool
+        Show a tqdm progress bar on stderr.
+    examples : sequence of str or Scenario, optional
+        Default: the paper's three examples (``hysfuzz.examples.EXAMPLES``).
+    T : float, optional
+        Horizon (s) of every run; default each scenario's (the paper's 20 s). Shorter for quick checks.
+    dt : float
+        Output grid step / sample time (s).
+
+    Returns
+    -------
+    ReproductionReport
+    """
+    if mode not in MODES:
+        raise ParameterError(f"mode must be one of {MODES} (got {mode!r})")
+    scenarios = _scenarios(examples)
+    for sc in scenarios:
+        _check_grid(sc.T if T is None else T, dt)
+    targets: dict[str, Path] = {}
+    if out is not None:
+        targets = _targets(_out_dir(out), scenarios)
+        _refuse_existing(targets.values(), force)
+    jobs = [(sc, c) for sc in scenarios for c in sc.controllers]
+    from tqdm import tqdm  # the console bar (stderr): tqdm.auto warns in notebooks without ipywidgets
+
+    t0 = time.perf_counter()
+    records, results = [], {}
+    steps = len(jobs) + (len(scenarios) + 1 if out is not None else 0)  # runs, then figures per example, rest
+    bar = tqdm(total=steps, desc=f"hysfuzz reproduce ({mode})", unit="step", disable=not progress, leave=False)
+    try:
+        for sc, c in jobs:
+            bar.set_postfix_str(f"{sc.name} {c}")
+            Tx, dtx = _check_grid(sc.T if T is None else T, dt)
+            res = _run_one(sc, c, mode, Tx, dtx)
+            results[(sc.name, c)] = res
+            records.append(_record(sc, c, res, Tx, dtx))
+            bar.update()
+        Ts = {r.T for r in records}
+        report = ReproductionReport(
+            records=records, mode=mode, T=Ts.pop() if len(Ts) == 1 else float("nan"), results=results,
+            paper={sc.name: dict(sc.paper) for sc in scenarios},
+        )
+        if out is not None:
+            _write_report(report, scenarios, targets, bar, t0)
+    finally:
+        bar.close()
+    report.wall_s = time.perf_counter() - t0
+    return report
+
+
+def _write_report(
+    report: ReproductionReport, scenarios: Sequence[Scenario], targets: dict[str, Path], bar: Any, t0: float
+) -> None:
+    from .. import plots
+
+    figs: dict[str, Path] = {}
+    for sc in scenarios:
+        bar.set_postfix_str(f"{sc.name} figures")
+        res = [report.results[(sc.name, c)] for c in sc.controllers]
+        for kind, fig in _figure_set(sc.name, res, list(sc.controllers)).items():
+            figs[f"{sc.name}_{kind}"] = _save_figure(fig, targets[f"{sc.name}_{kind}"])
+        bar.update()
+    bar.set_postfix_str("Figs 2, 4, table, summary")
+    figs["fig2"] = _save_figure(plots.plot_fig2(), targets["fig2"])
+    figs["fig4"] = _save_figure(plots.plot_fig4(), targets["fig4"])
+    report.figures = figs
+    files = dict(figs)
+    files["table_md"] = _atomic_write(targets["table_md"], report.markdown().encode())
+    files["table_csv"] = _atomic_write(targets["table_csv"], report.csv().encode())
+    files["summary"] = targets["summary"]
+    report.files = files
+    report.wall_s = time.perf_counter() - t0  # so far: every run and figure, all but the summary itself
+    _atomic_write(targets["summary"], (json.dumps(report.to_dict(), indent=2, allow_nan=False) + "\n").encode())
+    bar.update()
