@@ -1,0 +1,170 @@
+"""The ``hysfuzz`` group and what every verb shares: ``hysfuzz <verb> ...`` (also ``python -m hysfuzz``).
+
+The CLI is thin: every verb parses its options, calls the library and prints the result.
+
+Conventions shared by every verb
+--------------------------------
+* Any :class:`~hysfuzz.errors.HysfuzzError` raised by a verb is printed as ONE line on stderr,
+  ``hysfuzz <verb>: error: <message>``, and the exit status is 2 (no traceback). This is done once,
+  in :class:`HysfuzzGroup`; click's own usage errors keep click's format and exit status 2.
+* Options that take a list of numbers (``--k 10 1``) are declared with ``cls=NumberListOption``:
+  the option consumes every following token that reads as a number, up to the next token that
+  does not (an option such as ``--q``, or ``--``). ``--k 10 --k 1`` and ``--k 10,1`` mean the
+  same. Negative numbers are fine (``--k -1 1``). A verb with such an option cannot also take a
+  numeric positional argument right after it.
+
+Adding a verb: a module ``hysfuzz/cli/<verb>.py`` that does::
+
+    from .base import main
+
+    @main.command()
+    @click.option(...)
+    def verb(...):
+        ...
+
+and is imported in ``hysfuzz/cli/__init__.py``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from importlib import metadata
+from typing import Any
+
+import click
+
+from .._io import atomic_write
+from ..errors import HysfuzzError
+
+__all__ = ["main", "HysfuzzGroup", "HysfuzzCommand", "NumberListOption", "write_json"]
+
+
+def _version() -> str:
+    try:
+        return metadata.version("hysfuzz")
+    except metadata.PackageNotFoundError:  # running from a source tree
+        return "0.1.0+unknown"
+
+
+def _is_float(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def _is_complex(token: str) -> bool:
+    try:
+        complex(token.replace(" ", ""))
+    except ValueError:
+        return False
+    return True
+
+
+class NumberListOption(click.Option):
+    """An option taking one or more numbers: ``--k 10 1``, ``--k 10 --k 1`` or ``--k 10,1``.
+
+    Declared with ``multiple=True``; :class:`HysfuzzCommand` rewrites ``--k 10 1`` into
+    ``--k 10 --k 1`` before click parses the arguments, and the values are split on commas here.
+    The callback returns a tuple of floats (or of complex numbers with ``complex_values=True``),
+    empty if the option was not given.
+    """
+
+    def __init__(self, *args: Any, complex_values: bool = False, **kwargs: Any) -> None:
+        kwargs["multiple"] = True
+        kwargs.setdefault("type", str)
+        kwargs.setdefault("metavar", "X [X ...]")
+        super().__init__(*args, **kwargs)
+        self.complex_values = complex_values
+
+    def is_number(self, token: str) -> bool:
+        """True if ``token`` (possibly a comma list) reads as numbers for this option."""
+        check = _is_complex if self.complex_values else _is_float
+        parts = [p for p in token.split(",") if p.strip()]
+        return bool(parts) and all(check(p.strip()) for p in parts)
+
+    def type_cast_value(self, ctx: click.Context, value: Any) -> tuple:
+        raw = super().type_cast_value(ctx, value) or ()
+        out: list[Any] = []
+        conv: Callable[[str], Any] = (
+            (lambda s: complex(s.replace(" ", ""))) if self.complex_values else float
+        )
+        for item in raw:
+            for part in str(item).split(","):
+                part = part.strip()
+                if not part:
+                    continue
+                try:
+                    out.append(conv(part))
+                except ValueError:
+                    raise click.BadParameter(
+                        f"{part!r} is not a number", ctx=ctx, param=self
+                    ) from None
+        return tuple(out)
+
+
+class HysfuzzCommand(click.Command):
+    """A click command that lets :class:`NumberListOption` options consume several tokens."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        greedy: dict[str, NumberListOption] = {}
+        for p in self.get_params(ctx):
+            if isinstance(p, NumberListOption):
+                for name in p.opts:
+                    greedy[name] = p
+        out: list[str] = []
+        i = 0
+        while i < len(args):
+            tok = args[i]
+            if tok == "--":
+                out.extend(args[i:])
+                break
+            name, eq, first = tok.partition("=")
+            opt = greedy.get(name)
+            if opt is None:
+                out.append(tok)
+                i += 1
+                continue
+            out.append(tok)
+            i += 1
+            if not eq:
+                if i < len(args):  # the first value is taken whatever it looks like
+                    out.append(args[i])
+                    i += 1
+            while i < len(args) and opt.is_number(args[i]):
+                out.extend([name, args[i]])
+                i += 1
+        return super().parse_args(ctx, out)
+
+
+class HysfuzzGroup(click.Group):
+    """The ``hysfuzz`` group: turns a :class:`HysfuzzError` of any verb into one line and status 2.
+
+    Its verbs are :class:`HysfuzzCommand` by default.
+    """
+
+    command_class = HysfuzzCommand
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except HysfuzzError as exc:
+            where = ctx.command_path
+            if ctx.invoked_subcommand:
+                where = f"{where} {ctx.invoked_subcommand}"
+            msg = " ".join(str(exc).split())  # one line, whatever the message
+            click.echo(f"{where}: error: {msg}", err=True)
+            ctx.exit(2)
+
+
+@click.group(
+    name="hysfuzz", cls=HysfuzzGroup, context_settings={"help_option_names": ["-h", "--help"]}
+)
+@click.version_option(_version(), "--version", prog_name="hysfuzz")
+def main() -> None:
+    """Adaptive fuzzy control (IAFC) of nonlinear systems with backlash-like hysteresis."""
+
+def write_json(path: Any, obj: Any, force: bool) -> None:
+    atomic_write(path, lambda fh: json.dump(obj, fh, indent=1, default=float), binary=False, force=force)

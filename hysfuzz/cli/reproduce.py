@@ -1,0 +1,52 @@
+"""``hysfuzz reproduce``: the paper's three examples with every controller."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+from .base import main
+
+
+@main.command()
+@click.option("--out", type=click.Path(file_okay=False), default="results", show_default=True,
+              help="Folder for the table (Markdown, CSV), the figures (PNG) and summary.json.")
+@click.option("--mode", type=click.Choice(["continuous", "sampled"]), default="continuous", show_default=True,
+              help="Simulation mode of every run.")
+@click.option("--T", "T", type=float, default=None, help="Horizon (s) [default: the paper's 20].")
+@click.option("--force", is_flag=True, help="Overwrite existing files.")
+@click.option("--docs", type=click.Path(file_okay=False), default=None,
+              help="Also (re)generate DOCS/results.md and DOCS/img/results/ from this run.")
+@click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
+@click.option("--json", "as_json", is_flag=True, help="Print the JSON summary instead of the table.")
+def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | None, progress: bool,
+              as_json: bool) -> None:
+    """Run the paper's three examples with every controller; print and write the MSE table and the figures.
+
+    Example: hysfuzz reproduce --out results/
+    """
+    from .. import reproduction as _rep
+
+    report = _rep.reproduce(mode=mode, out=out, force=force, progress=progress, T=T)
+    page = None
+    if docs is not None:
+        cmd = f"hysfuzz reproduce --docs {docs}" + (f" --mode {mode}" if mode != "continuous" else "")
+        page = _rep.write_results_page(report, docs, command=cmd, force=force)
+    if as_json:
+        d = report.to_dict()
+        if page is not None:
+            d["files"]["results_page"] = str(page)
+        click.echo(json.dumps(d))
+        return
+    click.echo(report.markdown(), nl=False)
+    for ex, w in report.winners().items():
+        failed = [r.controller for r in report.records if r.example == ex and r.status != "ok"]
+        ours = w["ours"] or ("- (" + ", ".join(failed) + " failed)" if failed else "- (one controller)")
+        click.echo(f"{ex}: lower MSE ours: {ours}; paper: {w['paper'] or 'not given'}")
+    for r in report.records:
+        if r.status != "ok":
+            click.echo(f"{r.example} {r.controller} failed: {r.message}", err=True)
+    click.echo(f"wrote {len(report.files)} files into {out} in {report.wall_s:.1f} s")
+    if page is not None:
+        click.echo(f"wrote {page}")

@@ -1,0 +1,53 @@
+"""``hysfuzz run``: one example with one controller, its MSE (34) beside the paper's."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import click
+
+from .base import main
+
+
+def _e(v: Any) -> str:
+    return "not given" if v is None else f"{v:.4e}"
+
+
+@main.command()
+@click.argument("example")
+@click.option("--controller", default="iafc", show_default=True, help="A controller of the example (iafc, abc).")
+@click.option("--mode", type=click.Choice(["continuous", "sampled"]), default="continuous", show_default=True,
+              help="CVODES on the closed-loop ODE, or a zero-order hold with sample time --dt.")
+@click.option("--T", "T", type=float, default=None, help="Horizon (s) [default: the example's, 20].")
+@click.option("--dt", type=float, default=1e-3, show_default=True,
+              help="Sample time (sampled mode) or output grid step (continuous mode), s.")
+@click.option("--seed", type=int, default=None,
+              help="Seed of example 1's random theta(0) [default: 0]; examples 2 and 3 ignore it (with a note).")
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Write the figures (PNG) and the time series (NPZ, CSV) into this folder.")
+@click.option("--force", is_flag=True, help="Overwrite existing files in --out.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def run(example: str, controller: str, mode: str, T: float | None, dt: float, seed: int | None,
+        out: str | None, force: bool, as_json: bool) -> None:
+    """Simulate one example with one controller and print its MSE (34) beside the paper's.
+
+    Example: hysfuzz run example1 --mode sampled --out results/
+    """
+    from ..reproduction import run_example
+
+    rep = run_example(example, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force)
+    rec = rep.record
+    if as_json:
+        click.echo(json.dumps(rep.to_dict()))
+        return
+    for note in rep.notes:
+        click.echo(f"note: {note}", err=True)
+    ratio = "" if rec.ratio is None else f"   ours/paper: {rec.ratio:.3g}"
+    click.echo(f"{rec.example} / {rec.controller}, {rec.mode} mode, 0-{rec.T:g} s, dt = {rec.dt:g} s")
+    paper = f"paper ({rec.paper_table})" if rec.paper_table else "paper"
+    click.echo(f"MSE (0-{rec.T:g} s):  {_e(rec.mse)}   {paper}: {_e(rec.paper_mse)}{ratio}")
+    click.echo(f"MSE (1-{rec.T:g} s):  {'-' if rec.mse_after_1s is None else _e(rec.mse_after_1s)}")
+    click.echo(f"wall time:  {rec.wall_s:.3g} s simulation, {rep.total_s:.3g} s in all")
+    for nm, path in rep.files.items():
+        click.echo(f"wrote {nm}: {path}")
