@@ -17,6 +17,8 @@ from click.testing import CliRunner
 import hysfuzz
 from hysfuzz import codegen
 from hysfuzz.cli import main
+from hysfuzz.codegen import exporter, render
+from hysfuzz.codegen.verifier import _compare
 from hysfuzz.errors import OutputExistsError, ParameterError
 
 PAIRS = [(ex, c) for ex, fn in hysfuzz.examples.EXAMPLES.items() for c in fn().controllers]
@@ -147,7 +149,7 @@ def test_single_precision_build(built, compiler, tmp_path):
     sc, ctrl, res, _ = built[PAIRS[0]]
     lib = codegen.compile_library(res, tmp_path / "libf.so", precision="float", cc=compiler)
     cf = codegen.CompiledController(lib, res.name, ctrl.n, ctrl.n_states, precision="float")
-    rep = codegen._compare(ctrl, res, cf, None, 200, 0, None, "float", 1e-3, compiler)
+    rep = _compare(ctrl, res, cf, None, 200, 0, None, "float", 1e-3, compiler)
     eps32 = float(np.finfo(np.float32).eps)
     # really single precision (not bit-equal to double), and within a few thousand float ulps relative
     assert eps32 / 100 < rep.max_rel < 1e-3
@@ -231,7 +233,7 @@ def test_export_failure_leaves_nothing(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(codegen, "_main_c", boom)
+    monkeypatch.setattr(exporter, "render", boom)
     with pytest.raises(RuntimeError):
         codegen.export(sc.controller("iafc"), tmp_path / "gen", TS, scenario=sc)
     assert list(tmp_path.iterdir()) == []
@@ -274,3 +276,28 @@ def test_cli_codegen_errors(tmp_path, args, message):
     lines = r.output.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("hysfuzz codegen: error:") and message in lines[0]
     assert not (tmp_path / "g").exists()
+
+
+# -- templates (#14) --------------------------------------------------------------------------------------------------
+def test_templates_are_package_data_and_render_the_fixed_lines():
+    """The templates ship in the package and render the API lines; a missing placeholder is an error."""
+    from importlib import resources
+
+    shipped = {p.name for p in resources.files("hysfuzz.codegen").joinpath("templates").iterdir()}
+    assert {"wrapper.c", "wrapper.h", "main.c", "Makefile", "README.md"} <= shipped
+    m = {"n": 2, "n_states": 3, "direction_band": 0.1, "sample_time": 0.001}
+    h = render.render("wrapper.h", banner="/* b */\n", name="ctl", N="CTL", n=2, nz=3, m=m, plant=False,
+                      cflags=" ".join(codegen.CFLAGS), blocks=[("theta_f", 0, 1), ("theta_g", 2, 2)])
+    lines = h.splitlines()
+    assert lines[:3] == ["/* b */", "#ifndef CTL_H", "#define CTL_H"]
+    assert " *   z[0..1]: theta_f" in lines and " *   z[2..2]: theta_g" in lines
+    assert "#define CTL_TS 0.001  /* sample time (s) the step was generated for */" in lines
+    assert "int ctl_step(ctl_state* st, const ctl_real x[CTL_N], const ctl_real r[CTL_N + 1], ctl_real* u);" in lines
+    assert h.endswith("#endif /* CTL_H */\n")
+    mk = render.render("Makefile", name="ctl", plant=True, cflags="-O2")
+    assert "\t$(CC) $(CFLAGS) -o $@ main.c $(SRC) ctl_plant.c -lm" in mk.splitlines()
+    assert "ctl_plant.c" not in render.render("Makefile", name="ctl", plant=False, cflags="-O2")
+    with pytest.raises(Exception, match="'N' is undefined"):
+        render.render("wrapper.h", banner="", name="ctl", n=2, nz=3, m=m, plant=False, cflags="", blocks=[])
+    assert render.c_array([1, 0.5, 2, 3, 4]) == "1.0, 0.5, 2.0, 3.0,\n    4.0"
+    assert render.c_comment("a */ b /* c") == "a * / b / * c"

@@ -1,0 +1,41 @@
+r"""Export a controller as C code (CasADi's code generator plus a small wrapper) and prove that it matches.
+
+:func:`export` writes, for any :class:`~hysfuzz.controllers.Controller`:
+
+- ``<name>_casadi.c/.h``: CasADi-generated C of two functions,
+
+  * ``<name>_cs_law``: ``(x, z, r, s) -> u``, the control law (:attr:`Controller.law_function`);
+  * ``<name>_cs_step``: ``(z, x, r, m) -> (z_next, u, m_next)``, one sample of the sampled controller
+    (:meth:`Controller.step_function`): the uncompensated command ``v = law(x, z, r, 0)``, the direction
+    ``s`` of the dead-band detector :meth:`Controller.direction` on v with its memory ``m = [v_ext, s_prev]``,
+    ``u = law(x, z, r, s)`` and the adaptive laws integrated over the sample by **explicit Euler**,
+    :math:`z_{k+1} = z_k + T_s\,\dot z(x_k, z_k, r_k, s_k)`, exactly the simulator's ``sampled`` mode;
+
+- ``<name>.c/.h``: a readable wrapper with a plain API for embedded use (fixed-size arrays, static work
+  arrays, no heap): ``<name>_init``, ``<name>_step``, ``<name>_law``;
+- ``main.c``: an example program (closed loop against the scenario's plant when a scenario is given, a
+  recorded trajectory read from a file, or a timing loop), ``Makefile``, ``README.md`` (the gcc line),
+  ``manifest.json`` (scenario, parameters, versions, work-array sizes);
+- with a scenario, ``<name>_plant.c/.h``: the plant and hysteresis over one sample
+  (:func:`hysfuzz.simulate.sampled_plant_step`) and the reference, for the example program only.
+
+:func:`verify` compiles the exported code with the system's C compiler, loads it with :mod:`ctypes` and
+compares it with the CasADi Functions at random points and, with a scenario, in the closed loop of the
+sampled simulation. See ``docs/codegen.md`` for the integration on a microcontroller.
+
+The package: :mod:`~hysfuzz.codegen.exporter` (:func:`export`), :mod:`~hysfuzz.codegen.render` (the templates in
+``templates/``), :mod:`~hysfuzz.codegen.build` (compiler and flags), :mod:`~hysfuzz.codegen.ctypes_wrapper`
+(:class:`CompiledController`), :mod:`~hysfuzz.codegen.verifier` (:func:`verify`) and
+:mod:`~hysfuzz.codegen.report` (:class:`VerifyReport`).
+"""
+
+from .build import CFLAGS, PRECISIONS, CompileError, compile_library, compile_program, find_compiler
+from .ctypes_wrapper import CompiledController
+from .exporter import ExportResult, export
+from .report import VerifyReport
+from .verifier import closed_loop_difference, random_points, verify
+
+__all__ = [
+    "export", "verify", "compile_library", "compile_program", "find_compiler", "closed_loop_difference",
+    "random_points", "CompiledController", "CompileError", "ExportResult", "VerifyReport", "CFLAGS", "PRECISIONS",
+]

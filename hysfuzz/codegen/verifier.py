@@ -1,0 +1,241 @@
+"""Compare the compiled C code with the CasADi Functions: random points, invalid input and the closed loop."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._validate import positive
+from ..controllers.base import Controller
+from ..errors import HysfuzzError, ParameterError
+from ..scenario import Scenario
+from ..simulate import sampled_plant_step, simulate
+from .build import CompileError, _check_precision, _compiler, _lib_args, _program_args, _start_cc, _wait_cc
+from .ctypes_wrapper import CompiledController
+from .exporter import ExportResult
+from .report import VerifyReport
+
+__all__ = ["verify", "random_points", "closed_loop_difference"]
+
+
+def random_points(controller: Controller, n_points: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """Random inputs for the comparison.
+
+    x, r in [-2, 2]; z = z0 + U(-1, 1)(1 + |z0|); the direction memory m = [v_ext, s_prev] with v_ext in [-5, 5]
+    and s_prev in {-1, 0, 1}; s in {-1, 0, 1} for the law alone. Returns arrays of n_points rows.
+    """
+    rng = np.random.default_rng(seed)
+    n, nz = controller.n, controller.n_states
+    z0 = np.asarray(controller.initial_state(), dtype=float)
+    return {
+        "x": rng.uniform(-2, 2, (n_points, n)), "r": rng.uniform(-2, 2, (n_points, n + 1)),
+        "z": z0 + rng.uniform(-1, 1, (n_points, nz)) * (1 + np.abs(z0)),
+        "m": np.column_stack([rng.uniform(-5, 5, n_points), rng.choice([-1.0, 0.0, 1.0], n_points)]),
+        "s": rng.choice([-1.0, 0.0, 1.0], n_points),
+    }
+
+
+def verify(
+    controller: Controller,
+    exported: ExportResult,
+    *,
+    scenario: Scenario | None = None,
+    n_points: int = 1000,
+    seed: int = 0,
+    T: float | None = None,
+    precision: str = "double",
+    tolerance: float | None = None,
+    closed_loop_tolerance: float | None = None,
+    build_dir: str | os.PathLike | None = None,
+    cc: str | None = None,
+) -> VerifyReport:
+    """Compile the exported code, load it with ctypes and compare it with the CasADi Functions.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller that was exported (its Functions are the reference).
+    exported : ExportResult
+        What :func:`export` returned.
+    scenario : Scenario, optional
+        With a scenario, also run its sampled closed loop over ``T`` with the compiled step in the loop (plant
+        and hysteresis by :func:`hysfuzz.simulate.sampled_plant_step`) and compare the whole trajectory with
+        :func:`hysfuzz.simulate` in ``sampled`` mode (:func:`closed_loop_difference`; if the simulation fails
+        because the loop diverges, over the samples before the failure, reported as such).
+    n_points : int
+        Random points (:func:`random_points`) at which law and step are compared.
+    seed : int
+        Seed of the random points.
+    T : float, optional
+        Closed-loop horizon (s), default ``scenario.T``.
+    precision : {"double", "float"}
+        Compile with ``casadi_real`` = this type.
+    tolerance : float, optional
+        Bound on the relative difference at the random points for :attr:`VerifyReport.ok`; default 1e-12
+        (double) or 1e-3 (float).
+    closed_loop_tolerance : float, optional
+        Bound on the relative closed-loop difference; default 1e-9 (double) or 1e-3 (float).
+    build_dir : path, optional
+        Where to compile (default a temporary directory, removed afterwards).
+    cc : str, optional
+        Compiler (default ``$CC``, ``gcc`` or ``cc``).
+    """
+    _check_precision(precision)
+    if not isinstance(controller, Controller):
+        raise ParameterError(f"controller must be a Controller (got {type(controller).__name__})")
+    if not isinstance(n_points, (int, np.integer)) or n_points < 1:
+        raise ParameterError(f"n_points must be a positive integer (got {n_points!r})")
+    m = exported.manifest
+    if controller.n_states != m["n_states"] or controller.n != m["n"]:
+        raise ParameterError("controller does not match the exported code (different n or state size)")
+    tol = (1e-12 if precision == "double" else 1e-3) if tolerance is None else positive("tolerance", tolerance)
+    cl_tol = ((1e-9 if precision == "double" else 1e-3) if closed_loop_tolerance is None
+              else positive("closed_loop_tolerance", closed_loop_tolerance))
+    comp = _compiler(cc)
+    own = build_dir is None
+    bdir = Path(tempfile.mkdtemp(prefix="hysfuzz-verify-")) if own else Path(build_dir)
+    bdir.mkdir(parents=True, exist_ok=True)
+    try:
+        lib_path, prog_path = bdir / f"lib{exported.name}_{precision}.so", bdir / f"{exported.name}_demo_{precision}"
+        jobs = [_start_cc(_lib_args(exported, lib_path, precision, comp)),
+                _start_cc(_program_args(exported, prog_path, precision, comp))]  # both compile at once
+        for job in jobs:
+            _wait_cc(job)
+        lib, prog = lib_path, prog_path
+        info = subprocess.run([str(prog), "--info"], capture_output=True, text=True, timeout=60)
+        if info.returncode != 0:
+            raise CompileError(f"the example program failed: {info.stderr.strip()}")
+        cc_ctrl = CompiledController(lib, exported.name, controller.n, controller.n_states, precision)
+        rep = _compare(controller, exported, cc_ctrl, scenario, int(n_points), seed, T, precision, tol, comp,
+                       cl_tol)
+        rep.details["program_info"] = info.stdout.strip()
+        return rep
+    finally:
+        if own:
+            shutil.rmtree(bdir, ignore_errors=True)
+
+
+def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, scenario: Scenario | None,
+             n_points: int, seed: int, T: float | None, precision: str, tol: float, comp: str,
+             cl_tol: float = 1e-9) -> VerifyReport:
+    Ts = float(exported.manifest["sample_time"])
+    pts = random_points(ctrl, n_points, seed)
+    # inputs rounded to the C type first, so that only the evaluation differs
+    cast = {k: v.astype(c.dtype).astype(float) for k, v in pts.items()}
+    law_ref = np.asarray(ctrl.law_function.map(n_points)(cast["x"].T, cast["z"].T, cast["r"].T,
+                                                         cast["s"].reshape(1, -1))).ravel()
+    zn_ref, u_ref, mn_ref = ctrl.step_function(Ts).map(n_points)(cast["z"].T, cast["x"].T, cast["r"].T,
+                                                                  cast["m"].T)
+    zn_ref, u_ref, mn_ref = np.asarray(zn_ref).T, np.asarray(u_ref).ravel(), np.asarray(mn_ref).T
+    law_c = np.empty(n_points)
+    u_c = np.empty(n_points)
+    zn_c = np.empty((n_points, ctrl.n_states))
+    mn_c = np.empty((n_points, 2))
+    for i in range(n_points):
+        c.z = cast["z"][i]
+        rc, law_c[i] = c.law(cast["x"][i], cast["r"][i], cast["s"][i])
+        if rc not in (0, 3):
+            raise HysfuzzError(f"{exported.name}_law returned {rc} at a finite random point")
+        c.m = cast["m"][i]
+        rc, u_c[i] = c.step(cast["x"][i], cast["r"][i])
+        zn_c[i] = c.z if rc == 0 else np.nan
+        mn_c[i] = c.m if rc == 0 else np.nan
+    fin = (np.isfinite(law_ref) & np.isfinite(u_ref) & np.all(np.isfinite(zn_ref), axis=1)
+           & np.all(np.isfinite(mn_ref), axis=1))
+
+    def diff(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+        a, b = a[fin], b[fin]
+        if a.size == 0:
+            return 0.0, 0.0
+        d = np.abs(a - b)
+        return float(np.max(d)), float(np.max(d / np.maximum(1.0, np.abs(b))))
+
+    la, lr = diff(law_c, law_ref)
+    ua, ur = diff(u_c, u_ref)
+    za, zr = diff(zn_c, zn_ref)
+    ma, mr = diff(mn_c, mn_ref)
+    # invalid measurement: NaN in x holds u, z and m and returns the input error code
+    c.init()
+    c.step(pts["x"][0], pts["r"][0])
+    z_before, u_before, m_before = c.z, c.u_prev, c.m
+    bad_x = np.array(pts["x"][0], dtype=float)
+    bad_x[0] = np.nan
+    rc_bad, u_bad = c.step(bad_x, pts["r"][0])
+    rc_inf, u_inf = c.step(pts["x"][0], np.r_[np.inf, pts["r"][0][1:]])
+    invalid_ok = bool(rc_bad == 2 and rc_inf == 2 and u_bad == u_before and u_inf == u_before
+                      and np.array_equal(c.z, z_before) and np.array_equal(c.m, m_before) and c.u_prev == u_before)
+    cl, cl_rel, cl_T, details = None, None, None, {"non_finite_points": int(np.sum(~fin))}
+    if scenario is not None:
+        cl_T = float(scenario.T if T is None else positive("T", T))
+        cl, det = closed_loop_difference(scenario, ctrl, c, Ts, cl_T, exported.manifest)
+        cl_rel = det["closed_loop_max_rel"]
+        details.update(det)
+    return VerifyReport(precision=precision, n_points=n_points, law_max_abs=la, step_u_max_abs=ua,
+                        step_z_max_abs=za, step_m_max_abs=ma, max_rel=max(lr, ur, zr, mr), closed_loop_max_abs=cl,
+                        closed_loop_max_rel=cl_rel, closed_loop_T=cl_T,
+                        invalid_input_ok=invalid_ok, tolerance=tol, closed_loop_tolerance=cl_tol, compiler=comp,
+                        details=details)
+
+
+def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: CompiledController, Ts: float, T: float,
+                           manifest: dict[str, Any] | None = None) -> tuple[float, dict[str, Any]]:
+    """Run the sampled closed loop with the compiled step in the loop and compare with :func:`simulate`.
+
+    The loop: at each sample t_k, ``(z_{k+1}, u_k, m_{k+1}) = <name>_step(z_k, x_k, r(t_k), m_k)`` in C
+    (``m`` the direction memory, started at :meth:`Controller.initial_memory` of the scenario's u0), then
+    ``(x_{k+1}, h_{k+1}, w_k) = sampled_plant_step(x_k, h_k, u_{k-1}, u_k, t_k)`` in CasADi, the same map the
+    ``sampled`` mode runs (``u_{-1} = u0``). Returns the largest absolute difference of
+    ``[x_k, u_k, w_k, z_k]`` over every sample, and details: samples, rejected steps, the largest differences of
+    y, u and z, the largest difference relative to ``max(1, |value|)``, the number of samples where the
+    direction s_k differs (a discrete signal, compared apart: 0 in double; in float a rounding can move a flip
+    of the dead-band detector by a sample), and the status of the Python run.
+
+    If the sampled simulation fails (the closed loop diverges, e.g. the ABC of example 3 at Ts = 1e-3), the
+    comparison covers the samples it produced before the failure, ``details["closed_loop_status"]`` is
+    ``"failed"`` and ``details["closed_loop_message"]`` is the simulator's message.
+    """
+    demo = (manifest or {}).get("demo_plant") or {}
+    substeps = int(demo.get("substeps", 4))
+    res = simulate(scenario, ctrl, mode="sampled", T=T, dt=Ts, substeps=substeps, raise_on_failure=False)
+    plant = sampled_plant_step(scenario, Ts, substeps)
+    N = res.t.size
+    refs = np.asarray(scenario.reference.function(ctrl.n).map(N)(res.t.reshape(1, -1))).T
+    x = np.asarray(scenario.x0, dtype=float)
+    h = np.asarray(scenario.initial_hysteresis_state(), dtype=float)
+    compiled.init()
+    compiled.u_prev = scenario.u0
+    compiled.m = ctrl.initial_memory(scenario.u0)
+    nx, nz = x.size, ctrl.n_states
+    X = np.full((N, nx + 3 + nz), np.nan)
+    rejected = 0
+    for k in range(N):
+        z_k, u_prev = compiled.z, compiled.u_prev
+        rc, u = compiled.step(x, refs[k])
+        rejected += rc != 0
+        xn, hn, w = plant(x, h, u_prev, u, res.t[k])
+        X[k] = np.concatenate([x, [u, float(w)], z_k, [compiled.m[1]]])
+        x, h = np.asarray(xn).ravel(), np.asarray(hn).ravel()
+    Xpy = np.column_stack([res.x, res.u, res.omega, res.z, res.s])
+    keep = np.all(np.isfinite(Xpy), axis=1)
+    s_mismatch = int(np.sum(X[keep, -1] != Xpy[keep, -1]))
+    X, Xpy = X[keep, :-1], Xpy[keep, :-1]
+    d = np.abs(X - Xpy)
+    rel = d / np.maximum(1.0, np.abs(Xpy))
+
+    def worst(a: np.ndarray) -> float:
+        return float(np.max(a)) if a.size else 0.0
+
+    return worst(d), {
+        "closed_loop_samples": int(N), "closed_loop_rejected": int(rejected),
+        "closed_loop_status": res.status, "closed_loop_message": res.message,
+        "closed_loop_t_end": float(res.t[-1]),
+        "closed_loop_max_abs_y": worst(d[:, 0]), "closed_loop_max_abs_u": worst(d[:, nx]),
+        "closed_loop_max_abs_z": worst(d[:, nx + 2 :]), "closed_loop_max_rel": worst(rel),
+        "closed_loop_s_mismatch": s_mismatch,
+    }
