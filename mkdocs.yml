@@ -93,4 +93,5 @@ nav:
   - Failure modes: failure-modes.md
   - Sweeps: sweep.md
   - Performance: performance.md
+  - Architecture: architecture.md
   - API reference: api.md
