@@ -26,6 +26,8 @@ plugins:
           paths: [.]
           options:
             docstring_style: numpy
+            extensions:
+              - tools/griffe_rst.py:ReSTRoles
             show_source: false
             show_root_heading: true
             show_root_full_path: true

@@ -22,15 +22,21 @@ pytest.importorskip("mkdocs_jupyter")
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def test_docs_build_strict(tmp_path):
+@pytest.fixture(scope="module")
+def site(tmp_path_factory) -> Path:
+    """The site, built once for the tests of this module by ``mkdocs build --strict``."""
     env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH", "")) if p)
-    site = tmp_path / "site"
+    site = tmp_path_factory.mktemp("docs") / "site"
     proc = subprocess.run(
         [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(site)],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=600,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    return site
+
+
+def test_docs_build_strict(site):
     # the pages the issue asks for, the notebooks and the API reference are all there
     for page in ("index.html", "getting-started/index.html", "theory/index.html", "differences/index.html",
                  "api/index.html", "notebooks/01_hysteresis/index.html", "notebooks/02_design_checks/index.html",
@@ -43,6 +49,76 @@ def test_docs_build_strict(tmp_path):
                  "hysfuzz.hysteresis.backlash.BacklashLike", "hysfuzz.controllers.backstepping.AdaptiveBackstepping",
                  "hysfuzz.reproduce.reproduce", "hysfuzz.codegen.export", "hysfuzz.sweep.sweep"):
         assert f'id="{name}"' in api, f"{name} missing from the API reference"
+
+
+# ------------------------------------------------------------------------------------------------------------
+# The docstrings are numpydoc written with reST roles (issue #17); tools/griffe_rst.py turns them into Markdown
+# maths and autorefs cross-references at build time. The built pages show none of the raw markup, and no
+# cross-reference is left unresolved (a broken one also fails --strict, through mkdocs-autorefs' warning).
+RAW_REST = re.compile(r":(?:py:)?(?:math|func|meth|attr|class|mod|data|obj|exc|const):(?=`|<code>)|\.\. math::")
+UNRESOLVED_REF = re.compile(r"\[[^\]\n]+\]\[[A-Za-z_][\w.]*\]")
+NOT_TEXT = re.compile(r"<(style|script)\b.*?</\1>", re.S)  # CSS selectors look like [a][b]
+ATTRIBUTES = re.compile(r"<(/?\w+)\b[^>]*>")  # an admonition's class holds its title's Markdown, not shown
+CODE = re.compile(r"<(pre|code)>.*?</\1>", re.S)
+
+
+def raw_markup(html: str) -> list[str]:
+    """The raw reST roles and directives, and the unresolved ``[title][identifier]`` references, of a page."""
+    html = ATTRIBUTES.sub(r"<\1>", NOT_TEXT.sub("", html))
+    # a role renders as ":math:<code>x</code>"; code blocks are skipped for references (they may hold a[i][j])
+    return [m[0] for m in RAW_REST.finditer(html)] + [m[0] for m in UNRESOLVED_REF.finditer(CODE.sub("", html))]
+
+
+def test_raw_markup_is_detected():
+    assert raw_markup("<p>with :math:<code>c &gt; B</code> and :func:<code>simulate</code></p>") == [
+        ":math:", ":func:"]
+    assert raw_markup("<p>.. math:: x = 1, :py:meth:`f`</p>") == [".. math::", ":py:meth:"]
+    assert raw_markup("<p>see [simulate][hysfuzz.simulate.simulate]</p>") == ["[simulate][hysfuzz.simulate.simulate]"]
+    assert raw_markup('<p><a href="#x"><code>simulate</code></a>, <span class="arithmatex">\\(x\\)</span>, '
+                      "the ratio 3:2</p><pre><code>a[i][j]</code></pre><style>a[x][y] {}</style>"
+                      '<details class="see-[`x`][y]"><summary>see <a href="#y">x</a></summary></details>') == []
+
+
+def test_no_raw_rest_markup_or_unresolved_reference_in_the_site(site):
+    found = {}
+    for page in sorted(site.rglob("*.html")):
+        bad = raw_markup(page.read_text(encoding="utf-8"))
+        if bad:
+            found[page.relative_to(site).as_posix()] = sorted(set(bad))[:5]
+    assert not found, f"raw reST markup or unresolved references in the built site: {found}"
+
+
+def test_api_reference_typesets_maths_and_links_names(site):
+    api = (site / "api" / "index.html").read_text(encoding="utf-8")
+    assert "mathjax" in api.lower(), "the API page does not load MathJax"
+    # (2) of the paper, the backlash-like model, as a display block; a :math: role as an inline span
+    assert '<div class="arithmatex">\\[\n\\dot\\omega = \\alpha\\,|\\dot u|' in api
+    assert '<span class="arithmatex">\\(c &gt; B &gt; 0\\)</span>' in api
+    # :func:`rk4_in_u` in hysfuzz.hysteresis.base links to the function's heading
+    assert 'href="#hysfuzz.hysteresis.base.rk4_in_u"><code>rk4_in_u</code></a>' in api
+    # a name outside the package stays code: numpy has no page here (no network for its inventory)
+    assert "<code>numpy.poly</code>" in api and 'href="#numpy.poly"' not in api
+
+
+def test_griffe_extension_converts_and_flags_unknown_names():
+    import griffe
+
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        from griffe_rst import ReSTRoles, convert_math
+    finally:
+        sys.path.remove(str(ROOT / "tools"))
+    assert convert_math("Model:\n\n.. math:: a = b\n          + c\n\nwith d.") == \
+        "Model:\n\n$$\na = b\n+ c\n$$\n\nwith d."
+    ext = ReSTRoles()
+    pkg = griffe.load("hysfuzz.errors", search_paths=[str(ROOT)], extensions=griffe.load_extensions(ext))
+    owner = pkg["HysfuzzError"]
+    assert ext.convert(":math:`x_1` and :class:`ParameterError`", owner) == \
+        "$x_1$ and [`ParameterError`][hysfuzz.errors.ParameterError]"
+    assert ext.convert(":func:`os.replace`", owner) == "`os.replace`"
+    assert ext.unresolved == []
+    assert ext.convert(":func:`no_such_function`", owner) == "`no_such_function`"
+    assert ext.unresolved == [("hysfuzz.errors.HysfuzzError", ":func:`no_such_function`")]
 
 
 # ------------------------------------------------------------------------------------------------------------
