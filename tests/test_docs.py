@@ -23,9 +23,13 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture(scope="module")
-def site(tmp_path_factory) -> Path:
-    """The site, built once for the tests of this module by ``mkdocs build --strict``."""
-    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
+def site(tmp_path_factory, executed_notebooks) -> Path:
+    """The site, built once for the tests of this module by ``mkdocs build --strict``.
+
+    The notebook pages render the copies the session already executed (tests/conftest.py): the notebooks
+    run once in the test run, not once for their tests and again for the docs.
+    """
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1", HYSFUZZ_EXECUTED_NOTEBOOKS=str(executed_notebooks[0]))
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH", "")) if p)
     site = tmp_path_factory.mktemp("docs") / "site"
     proc = subprocess.run(
@@ -49,6 +53,21 @@ def test_docs_build_strict(site):
                  "hysfuzz.hysteresis.backlash.BacklashLike", "hysfuzz.controllers.backstepping.AdaptiveBackstepping",
                  "hysfuzz.reproduce.reproduce", "hysfuzz.codegen.export", "hysfuzz.sweep.sweep"):
         assert f'id="{name}"' in api, f"{name} missing from the API reference"
+
+
+IMAGE = re.compile(r'<img\b[^>]*\bsrc="data:image/png;base64,')
+
+
+@pytest.mark.parametrize("notebook", sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb")))
+def test_notebook_page_shows_its_outputs_and_figures(site, executed_notebooks, notebook):
+    import nbformat
+
+    nb = nbformat.read(executed_notebooks[0] / "notebooks" / f"{notebook}.ipynb", as_version=4)
+    figures = sum("image/png" in out.get("data", {}) for cell in nb.cells if cell.cell_type == "code"
+                  for out in cell.outputs)
+    assert figures >= 1, f"{notebook} makes no figure"
+    page = (site / "notebooks" / notebook / "index.html").read_text(encoding="utf-8")
+    assert len(IMAGE.findall(page)) == figures, f"the page of {notebook} does not show its {figures} figures"
 
 
 # ------------------------------------------------------------------------------------------------------------

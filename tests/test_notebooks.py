@@ -2,15 +2,13 @@
 
 The notebooks are stored without outputs; each is executed top to bottom by nbclient in a fresh
 ``python3`` kernel (ipykernel), in a temporary working directory so that nothing is written into the
-repository, with this source tree first on the kernel's path. New notebooks are picked up by the glob.
+repository, with this source tree first on the kernel's path (tools/notebook_runner.py). They run once per
+session (the ``executed_notebooks`` fixture of tests/conftest.py), and the docs build renders those executed
+copies (#17). New notebooks are picked up by the glob.
 """
 
 from __future__ import annotations
 
-import os
-import signal
-import threading
-from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -20,29 +18,6 @@ nbclient = pytest.importorskip("nbclient")
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
-
-#: seconds allowed for one cell, and for a whole notebook
-CELL_TIMEOUT = 300
-NOTEBOOK_TIMEOUT = 600
-
-
-@contextmanager
-def _time_limit(seconds: int, what: str):
-    """Fail with TimeoutError when the block runs longer than ``seconds`` (POSIX main thread only)."""
-    if not hasattr(signal, "SIGALRM") or threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def _alarm(signum, frame):
-        raise TimeoutError(f"{what} took more than {seconds} s")
-
-    old = signal.signal(signal.SIGALRM, _alarm)
-    signal.alarm(seconds)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
 
 
 def test_notebooks_exist():
@@ -63,18 +38,20 @@ def test_notebook_is_stored_without_outputs(path):
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_executes(path, tmp_path, monkeypatch):
-    path_env = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
-    monkeypatch.setenv("PYTHONPATH", path_env)
-    monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline")
-    nb = nbformat.read(path, as_version=4)
-    client = nbclient.NotebookClient(
-        nb, timeout=CELL_TIMEOUT, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
-    )
-    with _time_limit(NOTEBOOK_TIMEOUT, path.name):
-        client.execute()
-    errors = [
-        out for cell in nb.cells if cell.cell_type == "code" for out in cell.outputs if out.output_type == "error"
-    ]
-    assert not errors
-    assert list(tmp_path.iterdir()) == [], "the notebook wrote files into its working directory"
+def test_notebook_executes(path, executed_notebooks):
+    run = executed_notebooks[1][path.name]
+    assert run.error is None, run.error
+    assert run.left_files == [], f"the notebook wrote files into its working directory: {run.left_files}"
+    nb = nbformat.read(run.executed, as_version=4)
+    assert all(cell.execution_count is not None for cell in nb.cells if cell.cell_type == "code")
+
+
+def test_a_failing_notebook_is_reported(tmp_path):
+    from tools.notebook_runner import execute
+
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("open('left.txt', 'w').close()"),
+                                         nbformat.v4.new_code_cell("1 / 0")])
+    nbformat.write(nb, tmp_path / "bad.ipynb")
+    run = execute(tmp_path / "bad.ipynb", tmp_path / "out")
+    assert "ZeroDivisionError" in run.error and run.left_files == ["left.txt"] and not run.ok
+    assert (tmp_path / "out" / "bad.ipynb").is_file()

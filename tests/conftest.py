@@ -1,0 +1,22 @@
+"""Shared fixtures: the notebooks, executed once per test session for both their tests and the docs build (#17)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def executed_notebooks(tmp_path_factory) -> tuple[Path, dict]:
+    """``(root, runs)``: every notebook executed once into ``root/notebooks/`` (tools/notebook_runner.py).
+
+    tests/test_notebooks.py checks each run; tests/test_docs.py builds the site from these copies
+    (``HYSFUZZ_EXECUTED_NOTEBOOKS=root``) instead of executing them a second time.
+    """
+    pytest.importorskip("nbformat")
+    pytest.importorskip("nbclient")
+    from tools.notebook_runner import execute_all
+
+    root = tmp_path_factory.mktemp("executed")
+    return root, execute_all(root / "notebooks")

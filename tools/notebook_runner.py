@@ -1,0 +1,110 @@
+"""Execute the notebooks of ``notebooks/`` once, for the docs build and the tests alike (#17).
+
+The notebooks are stored without outputs. :func:`execute` runs one top to bottom with nbclient in a fresh
+``python3`` kernel (ipykernel), in an empty temporary working directory (a notebook must not write files
+there), with this source tree first on the kernel's path, and writes the executed copy to a given folder.
+The mkdocs hook (tools/mkdocs_hooks.py) renders those copies, so the site shows every output and figure;
+tests/conftest.py runs them once per test session and hands the folder to the docs build, so the default
+test run executes each notebook once.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import tempfile
+import threading
+import time
+import traceback
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+
+#: seconds allowed for one cell, and for a whole notebook
+CELL_TIMEOUT = 300
+NOTEBOOK_TIMEOUT = 600
+
+
+@dataclass
+class Run:
+    """What executing one notebook gave: the executed copy, the error (a traceback) and the files it left."""
+
+    source: Path
+    executed: Path
+    error: str | None
+    left_files: list[str]
+    seconds: float
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None and not self.left_files
+
+
+@contextmanager
+def _time_limit(seconds: int, what: str):
+    """Fail with TimeoutError when the block runs longer than ``seconds`` (POSIX main thread only)."""
+    if not hasattr(signal, "SIGALRM") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _alarm(signum, frame):
+        raise TimeoutError(f"{what} took more than {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+@contextmanager
+def _environment(**values: str):
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def execute(path: Path, out_dir: Path) -> Run:
+    """Execute the notebook ``path`` and write the executed copy (outputs and all) to ``out_dir/path.name``."""
+    import nbclient
+    import nbformat
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    nb = nbformat.read(path, as_version=4)
+    error = None
+    start = time.perf_counter()
+    path_env = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+    with tempfile.TemporaryDirectory(prefix=f"{path.stem}-") as work, \
+            _environment(PYTHONPATH=path_env, MPLBACKEND="module://matplotlib_inline.backend_inline"):
+        client = nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT, kernel_name="python3",
+                                         resources={"metadata": {"path": work}})
+        try:
+            with _time_limit(NOTEBOOK_TIMEOUT, path.name):
+                client.execute()
+        except Exception:  # noqa: BLE001 - a failing cell is reported by the caller (a test, the docs build)
+            error = traceback.format_exc()
+        left = sorted(p.name for p in Path(work).iterdir())
+    errors = [out for cell in nb.cells if cell.cell_type == "code" for out in cell.get("outputs", [])
+              if out.output_type == "error"]
+    if errors and error is None:
+        error = "\n".join("\n".join(out.get("traceback", [])) for out in errors)
+    executed = out_dir / path.name
+    nbformat.write(nb, executed)
+    return Run(path, executed, error, left, time.perf_counter() - start)
+
+
+def execute_all(out_dir: Path, notebooks: list[Path] | None = None) -> dict[str, Run]:
+    """Execute every notebook (in order) into ``out_dir``: ``{file name: Run}``."""
+    return {p.name: execute(p, out_dir) for p in (NOTEBOOKS if notebooks is None else notebooks)}
