@@ -70,6 +70,17 @@ def test_notebook_page_shows_its_outputs_and_figures(site, executed_notebooks, n
     assert len(IMAGE.findall(page)) == figures, f"the page of {notebook} does not show its {figures} figures"
 
 
+def test_notebook_maths_is_typeset(site):
+    # mkdocs-jupyter leaves a Markdown cell's $...$ as written (its own MathJax 2 loader is empty): the site's
+    # MathJax configuration must read those cells too, with $ delimiters, besides pymdownx.arithmatex's spans
+    config = (ROOT / "docs" / "javascripts" / "mathjax.js").read_text(encoding="utf-8")
+    process = re.search(r'processHtmlClass: "([^"]+)"', config)[1].split("|")
+    assert {"arithmatex", "jp-MarkdownOutput"} <= set(process)
+    assert '["$", "$"]' in config and '["$$", "$$"]' in config
+    page = (site / "notebooks" / "03_iafc_example1" / "index.html").read_text(encoding="utf-8")
+    assert re.search(r'class="[^"]*\bjp-MarkdownOutput\b[^"]*"[^>]*>\s*<h1[^$]*\$\$\\dot x_1', page)
+
+
 # ------------------------------------------------------------------------------------------------------------
 # The docstrings are numpydoc written with reST roles (issue #17); tools/griffe_rst.py turns them into Markdown
 # maths and autorefs cross-references at build time. The built pages show none of the raw markup, and no
