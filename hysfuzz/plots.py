@@ -74,12 +74,19 @@ def _title(results: Sequence[SimulationResult], what: str, title: str | None) ->
 
 
 def _finish(ax: Axes, xlabel: str, ylabel: str, title: str, legend_loc: str = "best") -> None:
-    """Labels, title, grid and legend: the look every figure of this module shares."""
+    """Labels, title, grid and legend: the look every figure of this module shares.
+
+    ``legend_loc="outside right"`` puts the legend beside the axes, for a figure whose lines fill the axes
+    (the tracking figure: an inside legend hides the start-up transient the MSE is made of).
+    """
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc=legend_loc, fontsize="small")
+    if legend_loc == "outside right":
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize="small")
+    else:
+        ax.legend(loc=legend_loc, fontsize="small")
 
 
 def plot_tracking(
@@ -119,7 +126,8 @@ def plot_tracking(
     ax.plot(ref.t, ref.y_ref, "k--", lw=1.2, label="reference $y_m$")
     for r, nm in zip(results, names, strict=True):
         ax.plot(r.t, r.y, lw=1.0, label=f"{nm} $y$")
-    _finish(ax, "t (s)", f"output $y$, reference $y_m${_unit(y_unit)}", _title(results, "output vs reference", title))
+    _finish(ax, "t (s)", f"output $y$, reference $y_m${_unit(y_unit)}", _title(results, "output vs reference", title),
+            legend_loc="outside right")
     return fig
 
 

@@ -45,6 +45,24 @@ def test_tracking_lines_are_reference_then_outputs(runs):
     assert "(rad)" in plots.plot_tracking(runs[0], y_unit="rad").axes[0].get_ylabel()
 
 
+def _points_under_legend(fig) -> int:
+    """How many data points of the axes' lines the legend covers (display coordinates, after a draw)."""
+    fig.draw_without_rendering()
+    (ax,) = fig.axes
+    box = ax.get_legend().get_window_extent()
+    xy = np.vstack([ax.transData.transform(line.get_xydata()) for line in ax.get_lines()])
+    return int(np.sum((xy[:, 0] >= box.x0) & (xy[:, 0] <= box.x1) & (xy[:, 1] >= box.y0) & (xy[:, 1] <= box.y1)))
+
+
+def test_tracking_legend_hides_no_data(runs):
+    # the lines fill the axes (a sine of amplitude 0.5 from 0 to T): the legend stands beside them (#17)
+    fig = plots.plot_tracking(*runs)
+    assert _points_under_legend(fig) == 0
+    ax = fig.axes[0]
+    ax.legend(loc="center left")  # where "best" put it for example 1's 20-s run: over the transient
+    assert _points_under_legend(fig) > 0
+
+
 def test_control_error_and_loop_data(runs):
     ctrl = plots.plot_control(*runs).axes[0].get_lines()
     err = plots.plot_error(*runs).axes[0].get_lines()
