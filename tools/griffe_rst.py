@@ -193,11 +193,17 @@ class ReSTRoles(griffe.Extension):
         return ROLE.sub(role, convert_math(text))
 
     # -- griffe hook -------------------------------------------------------------------------------------------
-    def on_package(self, *, pkg: griffe.Module, loader: griffe.GriffeLoader, **kwargs: Any) -> None:
-        self.collection = loader.modules_collection
+    def on_package(self, *, pkg: griffe.Module, **kwargs: Any) -> None:
+        if getattr(pkg, "_hysfuzz_rest_converted", False):
+            return
+        pkg._hysfuzz_rest_converted = True
+        self.collection = pkg.modules_collection
         stack = [pkg]
         while stack:
             obj = stack.pop()
             if obj.docstring is not None:
                 obj.docstring.value = self.convert(obj.docstring.value, obj)
             stack += [m for m in obj.members.values() if not m.is_alias]
+
+    # griffe before 1.x named the hook on_package_loaded (griffe 2 has only on_package)
+    on_package_loaded = on_package
