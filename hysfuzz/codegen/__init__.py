@@ -23,10 +23,9 @@ r"""Export a controller as C code (CasADi's code generator plus a small wrapper)
 compares it with the CasADi Functions at random points and, with a scenario, in the closed loop of the
 sampled simulation. See ``docs/codegen.md`` for the integration on a microcontroller.
 
-The package: :mod:`~hysfuzz.codegen.exporter` (:func:`export`), :mod:`~hysfuzz.codegen.render` (the templates in
-``templates/``), :mod:`~hysfuzz.codegen.build` (compiler and flags), :mod:`~hysfuzz.codegen.ctypes_wrapper`
-(:class:`CompiledController`), :mod:`~hysfuzz.codegen.verifier` (:func:`verify`) and
-:mod:`~hysfuzz.codegen.report` (:class:`VerifyReport`).
+The package: ``exporter`` (:func:`export`), ``render`` (the templates in ``templates/``), ``build`` (compiler
+and flags), ``ctypes_wrapper`` (:class:`CompiledController`), ``verifier`` (:func:`verify`) and ``report``
+(:class:`VerifyReport`).
 """
 
 from .build import CFLAGS, PRECISIONS, CompileError, compile_library, compile_program, find_compiler
