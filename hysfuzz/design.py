@@ -11,12 +11,21 @@ With the paper's ``k = [10, 1]`` and ``Q = 50 I`` the solution of (28),
 ``Lambda^T P + P Lambda = -Q``, is exactly the paper's ``P = [[255, 25], [25, 5]]``. (The swapped
 reading, last row ``[-k1, -k2]``, is also Hurwitz but gives ``P = [[277.5, 2.5], [2.5, 27.5]]``.)
 
-python-control is used for the Lyapunov equation (:func:`control.lyap`), the poles
-(:class:`control.StateSpace`) and pole placement (:func:`control.place`).
+python-control is used for the Lyapunov equation (:func:`control.lyap`) and pole placement
+(:func:`control.place`); the poles are the roots of (15) (:func:`numpy.roots`, i.e. the eigenvalues of the
+balanced companion matrix), polished by Newton steps and checked against the polynomial.
+
+Numerics (issue #13): (28) is solved for ``Q / ||Q||`` and scaled back (P is linear in Q), so a huge or tiny
+Q cannot overflow inside the solver; the condition number of the Lyapunov operator
+``X -> Lambda^T X + X Lambda`` (that of ``I (x) Lambda^T + Lambda^T (x) I``) is checked against
+:data:`LYAPUNOV_COND_MAX` and the residual ``||Lambda^T P + P Lambda + Q|| / ||Q||`` (Frobenius norms) against
+:data:`RESIDUAL_RTOL`; an ill-conditioned k or Q is refused with a :class:`DesignError` that says so and
+suggests scaling. Warnings of numpy or scipy raised on the way are turned into that error, never printed.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -37,6 +46,8 @@ __all__ = [
     "as_Q",
     "check_positive_definite",
     "lyapunov_P",
+    "check_lyapunov",
+    "lyapunov_condition",
     "gains_from_poles",
     "Design",
     "design",
@@ -44,9 +55,14 @@ __all__ = [
     "format_polynomial",
 ]
 
-#: Relative tolerance of the symmetry checks and of the Lyapunov residual.
+#: Relative tolerance of the symmetry checks and of the Lyapunov residual ||Lambda^T P + P Lambda + Q|| / ||Q||.
 SYMMETRY_RTOL = 1e-9
 RESIDUAL_RTOL = 1e-8
+#: Largest accepted condition number of the Lyapunov operator of (28): P is then accurate to about
+#: ``cond * 2.2e-16 <= 2e-5`` relative; beyond it (e.g. ``k = [1e8, 1]``, condition 1e16) P is refused.
+LYAPUNOV_COND_MAX = 1e11
+#: Relative tolerance of a P given together with Q (IAFC): ``||Lambda^T P + P Lambda + Q|| / ||Q|| <= P_RTOL``.
+P_RTOL = 1e-6
 
 
 def _k(k: Any) -> np.ndarray:
@@ -135,18 +151,44 @@ def _b(n: int) -> np.ndarray:
 def error_poles(k: Any) -> np.ndarray:
     """Poles of the error dynamics ``e' = Lambda e`` (roots of (15)), in 1/s.
 
-    Computed with python-control as the poles of ``control.ss(Lambda, b, I, 0)``,
-    ``b = [0, ..., 0, 1]^T``.
+    The roots of ``[1, k1, ..., kn]`` by :func:`numpy.roots` (eigenvalues of the balanced companion matrix),
+    each polished by Newton steps on the polynomial and then checked: the polynomial's value at each root must
+    be at rounding level relative to ``sum |c_i| |s|^i``. This gets both roots of ``s^2 + 1e10 s + 1``
+    (about ``-1e10`` and ``-1e-10``) to full relative accuracy, where the eigenvalues of the unbalanced
+    state-space model give ``[0, -1e10]``.
 
     Returns
     -------
     numpy.ndarray of complex, shape (n,)
         Sorted by real part, then imaginary part (:func:`numpy.sort_complex`).
+
+    Raises
+    ------
+    DesignError
+        When the roots cannot be computed accurately (the check above fails).
     """
-    L = companion(k)
-    n = L.shape[0]
-    sys = control.ss(L, _b(n), np.eye(n), np.zeros((n, 1)))
-    return np.sort_complex(np.asarray(sys.poles(), dtype=complex))
+    a = _k(k)
+    c = error_polynomial(a)
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        r = np.asarray(np.roots(c), dtype=complex)
+        dc = np.polyder(c)
+        for _ in range(3):  # Newton polishing (simple roots converge quadratically; a multiple root stays put)
+            pv, dv = np.polyval(c, r), np.polyval(dc, r)
+            step = np.where(dv != 0, pv / np.where(dv != 0, dv, 1), 0)
+            cand = r - step
+            better = np.isfinite(cand) & (np.abs(np.polyval(c, cand)) < np.abs(pv))
+            r = np.where(better, cand, r)
+        scale = np.polyval(np.abs(c), np.abs(r))
+        rel = np.abs(np.polyval(c, r)) / np.where(scale > 0, scale, 1)
+    if r.size != a.size or not np.all(np.isfinite(r)) or not np.all(rel <= 1e-8):
+        raise DesignError(
+            f"the poles of {format_polynomial(c)} cannot be computed accurately in double precision "
+            f"(got {_fmt_list(r)}); scale k (the poles span too many decades)"
+        )
+    # conjugate pairs: make the imaginary parts exactly symmetric, real roots exactly real
+    r = np.where(np.abs(r.imag) <= 1e-14 * np.abs(r), r.real + 0j, r)
+    return np.sort_complex(r)
 
 
 def is_hurwitz(k: Any) -> bool:
@@ -206,17 +248,23 @@ def check_positive_definite(name: str, M: Any, *, rtol: float = SYMMETRY_RTOL) -
         raise DesignError(f"{name} must be a non-empty square matrix (got shape {a.shape})")
     if not np.all(np.isfinite(a)):
         raise DesignError(f"{name} must be finite (got {a.tolist()})")
-    asym = float(np.max(np.abs(a - a.T)))
-    if asym > rtol * max(1.0, float(np.max(np.abs(a)))):
-        raise DesignError(
-            f"{name} must be symmetric (got {name} = {a.tolist()}, max |{name} - {name}^T| = "
-            f"{asym:.3g})"
-        )
-    s = 0.5 * (a + a.T)
+    m = float(np.max(np.abs(a)))
+    with np.errstate(all="ignore"):  # scaled by max|M|, so nothing overflows for entries near 1e308
+        an = a / m if m > 0 else a
+        asym = float(np.max(np.abs(an - an.T))) * m
+        if asym > rtol * max(1.0, m):
+            raise DesignError(
+                f"{name} must be symmetric (got {name} = {a.tolist()}, max |{name} - {name}^T| = "
+                f"{asym:.3g})"
+            )
+        s = 0.5 * a + 0.5 * a.T
+        sn = 0.5 * (an + an.T)
     try:
-        np.linalg.cholesky(s)
+        if m == 0:
+            raise np.linalg.LinAlgError
+        np.linalg.cholesky(sn)
     except np.linalg.LinAlgError:
-        ev = np.linalg.eigvalsh(s)
+        ev = np.linalg.eigvalsh(sn) * m
         raise DesignError(
             f"{name} must be positive definite (got {name} = {s.tolist()} with eigenvalues "
             f"{_fmt_list(ev)})"
@@ -250,14 +298,58 @@ def as_Q(Q: Any, n: int) -> np.ndarray:
     return check_positive_definite("Q", a)
 
 
+def _pow2_scale(M: np.ndarray) -> float:
+    """A power of two near max|M| (scaling by it is exact in binary floating point)."""
+    return float(np.ldexp(1.0, int(np.frexp(float(np.max(np.abs(M))))[1]) - 1))
+
+
 def _lyap(L: np.ndarray, Qm: np.ndarray) -> np.ndarray:
-    # control.lyap(A, Q) solves A X + X A^T + Q = 0; with A = Lambda^T this is (28).
-    P = np.asarray(control.lyap(L.T, Qm), dtype=float)
-    return 0.5 * (P + P.T)
+    # control.lyap(A, Q) solves A X + X A^T + Q = 0; with A = Lambda^T this is (28). Solved for Q / 2^e ~ Q /
+    # max|Q| and scaled back (P is linear in Q; a power of two keeps it exact) so that the solver never sees
+    # huge or tiny numbers.
+    q = _pow2_scale(Qm)
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        P = np.asarray(control.lyap(L.T, Qm / q), dtype=float)
+        P = 0.5 * (P + P.T) * q
+    return P
 
 
 def _residual(L: np.ndarray, P: np.ndarray, Qm: np.ndarray) -> float:
-    return float(np.max(np.abs(L.T @ P + P @ L + Qm)))
+    """``||Lambda^T P + P Lambda + Q||_F / ||Q||_F`` (computed on Q / ||Q||, so it cannot overflow)."""
+    q = _pow2_scale(Qm)
+    with np.errstate(all="ignore"):
+        Pn, Qn = P / q, Qm / q
+        r = float(np.linalg.norm(L.T @ Pn + Pn @ L + Qn) / np.linalg.norm(Qn))
+    return r if np.isfinite(r) else float("inf")
+
+
+def lyapunov_condition(k: Any) -> float:
+    """Condition number (2-norm) of the Lyapunov operator ``X -> Lambda^T X + X Lambda`` of (28).
+
+    That of the ``n^2 x n^2`` matrix ``I (x) Lambda^T + Lambda^T (x) I``; ``inf`` when it is singular. The
+    relative error of a computed P is about this times 2.2e-16. For ``k = [10, 1]`` it is 103.
+    """
+    L = companion(k)
+    n = L.shape[0]
+    K = np.kron(np.eye(n), L.T) + np.kron(L.T, np.eye(n))
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        try:
+            c = float(np.linalg.cond(K))
+        except np.linalg.LinAlgError:
+            c = float("inf")
+    return c if np.isfinite(c) else float("inf")
+
+
+def _ill_conditioned(a: np.ndarray, what: str) -> DesignError:
+    p = error_poles(a)
+    return DesignError(
+        f"the Lyapunov equation (28) for k = {_fmt_list(a)} is ill-conditioned ({what}): a P computed in "
+        f"double precision would be wrong. The error poles {_fmt_list(p)} are too close to 0 or span too many "
+        "decades; scale the problem: choose k with poles of similar magnitude (e.g. hysfuzz design "
+        "--poles ...) or rescale time or the states"
+    )
 
 
 def lyapunov_P(k: Any, Q: Any = 50.0) -> np.ndarray:
@@ -279,22 +371,74 @@ def lyapunov_P(k: Any, Q: Any = 50.0) -> np.ndarray:
     Raises
     ------
     DesignError
-        If k is not Hurwitz, Q is not SPD, P is not positive definite or the residual of (28)
-        is not small.
+        If k is not Hurwitz, Q is not SPD, the problem is ill-conditioned (condition number of the Lyapunov
+        operator above :data:`LYAPUNOV_COND_MAX`, or P overflows), P is not positive definite or the relative
+        residual ``||Lambda^T P + P Lambda + Q|| / ||Q||`` exceeds :data:`RESIDUAL_RTOL`.
     """
     a = check_hurwitz(k)
     L = companion(a)
     Qm = as_Q(Q, a.size)
+    cond = lyapunov_condition(a)
+    if not cond <= LYAPUNOV_COND_MAX:
+        raise _ill_conditioned(a, f"condition number {cond:.3g} > {LYAPUNOV_COND_MAX:.3g}")
     P = _lyap(L, Qm)
+    if not np.all(np.isfinite(P)):
+        raise DesignError(
+            f"P of (28) overflows for Q with entries up to {float(np.max(np.abs(Qm))):.3g} and k = {_fmt_list(a)}: the "
+            "problem is ill-conditioned in double precision (badly scaled); scale Q down (P is proportional "
+            "to Q, so the controller only needs P's direction up to the learning rates)"
+        )
     P = check_positive_definite("P", P)
     res = _residual(L, P, Qm)
-    scale = max(1.0, float(np.max(np.abs(Qm))), float(np.max(np.abs(L)) * np.max(np.abs(P))))
-    if not res <= RESIDUAL_RTOL * scale:
+    if not res <= RESIDUAL_RTOL:
         raise DesignError(
-            f"P does not solve Lambda^T P + P Lambda = -Q accurately (residual {res:.3g}, "
-            f"tolerance {RESIDUAL_RTOL * scale:.3g}); k = {_fmt_list(a)} is ill-conditioned"
+            f"P does not solve Lambda^T P + P Lambda = -Q accurately (relative residual {res:.3g} > "
+            f"{RESIDUAL_RTOL:.3g}): the problem is ill-conditioned for k = {_fmt_list(a)} and Q with entries "
+            f"{float(np.min(np.abs(Qm[Qm != 0]))):.3g} to {float(np.max(np.abs(Qm))):.3g}; scale k or Q"
         )
     return P
+
+
+def check_lyapunov(k: Any, P: Any, Q: Any = None, *, rtol: float = P_RTOL) -> np.ndarray:
+    """Check a P given explicitly against (28) for the gains k; return it symmetrised.
+
+    With ``Q``: ``||Lambda^T P + P Lambda + Q||_F / ||Q||_F <= rtol`` (default :data:`P_RTOL`). Without:
+    ``Lambda^T P + P Lambda`` negative definite (then P solves (28) for *some* Q > 0). In both cases P must be
+    symmetric positive definite.
+
+    Raises
+    ------
+    DesignError
+        Naming the condition that fails: the relative residual, or the largest eigenvalue of
+        ``Lambda^T P + P Lambda`` (which must be negative).
+    """
+    a = check_hurwitz(k)
+    n = a.size
+    Pm = np.asarray(P, dtype=float) if not isinstance(P, str) else None
+    if Pm is None or Pm.shape != (n, n):
+        raise DesignError(f"P must be {n} x {n} (got {P!r})")
+    Pm = check_positive_definite("P", Pm)
+    L = companion(a)
+    if Q is not None:
+        Qm = as_Q(Q, n)
+        res = _residual(L, Pm, Qm)
+        if not res <= rtol:
+            raise DesignError(
+                f"P does not solve (28) Lambda^T P + P Lambda = -Q for k = {_fmt_list(a)}: relative residual "
+                f"||Lambda^T P + P Lambda + Q|| / ||Q|| = {res:.3g} > {rtol:.3g}; give P=None to derive P from "
+                "(28), or the P that solves it for this k and Q"
+            )
+        return Pm
+    with np.errstate(all="ignore"):
+        M = L.T @ Pm + Pm @ L
+        ev = np.linalg.eigvalsh(0.5 * (M + M.T))
+    if not np.all(np.isfinite(ev)) or not float(np.max(ev)) < 0:
+        raise DesignError(
+            f"P does not satisfy (28) for k = {_fmt_list(a)}: Lambda^T P + P Lambda must be negative definite "
+            f"but has the eigenvalue {float(np.max(ev)):+.4g}; give P=None (P is then derived from (28) with "
+            "Q = 50 I) or Q=... "
+        )
+    return Pm
 
 
 def _poles(poles: Any) -> np.ndarray:
@@ -476,8 +620,8 @@ def design(k: Any, Q: Any = 50.0, *, strict: bool = True) -> Design:
         try:
             P = lyapunov_P(a, Qm)
             pd = True
-        except DesignError:
-            P = _lyap(L, Qm)
+        except DesignError:  # ill-conditioned or not positive definite: no P is better than a wrong one
+            P = None
             pd = False
     return Design(
         k=_ro(a),
