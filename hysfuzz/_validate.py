@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -10,7 +11,12 @@ from .errors import ParameterError
 
 
 def finite_scalar(name: str, value: object) -> float:
-    """Return ``value`` as a finite float or raise ParameterError naming ``name``."""
+    """Return ``value`` as a finite float or raise ParameterError naming ``name``.
+
+    A bool (``True`` is not the number 1 here) and a string (``"2"``) are refused: a parameter is a number.
+    """
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise ParameterError(f"{name} must be a real number (got {value!r} of type {type(value).__name__})")
     try:
         v = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
@@ -66,3 +72,15 @@ def finite_matrix(name: str, value: object, shape: Sequence[int] | None = None) 
     if not np.all(np.isfinite(a)):
         raise ParameterError(f"{name} must be finite")
     return a
+
+
+def positive_integer(name: str, value: object) -> int:
+    """Return ``value`` as an int >= 1: any integer type (``numbers.Integral``, e.g. ``numpy.int64``), not bool."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) or int(value) < 1:
+        raise ParameterError(f"{name} must be a positive integer (got {name}={value!r})")
+    return int(value)
+
+
+def horizon(name: str, value: object) -> float:
+    """Return a simulation horizon (s) as a finite float > 0; bools and strings are refused (``T=True``, ``"2"``)."""
+    return positive(name, value)

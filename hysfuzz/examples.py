@@ -12,7 +12,7 @@ import inspect
 import casadi as ca
 import numpy as np
 
-from ._validate import nonnegative, positive
+from ._validate import finite_scalar, nonnegative, positive
 from .controllers.backstepping import AdaptiveBackstepping
 from .controllers.iafc import IAFC, Projection
 from .errors import ParameterError
@@ -28,6 +28,9 @@ __all__ = ["example1", "example2", "example3", "EXAMPLES", "get", "paper_hystere
 PAPER_HYSTERESIS = {"alpha": 1.0, "B": 0.345, "c": 3.1635}
 #: the error-polynomial gains k = [k1, k2] of all three examples (s^2 + 10 s + 1)
 PAPER_K = (10.0, 1.0)
+#: the paper's printed P of example 1: the solution of (28) for k = PAPER_K and Q = 50 I. Example 1 passes it
+#: with Q = 50, so it is checked against (28) and a replace of k or Q re-derives P (IAFC Notes)
+PAPER_P = ((255.0, 25.0), (25.0, 5.0))
 #: Table 3: theta_g(0) of example 2, the same row for every x2 membership, one value per x1 membership
 TABLE3_ROW = (0.126, 0.136, 0.146, 0.136, 0.126)
 
@@ -42,7 +45,8 @@ def example1(seed: int = 0, *, a: float = 1.0) -> Scenario:
 
     :math:`x(0) = [0.3, 0]`, :math:`y_m = 0.5\sin(2.3 t)`, hysteresis alpha = 1, B = 0.345, c = 3.1635.
     IAFC: f-basis centres [-10, -5, 0, 5, 10] on both inputs (25 rules), g-basis [1, 1.5, 3] (9 rules),
-    width 1; gamma1 = 35, gamma2 = 1, k = [10, 1], P = [[255, 25], [25, 5]] (Q = 50 I);
+    width 1; gamma1 = 35, gamma2 = 1, k = [10, 1], P = [[255, 25], [25, 5]] (Q = 50 I; the printed P is given with
+    Q = 50 and checked against (28), so ``controller("iafc").replace(k=...)`` solves (28) again for the new k);
     :math:`\theta_f(0)`, :math:`\theta_g(0)` uniform in [0, 1].
 
     Parameters
@@ -53,8 +57,10 @@ def example1(seed: int = 0, *, a: float = 1.0) -> Scenario:
     a : float
         The plant parameter a (the paper: 1).
     """
-    if not isinstance(seed, (int, np.integer)) or seed < 0:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError(f"seed must be a non-negative integer (got {seed!r})")
+    if not isinstance(a, (ca.SX, ca.MX)):  # a CasADi symbol is a parametric build (hysfuzz.sweep)
+        a = finite_scalar("a", a)
     hyst = paper_hysteresis()
     plant = Plant(
         2,
@@ -70,7 +76,7 @@ def example1(seed: int = 0, *, a: float = 1.0) -> Scenario:
     cg = [1.0, 1.5, 3.0]
     iafc = IAFC.for_plant(
         plant, FuzzyBasis([cf, cf], name="xi"), FuzzyBasis([cg, cg], name="eta"), PAPER_K,
-        gamma1=35.0, gamma2=1.0, P=[[255.0, 25.0], [25.0, 5.0]], theta_f0=theta_f0, theta_g0=theta_g0,
+        gamma1=35.0, gamma2=1.0, Q=50.0, P=PAPER_P, theta_f0=theta_f0, theta_g0=theta_g0,
     )
     return Scenario(
         name="example1", plant=plant, reference=sinusoid(0.5, 2.3), x0=[0.3, 0.0],

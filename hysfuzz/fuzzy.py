@@ -28,6 +28,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from ._frozen import Frozen
 from ._validate import finite_vector, positive
 from .errors import ParameterError
 
@@ -91,7 +92,7 @@ def _clip_range(c: np.ndarray, width: float) -> tuple[float, float]:
     return (lo if np.isfinite(lo) else -big), (hi if np.isfinite(hi) else big)
 
 
-class FuzzyBasis:
+class FuzzyBasis(Frozen):
     """Fuzzy basis functions xi(x) of a grid rule base, paper (17) (and eta(x) of (19)).
 
     Input ``i`` has the Gaussian memberships ``exp(-(x_i - c_i^j)^2 / (2 w_i^2))``,
@@ -152,8 +153,18 @@ class FuzzyBasis:
             )
         if len(centres) == 0:
             raise ParameterError("centres must list the centres of at least one input (got [])")
+        if all(np.ndim(ci) == 0 for ci in centres):
+            raise ParameterError(
+                f"centres must be one list of centres per input, e.g. [{list(centres)!r}] for one input "
+                f"(got the flat list {list(centres)!r}, which would be {len(centres)} inputs with one set each)"
+            )
         cs: list[np.ndarray] = []
         for i, ci in enumerate(centres):
+            if np.ndim(ci) == 0:
+                raise ParameterError(
+                    f"centres[{i}] must be a list of centres of input {i} (got the number {ci!r}); give one list "
+                    "of centres per input"
+                )
             a = finite_vector(f"centres[{i}]", ci)
             if a.size == 0:
                 raise ParameterError(f"centres[{i}] must be non-empty (got [])")
@@ -178,6 +189,17 @@ class FuzzyBasis:
             )
         if not np.all(np.isfinite(w)) or np.any(w <= 0):
             raise ParameterError(f"widths must be finite and > 0 (got widths={w.tolist()})")
+        limit = float(np.finfo(float).max) / 10.0
+        for i, (c, wi) in enumerate(zip(cs, w, strict=True)):
+            span = float(c[-1] - c[0])
+            # the exponents d_j = (c_j - c_1)(2 x - c_j - c_1) / (2 w^2) reach about span^2 / w^2 on the clip range
+            if 2.0 * wi * wi < np.finfo(float).tiny or (span > 0 and span / wi > np.sqrt(limit)):
+                raise ParameterError(
+                    f"widths[{i}]={wi:g} is too small for the centres of input {i} (span {span:g}): the exponents "
+                    f"of the memberships overflow and they would be 0/0 (NaN); use widths[{i}] >= "
+                    f"{max(span / np.sqrt(limit), np.sqrt(np.finfo(float).tiny)):.3g} (memberships this narrow are "
+                    "one-hot anyway)"
+                )
         if not isinstance(name, str) or not name.isidentifier():
             raise ParameterError(f"name must be a valid identifier (got name={name!r})")
         w = w.copy()
@@ -187,6 +209,9 @@ class FuzzyBasis:
         self._name = name
         self._shape = tuple(c.size for c in cs)
         self._clip = tuple(_clip_range(c, float(wi)) for c, wi in zip(cs, w, strict=True))
+
+    def _key_fields(self) -> dict[str, Any]:
+        return {"centres": [c for c in self._centres], "widths": self._widths, "name": self._name}
 
     # ------------------------------------------------------------------ properties
     @property

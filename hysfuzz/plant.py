@@ -10,6 +10,7 @@ import casadi as ca
 import control
 import numpy as np
 
+from ._frozen import Frozen
 from ._symbolic import scalar_expression
 from ._validate import finite_scalar, finite_vector
 from .errors import ParameterError
@@ -20,7 +21,7 @@ __all__ = ["Plant"]
 Expr = Any  # a CasADi SX expression
 
 
-class Plant:
+class Plant(Frozen):
     r"""The plant (1): :math:`\dot x_i = x_{i+1}` (i < n), :math:`\dot x_n = F(x, t) + g(x, t)\,w(u) + d(x, t)`,
     :math:`y = x_1`, with :math:`w(u)` the output of a hysteresis model.
 
@@ -47,6 +48,13 @@ class Plant:
     The callables are evaluated once on CasADi symbols; the resulting expressions are what the simulator,
     the linearisation and the checks use. They must therefore be written with CasADi functions
     (``casadi.sin``), not numpy ones.
+
+    A plant is an immutable value (:class:`hysfuzz._frozen.Frozen`): its attributes cannot be assigned after
+    construction, ``plant.replace(hysteresis=...)`` builds a changed copy through the constructor, and
+    :attr:`key` hashes its value (the callables by the serialisation of the CasADi expressions they built).
+    Expressions that hold CasADi symbols other than x and t (the parameters of a parametric build, as
+    :func:`hysfuzz.sweep` makes) are detected here; the Functions are then built with ``allow_free`` (they can
+    only be called on symbols, not evaluated).
     """
 
     def __init__(
@@ -82,6 +90,20 @@ class Plant:
         self._F = self._expr("F", F)
         self._g = self._expr("g", g)
         self._d = self._expr("disturbance", disturbance) if disturbance is not None else ca.SX(0)
+        own = {ca.SX(s).element_hash() for s in (*ca.symvar(self._x), self._t)}
+        free = [s for e in (self._F, self._g, self._d) for s in ca.symvar(e) if s.element_hash() not in own]
+        self._free_symbols = tuple(str(s) for s in free)
+        self._fn_opts = {"allow_free": True} if free else {}
+
+    def _key_fields(self) -> dict[str, Any]:
+        a = self._init_args
+        return {"n": self.n, "F": self._F, "g": self._g, "disturbance": None if a["disturbance"] is None else self._d,
+                "hysteresis": self.hysteresis, "name": self.name, "state_names": self.state_names}
+
+    @property
+    def has_free_symbols(self) -> bool:
+        """True when F, g or the disturbance hold CasADi symbols other than x and t (a parametric build)."""
+        return bool(self._free_symbols)
 
     def _expr(self, what: str, fn: Callable[[Expr, Expr], Expr]) -> ca.SX:
         return scalar_expression(what, fn, self._x, self._t, of="x (n x 1) and t")
@@ -98,17 +120,17 @@ class Plant:
     @cached_property
     def F_function(self) -> ca.Function:
         """CasADi Function ``(x, t) -> F`` (the disturbance excluded)."""
-        return ca.Function("F", [self._x, self._t], [self._F], ["x", "t"], ["F"])
+        return ca.Function("F", [self._x, self._t], [self._F], ["x", "t"], ["F"], self._fn_opts)
 
     @cached_property
     def g_function(self) -> ca.Function:
         """CasADi Function ``(x, t) -> g``."""
-        return ca.Function("g", [self._x, self._t], [self._g], ["x", "t"], ["g"])
+        return ca.Function("g", [self._x, self._t], [self._g], ["x", "t"], ["g"], self._fn_opts)
 
     @cached_property
     def disturbance_function(self) -> ca.Function:
         """CasADi Function ``(x, t) -> d``."""
-        return ca.Function("d", [self._x, self._t], [self._d], ["x", "t"], ["d"])
+        return ca.Function("d", [self._x, self._t], [self._d], ["x", "t"], ["d"], self._fn_opts)
 
     def rhs(self, x: Expr, w: Expr, t: Expr) -> Expr:
         """Right-hand side of (1) for hysteresis output ``w``: a column of n derivatives."""
@@ -117,16 +139,17 @@ class Plant:
     @cached_property
     def rhs_function(self) -> ca.Function:
         """CasADi Function ``(x, w, t) -> xdot`` of (1)."""
-        return self._rhs_function({})
+        return self._rhs_function(self._fn_opts)
 
     def _rhs_function(self, opts: dict) -> ca.Function:
         xdot = ca.vertcat(self._x[1:], self._F + self._g * self._w + self._d)
         return ca.Function("plant_rhs", [self._x, self._w, self._t], [xdot], ["x", "w", "t"], ["xdot"], opts)
 
     def allow_free_symbols(self) -> None:
-        """Let :attr:`rhs_function` hold CasADi symbols other than x, w, t (the parameters of a parametric
-        build, as :func:`hysfuzz.sweep` makes); such a Function can only be called on symbols, not evaluated."""
-        self.__dict__["rhs_function"] = self._rhs_function({"allow_free": True})
+        """Deprecated no-op: free CasADi symbols (a parametric build) are detected by the constructor, which
+        builds the Functions with ``allow_free`` (see the class Notes). Kept so that older callers
+        (:mod:`hysfuzz.sweep`) keep working; it changes nothing."""
+        return None
 
     def with_hysteresis(self, hysteresis: HysteresisModel) -> Plant:
         """The same plant (F, g, disturbance, name, state names) with another hysteresis input stage."""

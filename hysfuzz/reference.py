@@ -8,13 +8,14 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from ._frozen import Frozen
 from ._symbolic import scalar_expression
 from .errors import ParameterError
 
 __all__ = ["Reference", "sinusoid"]
 
 
-class Reference:
+class Reference(Frozen):
     r"""A reference trajectory :math:`y_m(t)` with as many time derivatives as a controller needs.
 
     Parameters
@@ -32,6 +33,9 @@ class Reference:
     -----
     The IAFC law (20) of an n-th order plant needs :math:`y_m^{(n)}` and the error vector needs
     :math:`y_m, \dots, y_m^{(n-1)}`: so a reference for an order-n plant must give n derivatives.
+
+    A reference is an immutable value (:class:`hysfuzz._frozen.Frozen`); :attr:`key` hashes the
+    serialisation of the CasADi expressions the callables built (never their identity) and the name.
     """
 
     def __init__(
@@ -56,6 +60,10 @@ class Reference:
                 raise ParameterError("derivatives must be a non-empty list of callables of t")
             self._exprs = [self._build(f"derivatives[{i}]", d) for i, d in enumerate(derivatives)]
             self._max_order = len(self._exprs) - 1
+
+    def _key_fields(self) -> dict[str, Any]:
+        kind = "fn" if self._max_order is None else "derivatives"
+        return {kind: list(self._exprs), "name": self.name}
 
     def _build(self, what: str, fn: Callable[[Any], Any]) -> ca.SX:
         return scalar_expression(f"reference {what}", fn, self._t, of="a symbol t")

@@ -145,7 +145,7 @@ def test_bad_inputs():
         IAFC(b5, b3, [10, 1], **{**good, "gamma1": 0.0})
     with pytest.raises(ParameterError, match="basis_f must have 3 inputs"):
         IAFC(b5, b3, [6, 11, 6], **good)
-    with pytest.raises(ParameterError, match="give Q or P"):
+    with pytest.raises(DesignError, match=r"P does not solve \(28\)"):  # P and Q together: P checked against Q
         IAFC(b5, b3, [10, 1], Q=50.0, P=np.eye(2), **good)
     with pytest.raises(ParameterError, match="unknown parameter"):
         IAFC(b5, b3, [10, 1], **good).replace(gamma3=1.0)

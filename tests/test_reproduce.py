@@ -174,7 +174,7 @@ def test_generic_over_the_controllers_of_a_scenario(tmp_path):
     """A scenario with two controllers (a retuned IAFC standing in under the name "abc"): two records, the lower
     MSE wins, both on every figure, and the paper's ABC number of Table 1 is picked up by name."""
     sc = examples.example1()
-    sc.controllers["abc"] = sc.controller("iafc").replace(gamma1=5.0)
+    sc = sc.replace(controllers={**sc.controllers, "abc": sc.controller("iafc").replace(gamma1=5.0)})
     rep = reproduce(out=tmp_path, progress=False, examples=[sc], T=0.5, mode="sampled")
     assert [r.controller for r in rep.records] == ["iafc", "abc"]
     by = {r.controller: r for r in rep.records}

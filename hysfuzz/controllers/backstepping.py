@@ -120,10 +120,6 @@ class AdaptiveBackstepping(Controller):
         robust: str = "tanh",
         robust_eps: float = 1e-2,
     ) -> None:
-        self._init_args = dict(
-            n=n, phi=phi, c=c, gamma=gamma, Gamma=Gamma, eta=eta, theta_hat0=theta_hat0, rho_hat0=rho_hat0,
-            D_hat0=D_hat0, robust=robust, robust_eps=robust_eps,
-        )
         if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
             raise ParameterError(f"n must be a positive integer (got n={n!r})")
         self._n = int(n)
@@ -146,10 +142,22 @@ class AdaptiveBackstepping(Controller):
         self.phi = phi
         self._xs = SX.sym("x", self._n)
         try:
-            ph = SX(phi(self._xs))
+            out = phi(self._xs)
         except Exception as exc:
             raise ParameterError(
-                f"phi must build a CasADi column from x ({self._n} x 1) with casadi functions: {exc}"
+                f"phi must build a CasADi column from x ({self._n} x 1) with casadi functions: "
+                f"{str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__}"
+            ) from None
+        if isinstance(out, (list, tuple)):
+            raise ParameterError(
+                f"phi must return a CasADi column: use casadi.vertcat(...) (it returned a Python "
+                f"{type(out).__name__} of {len(out)} entries)"
+            )
+        try:
+            ph = SX(out)
+        except Exception:
+            raise ParameterError(
+                f"phi must return a CasADi column (casadi.vertcat(...)); it returned {type(out).__name__}"
             ) from None
         if ph.shape[1] != 1 or ph.shape[0] < 1:
             raise ParameterError(f"phi must return a column (p x 1), p >= 1 (got shape {ph.shape})")
@@ -179,6 +187,11 @@ class AdaptiveBackstepping(Controller):
         self.robust_eps = positive("robust_eps", robust_eps) if robust == "tanh" else nonnegative(
             "robust_eps", robust_eps)
         self._core = self._build_core()
+
+    def _key_fields(self) -> dict[str, Any]:
+        # phi is a user callable: keyed by the CasADi expression it built, not by identity
+        return {**self._init_args, "phi": self._phi_expr, "c": self.c, "Gamma": self.Gamma,
+                "theta_hat0": self.theta_hat0}
 
     @classmethod
     def for_plant(

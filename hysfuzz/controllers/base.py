@@ -28,13 +28,14 @@ sign, ``u_k - u_{k-1} = v_k - v_{k-1}`` has the sign ``s_k``; when it flips, ``u
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from functools import cached_property
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from .._frozen import Frozen
 from .._validate import finite_vector, positive
 from ..errors import ParameterError
 
@@ -50,8 +51,13 @@ def smooth_sign(v: Any, eps: float) -> Any:
     return ca.tanh(v / eps)
 
 
-class Controller(ABC):
-    """Abstract controller of an order-n plant (see the module docstring for the signals)."""
+class Controller(Frozen):
+    """Abstract controller of an order-n plant (see the module docstring for the signals).
+
+    A controller is an immutable value (:class:`hysfuzz._frozen.Frozen`): its attributes cannot be assigned
+    after construction, every derived quantity is computed by the constructor, :meth:`replace` builds a changed
+    copy through the constructor and :attr:`key` is a hash of its value.
+    """
 
     #: short name used by the CLI and the reports ("iafc", "abc")
     name: str = "controller"
@@ -226,19 +232,26 @@ class Controller(ABC):
         """Return ``z`` as a finite vector of :attr:`n_states`, or raise ParameterError."""
         return finite_vector(name, z, self.n_states)
 
-    def replace(self, **changes: Any) -> Controller:
-        """A copy with some constructor arguments changed, validated again (e.g. ``ctrl.replace(gamma1=50)``)."""
-        args = dict(self._init_args)
-        unknown = set(changes) - set(args)
-        if unknown:
-            raise ParameterError(
-                f"{type(self).__name__}.replace got unknown parameter(s) {sorted(unknown)}; "
-                f"known: {sorted(args)}"
-            )
-        args.update(changes)
-        return type(self)(**args)
+    def with_symbols(self, **attrs: Any) -> Controller:
+        """A copy whose numeric attributes ``attrs`` are replaced by CasADi symbols, for a parametric loop.
 
-    _init_args: dict[str, Any] = {}
+        This is the non-mutating API for :mod:`hysfuzz.sweep`'s compiled template (which today assigns the
+        symbols to a ``copy.copy``): the copy's CasADi Functions are rebuilt from its laws, which read the
+        attributes; the copy is frozen again and has no value key (it is not a design value but a template).
+        Only attributes that the laws read directly and that no other derived quantity depends on may be
+        replaced (e.g. the IAFC's ``gamma1``, ``gamma2``, ``c``, ``d``, ``beta``); the original is unchanged.
+        """
+        import copy
+
+        new = copy.copy(self)  # an unfrozen shallow copy (Frozen.__copy__)
+        for nm in ("law_function", "rate_function", "diagnostics_function"):
+            new.__dict__.pop(nm, None)
+        unknown = [k for k in attrs if k not in new.__dict__]
+        if unknown:
+            raise ParameterError(f"{type(self).__name__} has no attribute(s) {unknown} to make symbolic")
+        new.__dict__.update(attrs)
+        new._freeze()
+        return new
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(n={self.n}, blocks={self.blocks})"

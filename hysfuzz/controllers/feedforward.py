@@ -61,7 +61,6 @@ class FeedForwardCompensated(Controller):
             raise ParameterError(f"controller must be a Controller (got {type(controller).__name__})")
         if not isinstance(compensator, HysteresisModel):
             raise ParameterError(f"compensator must be a HysteresisModel (got {type(compensator).__name__})")
-        self._init_args = dict(controller=controller, compensator=compensator, tau=tau, v0=v0)
         self.inner = controller
         self.compensator = compensator
         self.tau = positive("tau", tau)

@@ -9,7 +9,7 @@ import casadi as ca
 import numpy as np
 
 from .._validate import finite_scalar, finite_vector, nonnegative, positive
-from ..design import as_Q, check_hurwitz, check_positive_definite, feedback_gains, lyapunov_P
+from ..design import as_Q, check_hurwitz, check_lyapunov, feedback_gains, lyapunov_P
 from ..errors import ParameterError
 from ..fuzzy import FuzzyBasis
 from .base import Controller
@@ -55,6 +55,11 @@ class Projection:
         positive("projection eps", self.eps)
         if self.M_g is not None:
             positive("projection M_g", self.M_g)
+            if self.eps > self.M_g:
+                raise ParameterError(
+                    f"projection eps={self.eps:g} > M_g={self.M_g:g}: the set {{theta_g,i >= eps, |theta_g| <= M_g}} "
+                    "is empty (it needs eps * sqrt(m) <= M_g for m sets of g-hat's basis); raise M_g or lower eps"
+                )
         if self.M_f is not None:
             positive("projection M_f", self.M_f)
 
@@ -137,7 +142,9 @@ class IAFC(Controller):
     Q : float or array_like, optional
         The Q of (28) (a scalar means Q I); default 50 I (which gives the paper's P for k = [10, 1]).
     P : array_like, optional
-        Give P directly instead of Q (checked symmetric positive definite).
+        A P given explicitly, checked against (28) for this k (see Notes); None (default): P is solved from
+        (28) for k and Q.
+
     beta : float
         Feed-forward gain of (21) (the paper: 1).
     projection : Projection, optional
@@ -154,6 +161,17 @@ class IAFC(Controller):
 
     Notes
     -----
+    **P, Q and replace.** Every derived quantity (Lambda, P, P b, the feedback gains) is computed here, from
+    the arguments, and the object is frozen; :meth:`replace` runs this constructor again. A P given explicitly
+    is checked against (28) for k: with Q given too, :math:`\|\Lambda^T P + P\Lambda + Q\| / \|Q\| \le`
+    :data:`hysfuzz.design.P_RTOL` (1e-6, Frobenius norms); without Q, :math:`\Lambda^T P + P\Lambda` must be
+    negative definite. Otherwise a :class:`hysfuzz.errors.DesignError` names the condition that fails.
+    The rule of :meth:`replace`: a P given *with* Q (as the examples give the paper's printed P with
+    Q = 50) is only a checked copy of (28)'s solution, so ``replace(k=...)`` or ``replace(Q=...)`` without a new
+    P drops it and P is solved again from (28) for the new k and Q; a P given *without* Q is the user's choice,
+    and ``replace(k=...)`` without a new P or Q is refused (it cannot know which P is meant). A stale P is never
+    kept.
+
     The paper writes :math:`\mathrm{sgn}(\dot u_{IAFC})` in (27) and :math:`\mathrm{sgn}(\dot u_{ideal})` in
     (13); the displacement of Assumption 2 is driven by the hysteresis input, so hysfuzz uses the sign of
     :math:`\dot u`, the motion of the total input (21), resolved as described in
@@ -181,11 +199,6 @@ class IAFC(Controller):
         modification: Modification | None = None,
         direction_band: float = 0.1,
     ) -> None:
-        self._init_args = dict(
-            basis_f=basis_f, basis_g=basis_g, k=k, c=c, d=d, gamma1=gamma1, gamma2=gamma2,
-            theta_f0=theta_f0, theta_g0=theta_g0, Q=Q, P=P, beta=beta, projection=projection,
-            modification=modification, direction_band=direction_band,
-        )
         for nm, b in (("basis_f", basis_f), ("basis_g", basis_g)):
             if not isinstance(b, FuzzyBasis):
                 raise ParameterError(f"{nm} must be a FuzzyBasis (got {type(b).__name__})")
@@ -205,15 +218,15 @@ class IAFC(Controller):
         self.beta = finite_scalar("beta", beta)
         self.theta_f0 = finite_vector("theta_f0", theta_f0, basis_f.size)
         self.theta_g0 = finite_vector("theta_g0", theta_g0, basis_g.size)
-        if P is not None and Q is not None:
-            raise ParameterError("give Q or P, not both")
         if P is not None:
-            P = np.asarray(P, dtype=float)
-            if P.shape != (n, n):
-                raise ParameterError(f"P must be {n} x {n} (got shape {P.shape})")
-            check_positive_definite("P", P)
-            self.P = P
-            self.Q = None
+            try:
+                Pa = np.asarray(P, dtype=float)
+            except (TypeError, ValueError):
+                raise ParameterError(f"P must be a {n} x {n} matrix of real numbers (got {P!r})") from None
+            if Pa.shape != (n, n):
+                raise ParameterError(f"P must be {n} x {n} (got shape {Pa.shape})")
+            self.Q = None if Q is None else as_Q(Q, n)
+            self.P = check_lyapunov(self.k, Pa, self.Q)
         else:
             self.Q = as_Q(50.0 if Q is None else Q, n)
             self.P = lyapunov_P(self.k, self.Q)
@@ -221,6 +234,14 @@ class IAFC(Controller):
             raise ParameterError(f"projection must be a Projection or None (got {projection!r})")
         if modification is not None and not isinstance(modification, Modification):
             raise ParameterError(f"modification must be a Modification or None (got {modification!r})")
+        if projection is not None and projection.M_g is not None:
+            m = basis_g.size
+            if projection.eps * np.sqrt(m) > projection.M_g:
+                raise ParameterError(
+                    f"projection eps={projection.eps:g} and M_g={projection.M_g:g} are infeasible for g-hat's "
+                    f"{m} sets: theta_g,i >= eps for all i gives |theta_g| >= eps * sqrt({m}) = "
+                    f"{projection.eps * np.sqrt(m):.4g} > M_g; raise M_g or lower eps"
+                )
         self.projection = projection
         self.modification = modification
         self.direction_band = nonnegative("direction_band", direction_band)
@@ -234,6 +255,33 @@ class IAFC(Controller):
             )
         self._Kfb = feedback_gains(self.k)
         self._Pb = self.P[:, -1].copy()  # P b with b = e_n
+
+    def replace(self, **changes: Any) -> IAFC:
+        """A copy with some constructor arguments changed, built by the constructor again.
+
+        A changed k or Q without a new P re-derives P from (28) when the current P was given together with Q
+        (it was then only a checked copy of (28)'s solution); when it was given without Q, the change is refused
+        (class Notes). ``ctrl.replace(k=[1, 10])`` on example 1's IAFC therefore solves (28) for the new k.
+        """
+        a = self._init_args
+        moved = "k" in changes or changes.get("Q") is not None  # replace(Q=None) alone keeps P, checked alone
+        if a.get("P") is not None and "P" not in changes and moved:
+            if changes.get("Q", a.get("Q")) is not None:
+                changes = {**changes, "P": None}
+            else:
+                raise ParameterError(
+                    "this IAFC was built with an explicit P and no Q, so replace(k=...) cannot re-derive P: "
+                    "give P=... (a P for the new k) or Q=... (P is then solved from (28))"
+                )
+        return super().replace(**changes)
+
+    def _key_fields(self) -> dict[str, Any]:
+        return {
+            "basis_f": self.basis_f, "basis_g": self.basis_g, "k": self.k, "c": self.c, "d": self.d,
+            "gamma1": self.gamma1, "gamma2": self.gamma2, "theta_f0": self.theta_f0, "theta_g0": self.theta_g0,
+            "Q": self.Q, "P": self.P, "beta": self.beta, "projection": self.projection,
+            "modification": self.modification, "direction_band": self.direction_band,
+        }
 
     @classmethod
     def for_plant(cls, plant: Any, basis_f: FuzzyBasis, basis_g: FuzzyBasis, k: Any, **kw: Any) -> IAFC:
@@ -352,7 +400,9 @@ class IAFC(Controller):
         return (
             g <= limit,
             f"g-hat fell to {limit:g} or below: the IAFC law (20) divides by c*g-hat; "
-            "enable parameter projection (projection=Projection(eps=...)) or start from a larger theta_g0",
+            "enable parameter projection (projection=Projection(eps=...)) or start from a larger theta_g0; if the "
+            "plant's g is negative (Assumption 1 broken, e.g. a scenario built with check_gain_sign=False), g-hat "
+            "follows its sign and no projection helps",
         )
 
     def lyapunov_error_part(self, e: np.ndarray) -> np.ndarray:

@@ -28,15 +28,16 @@ The IAFC (paper (20)) needs a slope c and a bound on the displacement :math:`d(u
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from .._frozen import Frozen
 from .._symbolic import is_symbolic
-from .._validate import finite_scalar
+from .._validate import finite_scalar, positive_integer
 from ..errors import ParameterError
 
 __all__ = ["HysteresisModel", "rk4_in_u", "check_path", "check_substeps"]
@@ -54,9 +55,7 @@ def check_path(u: Any, name: str = "u") -> np.ndarray:
 
 def check_substeps(substeps: Any) -> int:
     """Return ``substeps`` as an integer >= 1 (RK4 steps per sample of :func:`rk4_in_u`)."""
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise ParameterError(f"substeps must be a positive integer (got substeps={substeps!r})")
-    return int(substeps)
+    return positive_integer("substeps", substeps)
 
 
 def rk4_in_u(phi: Callable[[Any, Any, Any], Any], u_prev: Any, u_next: Any, h: Any, substeps: int) -> Any:
@@ -81,7 +80,7 @@ def rk4_in_u(phi: Callable[[Any, Any, Any], Any], u_prev: Any, u_next: Any, h: A
     return h
 
 
-class HysteresisModel(ABC):
+class HysteresisModel(Frozen):
     """Abstract base of hysteresis models (input stage ``u -> w`` of the plant (1)).
 
     A concrete model sets :attr:`n_states` and :attr:`state_names` and implements :meth:`output`,
@@ -89,6 +88,9 @@ class HysteresisModel(ABC):
     :attr:`displacement_bound` are what the IAFC needs. ``n_states = 0`` (a memoryless model such as a dead
     zone) is allowed: the state is then an empty column (``casadi.SX(0, 1)`` or ``numpy.zeros(0)``), and
     the simulator carries no hysteresis state.
+
+    A model is an immutable value (:class:`hysfuzz._frozen.Frozen`): its attributes cannot be assigned after
+    construction; ``model.replace(alpha=2.0)`` builds a changed copy; :attr:`key` hashes its value.
     """
 
     #: number of internal states (0 for a memoryless model)

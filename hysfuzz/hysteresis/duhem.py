@@ -65,6 +65,7 @@ class GeneralizedDuhem(HysteresisModel):
         displacement_bound: float | None = None,
         substeps: int = 16,
         name: str = "duhem",
+        _extra: dict[str, float] | None = None,
     ) -> None:
         w, u = ca.SX.sym("w"), ca.SX.sym("u")
         exprs = {}
@@ -72,14 +73,15 @@ class GeneralizedDuhem(HysteresisModel):
             if not callable(fn):
                 raise ParameterError(f"{nm} must be a callable {nm}(w, u) building a CasADi expression (got {fn!r})")
             e = scalar_expression(nm, fn, w, u, of="w and u")
-            F = ca.Function(nm, [w, u], [e])
-            exprs[nm] = F
-        self._f, self._g = exprs["f"], exprs["g"]
+            exprs[nm] = e
+        self._exprs = (exprs["f"], exprs["g"])
+        self._f, self._g = (ca.Function(nm, [w, u], [exprs[nm]]) for nm in ("f", "g"))
         self._slope = None if slope is None else positive("slope", slope)
         self._bound = None if displacement_bound is None else nonnegative("displacement_bound", displacement_bound)
         self.substeps = check_substeps(substeps)
         self.name = name
-        self._extra: dict[str, float] = {}
+        # the constructor numbers of a named family (backlash_like), for parameters and reports only
+        self._extra: dict[str, float] = dict(_extra or {})
 
     @classmethod
     def backlash_like(cls, alpha: float, B: float, c: float, *, substeps: int = 16,
@@ -101,9 +103,13 @@ class GeneralizedDuhem(HysteresisModel):
             lambda w, u: B + a_dn * (w - c * u),
             slope=c, displacement_bound=(c - B) / min(abs(alpha), abs(a_dn)), substeps=substeps,
             name="backlash_like_duhem",
+            _extra={"alpha": float(alpha), "alpha_down": float(a_dn), "B": float(B), "c": float(c)},
         )
-        model._extra = {"alpha": float(alpha), "alpha_down": float(a_dn), "B": float(B), "c": float(c)}
         return model
+
+    def _key_fields(self) -> dict[str, Any]:
+        # f and g are user callables: keyed by the CasADi expressions they built, not by identity
+        return {**self._init_args, "f": self._exprs[0], "g": self._exprs[1]}
 
     # -- parameters -----------------------------------------------------------------------------------------
     @property

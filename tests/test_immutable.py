@@ -1,0 +1,234 @@
+"""Immutable design objects, derived quantities derived in one place, value keys (#12 item 1)."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import casadi as ca
+import numpy as np
+import pytest
+import scipy.linalg
+
+import hysfuzz
+from hysfuzz import examples
+from hysfuzz._frozen import ImmutableError
+from hysfuzz.controllers.iafc import IAFC, Projection
+from hysfuzz.design import companion
+from hysfuzz.errors import DesignError, ParameterError
+from hysfuzz.fuzzy import FuzzyBasis
+from hysfuzz.hysteresis import BacklashLike, GeneralizedDuhem
+from hysfuzz.plant import Plant
+from hysfuzz.reference import Reference, sinusoid
+
+PAPER_P = np.array([[255.0, 25.0], [25.0, 5.0]])
+
+
+@pytest.fixture(scope="module")
+def sc():
+    return examples.example1()
+
+
+def lyap(k, Q):
+    """Independent solution of (28) by scipy: Lambda^T P + P Lambda = -Q."""
+    L = companion(k)
+    return scipy.linalg.solve_continuous_lyapunov(L.T, -np.asarray(Q, dtype=float))
+
+
+# ----------------------------------------------------------------------------------------- mutation raises
+def test_attribute_assignment_raises(sc):
+    iafc, abc = sc.controller("iafc"), sc.controller("abc")
+    for obj, name, value in [
+        (iafc, "k", np.array([1.0, 10.0])), (iafc, "P", np.eye(2)), (iafc, "gamma1", 5.0), (iafc, "_Pb", None),
+        (abc, "c", 5.0), (abc, "gamma", 1.0), (sc, "T", 5.0), (sc, "x0", [0, 0]), (sc.plant, "hysteresis", None),
+        (sc.plant, "name", "x"), (sc.reference, "name", "x"), (sc.plant.hysteresis, "alpha", 2.0),
+        (iafc.basis_f, "_widths", 2.0),
+    ]:
+        with pytest.raises(ImmutableError, match="immutable"):
+            setattr(obj, name, value)
+    with pytest.raises(ImmutableError):
+        del iafc.k
+    # ImmutableError is both a ParameterError and the AttributeError a frozen object conventionally raises
+    assert issubclass(ImmutableError, ParameterError) and issubclass(ImmutableError, AttributeError)
+
+
+def test_held_arrays_are_read_only(sc):
+    iafc, abc = sc.controller("iafc"), sc.controller("abc")
+    for a in (iafc.k, iafc.P, iafc.Q, iafc.theta_f0, iafc.theta_g0, iafc._Pb, iafc._Kfb, abc.c, abc.Gamma,
+              abc.theta_hat0, sc.x0, iafc.basis_f.centres[0], iafc.basis_f.widths):
+        with pytest.raises(ValueError, match="read-only"):
+            a[0] = 5.0
+
+
+def test_controllers_mapping_is_frozen(sc):
+    with pytest.raises(ImmutableError):
+        sc.controllers["iafc"] = sc.controller("abc")
+    with pytest.raises(ImmutableError):
+        sc.controllers.pop("iafc")
+    with pytest.raises(ImmutableError):
+        sc.paper["mse"]["iafc"] = 1.0
+    sc2 = sc.replace(controllers={**sc.controllers, "iafc2": sc.controller("iafc").replace(gamma1=5.0)})
+    assert set(sc2.controllers) == {"iafc", "abc", "iafc2"} and set(sc.controllers) == {"iafc", "abc"}
+
+
+def test_user_arrays_are_not_frozen_behind_their_back():
+    k = np.array([10.0, 1.0])
+    sc = examples.example1()
+    ctrl = sc.controller("iafc").replace(k=k)
+    k[0] = 3.0  # the caller's array stays writeable and the controller keeps its own value
+    assert ctrl.k.tolist() == [10.0, 1.0]
+
+
+def test_pickle_round_trip_stays_frozen(sc):
+    b = sc.controller("iafc").basis_g
+    b2 = pickle.loads(pickle.dumps(b))
+    assert b2 == b and b2.key == b.key
+    with pytest.raises(ValueError, match="read-only"):
+        b2.widths[0] = 3.0
+    with pytest.raises(ImmutableError):
+        b2._name = "x"
+    d = copy.deepcopy(sc.plant.hysteresis)
+    assert d == sc.plant.hysteresis
+    with pytest.raises(ImmutableError):
+        d.c = 1.0
+
+
+# ----------------------------------------------------------------------------------------- P derived once
+def test_paper_P_is_kept_while_it_solves_28(sc):
+    ctrl = sc.controller("iafc")
+    np.testing.assert_array_equal(ctrl.P, PAPER_P)
+    np.testing.assert_allclose(ctrl.P, lyap([10, 1], 50 * np.eye(2)), rtol=1e-12)
+
+
+@pytest.mark.parametrize("k", [[1, 10], [4, 4], [20, 3]])
+def test_replace_k_rederives_P(sc, k):
+    ctrl = sc.controller("iafc").replace(k=k)
+    np.testing.assert_allclose(ctrl.P, lyap(k, 50 * np.eye(2)), rtol=1e-10)
+    np.testing.assert_allclose(ctrl._Pb, ctrl.P[:, -1], rtol=0)
+    np.testing.assert_array_equal(ctrl._Kfb, np.asarray(k, dtype=float)[::-1])
+    # the stale paper P would fail (28): L^T P + P L has the eigenvalue +94.5 for k = [1, 10]
+    if k == [1, 10]:
+        L = companion(k)
+        assert np.max(np.linalg.eigvalsh(L.T @ PAPER_P + PAPER_P @ L)) == pytest.approx(94.5, abs=0.05)
+
+
+@pytest.mark.parametrize("Q", [10.0, [[30.0, 5.0], [5.0, 20.0]]])
+def test_replace_Q_rederives_P(sc, Q):
+    ctrl = sc.controller("iafc").replace(Q=Q)
+    Qm = Q * np.eye(2) if np.ndim(Q) == 0 else np.asarray(Q)
+    np.testing.assert_allclose(ctrl.P, lyap([10, 1], Qm), rtol=1e-10)
+    np.testing.assert_allclose(ctrl.Q, Qm)
+
+
+def test_replace_other_parameter_keeps_valid_P(sc):
+    ctrl = sc.controller("iafc").replace(gamma1=5.0)
+    np.testing.assert_array_equal(ctrl.P, PAPER_P)
+    assert ctrl.gamma1 == 5.0
+
+
+def test_inconsistent_explicit_P_is_refused(sc):
+    base = sc.controller("iafc")
+    with pytest.raises(DesignError, match="relative residual"):
+        base.replace(k=[1, 10], P=PAPER_P)  # P and Q = 50 given, P solves (28) for k = [10, 1] only
+    with pytest.raises(DesignError, match="relative residual"):
+        base.replace(P=PAPER_P * 1.01)  # 1 % off: residual 0.01 > 1e-6
+    with pytest.raises(DesignError, match=r"negative definite but has the eigenvalue \+94\.5"):
+        base.replace(k=[1, 10], P=PAPER_P, Q=None)
+    with pytest.raises(DesignError, match="positive definite"):
+        base.replace(P=[[1.0, 2.0], [2.0, 1.0]], Q=None)
+
+
+def test_P_without_Q_is_checked_and_replace_k_refused(sc):
+    ctrl = sc.controller("iafc").replace(Q=None)  # the paper's P alone: negative definite L^T P + P L
+    assert ctrl.Q is None
+    np.testing.assert_array_equal(ctrl.P, PAPER_P)
+    with pytest.raises(ParameterError, match="explicit P and no Q"):
+        ctrl.replace(k=[4, 4])
+    np.testing.assert_allclose(ctrl.replace(k=[4, 4], Q=50.0).P, lyap([4, 4], 50 * np.eye(2)), rtol=1e-10)
+
+
+def test_P_and_Q_together_are_allowed_and_checked():
+    sc = examples.example1()
+    c = sc.controller("iafc")
+    ctrl = IAFC(c.basis_f, c.basis_g, [10, 1], c=3.1635, d=2.8, gamma1=1, gamma2=1, theta_f0=np.zeros(25),
+                theta_g0=np.ones(9), Q=50.0, P=lyap([10, 1], 50 * np.eye(2)))
+    np.testing.assert_allclose(ctrl.P, PAPER_P, rtol=1e-12)
+
+
+# ----------------------------------------------------------------------------------------- value keys
+def test_equal_values_built_separately_have_equal_keys():
+    a, b = examples.example1(), examples.example1()
+    for x, y in [(a, b), (a.plant, b.plant), (a.reference, b.reference), (a.controller("iafc"), b.controller("iafc")),
+                 (a.controller("abc"), b.controller("abc")), (a.plant.hysteresis, b.plant.hysteresis)]:
+        assert x is not y
+        assert x.key == y.key and x == y and hash(x) == hash(y)
+    # normalised arguments: a list, a tuple and an array of the same numbers are one value
+    c = a.controller("iafc")
+    assert c.replace(k=(10, 1)).key == c.replace(k=np.array([10.0, 1.0])).key
+    assert BacklashLike(1, 0.345, 3.1635).key == BacklashLike(1.0, 0.345, 3.1635).key
+    # callables keyed by their expression, not identity: two lambdas building one expression
+    r1 = Reference(lambda t: 0.5 * ca.sin(2.3 * t))
+    r2 = Reference(lambda t: 0.5 * ca.sin(2.3 * t))
+    assert r1.key == r2.key == Reference(lambda t: 0.5 * ca.sin(2.3 * t), name="y_m").key
+    assert sinusoid(0.5, 2.3).key == sinusoid(0.5, 2.3).key
+
+
+def test_every_parameter_change_changes_the_key():
+    sc = examples.example1()
+    iafc, abc = sc.controller("iafc"), sc.controller("abc")
+    keys = {iafc.key}
+    for ch in [dict(k=[10, 2]), dict(gamma1=35.000001), dict(gamma2=2.0), dict(c=3.0), dict(d=2.0), dict(beta=0.5),
+               dict(Q=49.0), dict(direction_band=0.2), dict(theta_f0=np.zeros(25)), dict(projection=Projection(0.01)),
+               dict(basis_g=FuzzyBasis([[1.0, 1.5, 3.1], [1.0, 1.5, 3.0]], name="eta"))]:
+        k = iafc.replace(**ch).key
+        assert k not in keys, ch
+        keys.add(k)
+    assert len({abc.key, abc.replace(c=15.000001).key, abc.replace(gamma=0.6).key, abc.replace(eta=0.6).key,
+                abc.replace(robust="sign").key}) == 5
+    # plant parameters inside a user callable change the expression, so the key (1e-13 relative is enough)
+    assert examples.example1(a=1.0).plant.key != examples.example1(a=1.0 + 1e-13).plant.key
+    assert examples.example1(seed=1).key != sc.key
+    assert sc.replace(T=5.0).key != sc.key and sc.replace(x0=[0.3, 1e-9]).key != sc.key
+    assert sc.plant.with_hysteresis(BacklashLike(1.0, 0.345, 3.2)).key != sc.plant.key
+    assert sinusoid(0.5, 2.3).key != sinusoid(0.5, 2.3000001).key
+    d1 = GeneralizedDuhem.backlash_like(1.0, 0.345, 3.1635)
+    assert d1.key == GeneralizedDuhem.backlash_like(1.0, 0.345, 3.1635).key
+    assert d1.key != GeneralizedDuhem.backlash_like(1.0, 0.345, 3.1635, alpha_down=2.0).key
+
+
+def test_keys_are_stable_strings():
+    k = BacklashLike(1.0, 0.345, 3.1635).key
+    assert isinstance(k, str) and len(k) == 64 and int(k, 16) >= 0
+
+
+# ----------------------------------------------------------------------------------------- non-mutating APIs
+def test_with_symbols_leaves_the_original_alone(sc):
+    ctrl = sc.controller("iafc")
+    g = ca.SX.sym("g")
+    sym = ctrl.with_symbols(gamma1=g)
+    assert ctrl.gamma1 == 35.0 and sym.gamma1 is g
+    rate = sym.rate(ca.SX.sym("x", 2), ca.SX.sym("z", 34), ca.SX.sym("r", 3), ca.SX(1.0))
+    assert any(str(v) == "g" for v in ca.symvar(rate))  # the symbol reached the law
+    with pytest.raises(ImmutableError):
+        sym.gamma1 = 1.0
+    with pytest.raises(ImmutableError, match="no value key"):
+        _ = sym.key
+
+
+def test_plant_with_free_symbols_is_detected():
+    a = ca.SX.sym("a")
+    pl = Plant(1, F=lambda x, t: a * x[0], g=lambda x, t: 1.0, hysteresis=BacklashLike(1, 0.3, 3))
+    assert pl.has_free_symbols
+    assert pl.rhs_function.has_free()
+    assert not examples.example1().plant.has_free_symbols
+    assert pl.allow_free_symbols() is None  # kept, a no-op
+
+
+def test_scenario_validate_does_not_mutate(sc):
+    before = sc.key
+    sc.validate()
+    assert sc.key == before
+
+
+def test_package_exports_still_work():
+    assert hysfuzz.Scenario is not None
