@@ -236,7 +236,7 @@ class IAFC(Controller):
             raise ParameterError(f"modification must be a Modification or None (got {modification!r})")
         if projection is not None and projection.M_g is not None:
             m = basis_g.size
-            if projection.eps * np.sqrt(m) > projection.M_g:
+            if projection.eps * np.sqrt(m) > projection.M_g * (1 + 1e-12):
                 raise ParameterError(
                     f"projection eps={projection.eps:g} and M_g={projection.M_g:g} are infeasible for g-hat's "
                     f"{m} sets: theta_g,i >= eps for all i gives |theta_g| >= eps * sqrt({m}) = "
