@@ -13,7 +13,7 @@ from importlib.metadata import PackageNotFoundError, version
 from . import codegen, design, examples
 from .controllers import IAFC, AdaptiveBackstepping, Controller, FeedForwardCompensated, Modification, Projection
 from .design import Design, check_hurwitz, companion, gains_from_poles, lyapunov_P
-from .errors import DesignError, HysfuzzError, OutputExistsError, ParameterError, SimulationError
+from .errors import DesignError, HysfuzzError, ImmutableError, OutputExistsError, ParameterError, SimulationError
 from .fuzzy import FuzzyApproximator, FuzzyBasis, gaussian
 from .hysteresis import (
     Backlash,
@@ -38,7 +38,8 @@ except PackageNotFoundError:  # running from a source tree without installation
 __all__ = [
     "AdaptiveBackstepping", "Backlash", "BacklashLike", "BoucWen", "Controller", "DeadZone", "Design", "DesignError",
     "FeedForwardCompensated", "FuzzyApproximator", "FuzzyBasis", "GeneralizedDuhem", "HysfuzzError",
-    "HysteresisModel", "IAFC", "Modification", "OutputExistsError", "ParameterError", "Plant", "PrandtlIshlinskii",
+    "HysteresisModel", "IAFC", "ImmutableError", "Modification", "OutputExistsError", "ParameterError", "Plant",
+    "PrandtlIshlinskii",
     "Projection", "Reference", "Scenario", "SimulationError", "SimulationResult", "check_hurwitz", "codegen",
     "companion", "design", "examples", "gains_from_poles", "gaussian", "lyapunov_P", "simulate", "sinusoid",
     "sweep", "SweepResult", "__version__",

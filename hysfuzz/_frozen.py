@@ -31,15 +31,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ImmutableError, ParameterError
 
 __all__ = ["Frozen", "FrozenMeta", "ImmutableError", "FrozenDict", "value_key", "readonly"]
 
 _FROZEN_FLAG = "_hysfuzz_frozen"
 
-
-class ImmutableError(ParameterError, AttributeError):
-    """An attribute of a frozen design object was assigned or deleted; use ``replace(...)`` instead."""
 
 
 def readonly(a: Any) -> Any:

@@ -25,6 +25,14 @@ class DesignError(ParameterError):
     """A design condition fails: k not Hurwitz, Q or P not symmetric positive definite (paper (15), (28))."""
 
 
+class ImmutableError(ParameterError, AttributeError):
+    """An attribute of a frozen design object (plant, controller, scenario, ...) was assigned or deleted.
+
+    Design objects are values; build a changed copy with ``replace(...)``, which computes every derived quantity
+    again.
+    """
+
+
 class OutputExistsError(HysfuzzError, FileExistsError):
     """An output file or directory exists and overwriting it was not asked for (``force=False``)."""
 

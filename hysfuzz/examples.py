@@ -171,6 +171,8 @@ def example3(projection_eps: float = 0.1, friction_eps: float = 1e-3, g_v: float
     """
     projection_eps = positive("projection_eps", projection_eps)
     friction_eps = nonnegative("friction_eps", friction_eps)
+    if not isinstance(g_v, (ca.SX, ca.MX)):  # a CasADi symbol is a parametric build (hysfuzz.sweep)
+        g_v = finite_scalar("g_v", g_v)
     hyst = paper_hysteresis()
     l_r, d_r, v_r, c_r = 0.25, 2.0, 0.3, 1.5
 

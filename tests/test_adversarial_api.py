@@ -32,6 +32,12 @@ def test_example1_refuses_bad_a(a):
     _one_line(info)
 
 
+@pytest.mark.parametrize("g_v", [np.nan, "9.8", True])
+def test_example3_refuses_bad_gravity(g_v):
+    with pytest.raises(ParameterError, match="g_v must be"):
+        examples.example3(g_v=g_v)
+
+
 def test_example1_still_takes_a_symbol_for_parametric_builds():
     sc = examples.example1(a=ca.SX.sym("a"))
     assert sc.plant.has_free_symbols

@@ -213,6 +213,11 @@ def test_with_symbols_leaves_the_original_alone(sc):
         sym.gamma1 = 1.0
     with pytest.raises(ImmutableError, match="no value key"):
         _ = sym.key
+    # the ABC's gains shape its recursion in the constructor: a symbol could not reach it, so it is refused
+    with pytest.raises(ParameterError, match=r"cannot take \['c'\] as CasADi symbols"):
+        sc.controller("abc").with_symbols(c=ca.SX.sym("c"))
+    with pytest.raises(ParameterError, match="cannot take"):
+        ctrl.with_symbols(k=ca.SX.sym("k"))  # P depends on k
 
 
 def test_plant_with_free_symbols_is_detected():
@@ -232,3 +237,38 @@ def test_scenario_validate_does_not_mutate(sc):
 
 def test_package_exports_still_work():
     assert hysfuzz.Scenario is not None
+
+
+@pytest.mark.parametrize("build, change", [
+    (lambda: hysfuzz.BoucWen(k=1.0, a=0.5), dict(a=0.6)),
+    (lambda: hysfuzz.DeadZone(m_r=1.0, b_r=0.2), dict(b_r=0.3)),
+    (lambda: hysfuzz.Backlash(r=0.2), dict(m=2.0)),
+    (lambda: hysfuzz.PrandtlIshlinskii([0.0, 0.1, 0.2], [1.0, 0.5, 0.25]), dict(p=[1.0, 0.5, 0.26])),
+    (lambda: hysfuzz.GeneralizedDuhem(lambda w, u: 1.0 + 0 * w, lambda w, u: 2.0 + 0 * u), dict(substeps=8)),
+])
+def test_every_hysteresis_model_is_a_frozen_value(build, change):
+    m1, m2 = build(), build()
+    assert m1 is not m2 and m1.key == m2.key and m1 == m2
+    m3 = m1.replace(**change)
+    assert m3.key != m1.key and m3 != m1
+    name = next(iter(change))
+    with pytest.raises(ImmutableError):
+        setattr(m1, name, change[name])
+    for v in vars(m1).values():
+        if isinstance(v, np.ndarray):
+            assert not v.flags.writeable
+
+
+def test_feedforward_and_duhem_keys_follow_the_expressions():
+    f1 = hysfuzz.GeneralizedDuhem(lambda w, u: 1.0 + 0 * w, lambda w, u: 2.0 + 0 * u)
+    f2 = hysfuzz.GeneralizedDuhem(lambda w, u: 1.0 + 0 * w, lambda w, u: 2.0 + 1e-12 + 0 * u)
+    assert f1.key != f2.key
+    sc = examples.example1()
+    inner = sc.controller("iafc").replace(c=1.0, d=0.0)
+    pi = hysfuzz.PrandtlIshlinskii.uniform(3.1635, 2.8)
+    a = hysfuzz.FeedForwardCompensated(inner, pi.inverse())
+    b = hysfuzz.FeedForwardCompensated(inner.replace(gamma1=35.0), hysfuzz.PrandtlIshlinskii.uniform(3.1635, 2.8)
+                                       .inverse())
+    assert a.key == b.key and a.replace(tau=2e-3).key != a.key
+    with pytest.raises(ImmutableError):
+        a.tau = 1.0

@@ -161,6 +161,9 @@ class Controller(Frozen):
         """The command without the hysteresis compensation, ``v = law(x, z, r, 0)`` (module docstring)."""
         return self.law(x, z, r, SX(0) if isinstance(x, SX) else 0.0)
 
+    #: parameters :meth:`with_symbols` may replace by CasADi symbols (read by the laws only, nothing derived)
+    symbolic_parameters: tuple[str, ...] = ()
+
     #: dead band (units of u) of the direction detector, see :meth:`direction`; 0 for the bare sign rule
     direction_band: float = 0.0
 
@@ -238,17 +241,22 @@ class Controller(Frozen):
         This is the non-mutating API for :mod:`hysfuzz.sweep`'s compiled template (which today assigns the
         symbols to a ``copy.copy``): the copy's CasADi Functions are rebuilt from its laws, which read the
         attributes; the copy is frozen again and has no value key (it is not a design value but a template).
-        Only attributes that the laws read directly and that no other derived quantity depends on may be
-        replaced (e.g. the IAFC's ``gamma1``, ``gamma2``, ``c``, ``d``, ``beta``); the original is unchanged.
+        Only the attributes listed in :attr:`symbolic_parameters` may be replaced: those the laws read directly
+        and that no quantity derived in the constructor depends on (the IAFC's ``gamma1``, ``gamma2``, ``c``,
+        ``d``, ``beta``; none for the ABC, whose recursion is built from its gains in the constructor, so a symbol
+        assigned to ``abc.c`` would never reach it). The original is unchanged.
         """
         import copy
 
         new = copy.copy(self)  # an unfrozen shallow copy (Frozen.__copy__)
         for nm in ("law_function", "rate_function", "diagnostics_function"):
             new.__dict__.pop(nm, None)
-        unknown = [k for k in attrs if k not in new.__dict__]
+        unknown = [k for k in attrs if k not in self.symbolic_parameters]
         if unknown:
-            raise ParameterError(f"{type(self).__name__} has no attribute(s) {unknown} to make symbolic")
+            raise ParameterError(
+                f"{type(self).__name__} cannot take {unknown} as CasADi symbols (derived quantities depend on them); "
+                f"symbolic parameters: {list(self.symbolic_parameters)}; use replace(...) per value instead"
+            )
         new.__dict__.update(attrs)
         new._freeze()
         return new

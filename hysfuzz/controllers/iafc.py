@@ -179,6 +179,7 @@ class IAFC(Controller):
     """
 
     name = "iafc"
+    symbolic_parameters = ("gamma1", "gamma2", "c", "d", "beta")
 
     def __init__(
         self,
