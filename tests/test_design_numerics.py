@@ -96,3 +96,19 @@ def test_check_lyapunov_with_and_without_Q():
     # Lambda(k = [1, 10])^T P + P Lambda has eigenvalues (from the closed form) -572.6 and +94.5
     with pytest.raises(DesignError, match=r"negative definite but has the eigenvalue \+94\.5"):
         dz.check_lyapunov([1, 10], P)
+
+
+# ------------------------------------------------------------------------------ through `hysfuzz design`
+@pytest.mark.parametrize("args, fragments", [
+    (["--k", "1e8", "1"], ["ill-conditioned", "scale"]),
+    (["--k", "1e10", "1"], ["ill-conditioned", "-1e+10", "-1e-10"]),  # the true poles, not "[0]"
+    (["--k", "10", "1", "--q", "1e308"], ["ill-conditioned", "scale Q"]),
+    (["--k", "1e-300", "1e-300"], ["ill-conditioned"]),
+])
+def test_cli_refuses_ill_conditioned_designs_in_one_line(args, fragments):
+    from cli_helpers import assert_cli_error
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a numpy/scipy warning would fail the test
+        line = assert_cli_error(["design", *args], *fragments)
+    assert "Hurwitz" not in line
