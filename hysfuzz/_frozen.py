@@ -163,6 +163,16 @@ def value_key(v: Any) -> str:
 
 
 # ------------------------------------------------------------------------------------------- the base
+_SIGNATURES: dict[type, inspect.Signature] = {}
+
+
+def _signature(cls: type) -> inspect.Signature:
+    sig = _SIGNATURES.get(cls)
+    if sig is None:
+        sig = _SIGNATURES[cls] = inspect.signature(cls.__init__)
+    return sig
+
+
 class FrozenMeta(ABCMeta):
     """Records the constructor's arguments and freezes the object when the outermost constructor returns."""
 
@@ -170,14 +180,14 @@ class FrozenMeta(ABCMeta):
         obj = super().__call__(*args, **kwargs)
         if not obj.__dict__.get(_FROZEN_FLAG, False):
             try:
-                bound = inspect.signature(cls.__init__).bind(obj, *args, **kwargs)
+                bound = _signature(cls).bind(obj, *args, **kwargs)
             except TypeError:  # pragma: no cover - the constructor accepted them, so bind does too
                 bound = None
             if bound is not None:
                 bound.apply_defaults()
                 params = dict(bound.arguments)
                 params.pop(next(iter(params)))  # self
-                sig = inspect.signature(cls.__init__).parameters
+                sig = _signature(cls).parameters
                 for nm, p in sig.items():  # flatten **kwargs into the named arguments
                     if p.kind is inspect.Parameter.VAR_KEYWORD and nm in params:
                         params.update(params.pop(nm))
@@ -279,7 +289,7 @@ class Frozen(metaclass=FrozenMeta):
 
 def _call_with(cls: type, args: dict[str, Any]) -> Any:
     """Call ``cls`` with ``args`` split into positional-only, positional and keyword arguments."""
-    sig = inspect.signature(cls.__init__).parameters
+    sig = _signature(cls).parameters
     pos: list[Any] = []
     kw: dict[str, Any] = {}
     for nm, p in list(sig.items())[1:]:

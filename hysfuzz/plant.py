@@ -101,6 +101,11 @@ class Plant(Frozen):
                 "hysteresis": self.hysteresis, "name": self.name, "state_names": self.state_names}
 
     @property
+    def gain_depends_on_time(self) -> bool:
+        """True when g(x, t) depends on t."""
+        return bool(ca.depends_on(self._g, self._t))
+
+    @property
     def has_free_symbols(self) -> bool:
         """True when F, g or the disturbance hold CasADi symbols other than x and t (a parametric build)."""
         return bool(self._free_symbols)

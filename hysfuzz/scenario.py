@@ -145,7 +145,8 @@ def check_assumption1(scenario: Scenario) -> None:
 
     g is evaluated on a grid: each state from the smallest to the largest fuzzy-basis centre of the scenario's
     IAFC controllers (and x0, which the grid always includes) with :data:`ASSUMPTION1_POINTS` points per input
-    (fewer for n > 3, at most about 20 000 points), and t at 11 points of [0, T]. A plant whose g has free
+    (fewer for n > 3, at most about 20 000 points), and t at 11 points of [0, T] (only t = 0 when g does not
+    depend on t). A plant whose g has free
     CasADi symbols (a parametric build) is not checked.
 
     Raises
@@ -168,7 +169,7 @@ def check_assumption1(scenario: Scenario) -> None:
     m = max(2, min(ASSUMPTION1_POINTS, int(20000 ** (1.0 / n))))
     axes = [np.unique(np.append(np.linspace(lo[i], hi[i], m), x0[i])) for i in range(n)]
     X = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")])
-    ts = np.linspace(0.0, float(scenario.T), 11)
+    ts = np.linspace(0.0, float(scenario.T), 11) if plant.gain_depends_on_time else np.zeros(1)
     N = X.shape[1]
     XX = np.tile(X, (1, ts.size))
     TT = np.repeat(ts, N).reshape(1, -1)

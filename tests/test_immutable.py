@@ -120,6 +120,13 @@ def test_replace_Q_rederives_P(sc, Q):
     np.testing.assert_allclose(ctrl.Q, Qm)
 
 
+def test_replace_with_the_same_k_and_Q_keeps_the_paper_P(sc):
+    ctrl = sc.controller("iafc")
+    same = ctrl.replace(k=np.array([10.0, 1.0]), Q=50 * np.eye(2))
+    np.testing.assert_array_equal(same.P, PAPER_P)
+    assert same == ctrl and same.key == ctrl.key
+
+
 def test_replace_other_parameter_keeps_valid_P(sc):
     ctrl = sc.controller("iafc").replace(gamma1=5.0)
     np.testing.assert_array_equal(ctrl.P, PAPER_P)

@@ -168,7 +168,8 @@ class IAFC(Controller):
     negative definite. Otherwise a :class:`hysfuzz.errors.DesignError` names the condition that fails.
     The rule of :meth:`replace`: a P given *with* Q (as the examples give the paper's printed P with
     Q = 50) is only a checked copy of (28)'s solution, so ``replace(k=...)`` or ``replace(Q=...)`` without a new
-    P drops it and P is solved again from (28) for the new k and Q; a P given *without* Q is the user's choice,
+    P drops it and P is solved again from (28) for the new k and Q (a k or Q equal in value to the current one
+    keeps it); a P given *without* Q is the user's choice,
     and ``replace(k=...)`` without a new P or Q is refused (it cannot know which P is meant). A stale P is never
     kept.
 
@@ -262,10 +263,13 @@ class IAFC(Controller):
 
         A changed k or Q without a new P re-derives P from (28) when the current P was given together with Q
         (it was then only a checked copy of (28)'s solution); when it was given without Q, the change is refused
-        (class Notes). ``ctrl.replace(k=[1, 10])`` on example 1's IAFC therefore solves (28) for the new k.
+        (class Notes). A k or Q equal in value to the current one changes nothing (the P is kept).
+        ``ctrl.replace(k=[1, 10])`` on example 1's IAFC therefore solves (28) for the new k.
         """
         a = self._init_args
         moved = "k" in changes or changes.get("Q") is not None  # replace(Q=None) alone keeps P, checked alone
+        if moved and self._same_design(changes):
+            moved = False  # k and Q unchanged in value (e.g. replace(k=[10, 1]) on example 1): P stays valid
         if a.get("P") is not None and "P" not in changes and moved:
             if changes.get("Q", a.get("Q")) is not None:
                 changes = {**changes, "P": None}
@@ -275,6 +279,20 @@ class IAFC(Controller):
                     "give P=... (a P for the new k) or Q=... (P is then solved from (28))"
                 )
         return super().replace(**changes)
+
+    def _same_design(self, changes: dict[str, Any]) -> bool:
+        """True when ``changes`` give k and Q equal in value to this controller's (so P need not change)."""
+        try:
+            k = np.asarray(changes.get("k", self.k), dtype=float)
+            if k.shape != self.k.shape or not np.array_equal(k, self.k):
+                return False
+            if "Q" not in changes:
+                return True
+            if changes["Q"] is None or self.Q is None:
+                return False
+            return bool(np.array_equal(as_Q(changes["Q"], self.n), self.Q))
+        except (TypeError, ValueError):
+            return False
 
     def _key_fields(self) -> dict[str, Any]:
         return {
