@@ -103,7 +103,8 @@ def test_raw_markup_is_detected():
     assert raw_markup("<p>with :math:<code>c &gt; B</code> and :func:<code>simulate</code></p>") == [
         ":math:", ":func:"]
     assert raw_markup("<p>.. math:: x = 1, :py:meth:`f`</p>") == [".. math::", ":py:meth:"]
-    assert raw_markup("<p>see [simulate][hysfuzz.simulation.run.simulate]</p>") == ["[simulate][hysfuzz.simulation.run.simulate]"]
+    left = "[simulate][hysfuzz.simulation.run.simulate]"
+    assert raw_markup(f"<p>see {left}</p>") == [left]
     assert raw_markup('<p><a href="#x"><code>simulate</code></a>, <span class="arithmatex">\\(x\\)</span>, '
                       "the ratio 3:2</p><pre><code>a[i][j]</code></pre><style>a[x][y] {}</style>"
                       '<details class="see-[`x`][y]"><summary>see <a href="#y">x</a></summary></details>') == []

@@ -163,3 +163,28 @@ def test_the_simulation_package_is_not_shadowed_by_the_function():
     assert callable(hysfuzz.simulate) and hysfuzz.simulate is s.simulate
     assert callable(hysfuzz.sweep) and hysfuzz.sweep is w.sweep
     assert hysfuzz.simulation is s and hysfuzz.sweeps is w
+
+
+def test_the_runner_cache_keys_on_values_not_identities():
+    """#12: the cache cannot serve a stale runner. Objects are frozen (mutation raises), equal values share a runner,
+    and a changed parameter (through replace) gives the result of a freshly built object."""
+    import hysfuzz.simulation as sim
+    import hysfuzz.simulation.run as run
+    from hysfuzz import examples
+    from hysfuzz.errors import ImmutableError
+
+    sim.clear_cache()
+    sc = examples.example1()
+    ctrl = sc.controller("iafc")
+    a = sim.simulate(sc, ctrl, mode="sampled", T=0.5)
+    with pytest.raises(ImmutableError):
+        ctrl.gamma1 = 1.0
+    assert len(run._RUNNER_CACHE) == 1
+    again = examples.example1().controller("iafc")  # built anew, equal in value: same runner, same numbers
+    b = sim.simulate(sc, again, mode="sampled", T=0.5)
+    assert len(run._RUNNER_CACHE) == 1 and b.mse() == a.mse()
+    changed = sim.simulate(sc, ctrl.replace(gamma1=5.0), mode="sampled", T=0.5)
+    assert len(run._RUNNER_CACHE) == 2 and changed.mse() != a.mse()
+    sim.clear_cache()
+    fresh = sim.simulate(sc, ctrl.replace(gamma1=5.0), mode="sampled", T=0.5)
+    assert fresh.mse() == changed.mse()

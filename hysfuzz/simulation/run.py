@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import time
-import weakref
 from typing import Any
 
 import numpy as np
 
-from .._validate import nonnegative, positive
+from .._validate import nonnegative, positive, positive_integer
 from ..controllers.base import Controller
 from ..errors import ParameterError, SimulationError
 from ..scenario import Scenario
@@ -130,16 +129,14 @@ def simulate(
         positive("rtol", rtol)
         positive("atol", atol)
         chunk = positive("chunk", chunk)
-        if not isinstance(max_num_steps, int) or max_num_steps < 1:
-            raise ParameterError(f"max_num_steps must be a positive integer (got {max_num_steps!r})")
+        max_num_steps = positive_integer("max_num_steps", max_num_steps)
         if max_step is not None:
             positive("max_step", max_step)
         settings = dict(dt=dt, tau=tau, tau_s=tau_s, sign_eps=sign_eps, rtol=rtol, atol=atol,
                         max_num_steps=max_num_steps, max_step=max_step, chunk=chunk)
         runner = _runner(_Continuous, scenario, ctrl, settings)
     else:
-        if not isinstance(substeps, int) or substeps < 1:
-            raise ParameterError(f"substeps must be a positive integer (got {substeps!r})")
+        substeps = positive_integer("substeps", substeps)
         settings = dict(dt=dt, substeps=substeps)
         runner = _runner(_Sampled, scenario, ctrl, settings)
     settings = dict(settings)
@@ -189,7 +186,7 @@ def simulate(
         raise err
     return partial
 
-_RUNNER_CACHE: dict[tuple, tuple[tuple[weakref.ref, ...], _Loop]] = {}
+_RUNNER_CACHE: dict[tuple, _Loop] = {}
 _RUNNER_CACHE_SIZE = 32
 
 
@@ -201,21 +198,21 @@ def clear_cache() -> None:
 def _runner(cls: type[_Loop], scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> _Loop:
     """The runner of (scenario's plant and reference, controller, settings), built once and reused.
 
-    The key is the identity of the plant, reference and controller objects (weakly referenced, so a dead object
-    never matches a new one at the same address) and the settings that shape the Functions.
+    The key is the *value* of the plant, reference and controller (their :attr:`key`, a hash of the constructor
+    arguments; the objects are frozen, so a key cannot go stale) and the settings that shape the Functions. Two
+    objects built alike share a runner; any changed parameter gives another. An object without a value key (a
+    private symbolic copy) is not cached.
     """
-    objs = (scenario.plant, scenario.reference, ctrl)
-    key = (cls.__name__, *map(id, objs), tuple(sorted((k, v) for k, v in settings.items())),
-           compiled_loop_setting())
-    hit = _RUNNER_CACHE.get(key)
-    if hit is not None and all(r() is o for r, o in zip(hit[0], objs, strict=True)):
-        return hit[1]
-    runner = cls(scenario, ctrl, settings)
     try:
-        refs = tuple(weakref.ref(o) for o in objs)
-    except TypeError:  # an object that cannot be weakly referenced: do not cache
-        return runner
+        keys = (scenario.plant.key, scenario.reference.key, ctrl.key)
+    except (AttributeError, ParameterError):
+        return cls(scenario, ctrl, settings)
+    key = (cls.__name__, *keys, tuple(sorted((k, repr(v)) for k, v in settings.items())), compiled_loop_setting())
+    hit = _RUNNER_CACHE.get(key)
+    if hit is not None:
+        return hit
+    runner = cls(scenario, ctrl, settings)
     if len(_RUNNER_CACHE) >= _RUNNER_CACHE_SIZE:
         _RUNNER_CACHE.pop(next(iter(_RUNNER_CACHE)))
-    _RUNNER_CACHE[key] = (refs, runner)
+    _RUNNER_CACHE[key] = runner
     return runner

@@ -4,7 +4,8 @@ Executor.
 Modules: :mod:`~hysfuzz.sweeps.core` (:func:`sweep`, :class:`SweepResult`; how parameter names map onto a run),
 :mod:`~hysfuzz.sweeps.distributions` (:func:`uniform`, :func:`loguniform`, :func:`normal`, :func:`integers`,
 :func:`choice`), :mod:`~hysfuzz.sweeps.runner` (one run: the compiled fast path or :func:`hysfuzz.simulate`),
-:mod:`~hysfuzz.sweeps.csvfile` (the ``out`` file and resume) and :mod:`~hysfuzz.sweeps.plots` (:func:`~hysfuzz.sweeps.plots.plot_sweep`).
+:mod:`~hysfuzz.sweeps.csvfile` (the ``out`` file and resume) and :mod:`~hysfuzz.sweeps.plots`
+(:func:`~hysfuzz.sweeps.plots.plot_sweep`).
 """
 
 from __future__ import annotations
