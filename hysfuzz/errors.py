@@ -10,7 +10,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["HysfuzzError", "ParameterError", "DesignError", "SimulationError", "OutputExistsError"]
+__all__ = [
+    "HysfuzzError", "ParameterError", "DesignError", "SimulationError", "OutputExistsError", "OutputError",
+    "OutputLockedError",
+]
 
 
 class HysfuzzError(Exception):
@@ -27,6 +30,18 @@ class DesignError(ParameterError):
 
 class OutputExistsError(HysfuzzError, FileExistsError):
     """An output file or directory exists and overwriting it was not asked for (``force=False``)."""
+
+
+class OutputError(HysfuzzError, OSError):
+    """An output cannot be written: a folder where a file goes, a read-only folder, a full disk, a symlink loop.
+
+    The message names the path and the operating system's reason (``strerror``), e.g.
+    ``cannot write out/a.png: No space left on device``.
+    """
+
+
+class OutputLockedError(OutputError):
+    """Another live process is writing the same output folder (its lock file is named in the message)."""
 
 
 class SimulationError(HysfuzzError, RuntimeError):

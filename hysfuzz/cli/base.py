@@ -27,17 +27,17 @@ and is imported in ``hysfuzz/cli/__init__.py``.
 
 from __future__ import annotations
 
-import json
+import re
 from collections.abc import Callable
 from importlib import metadata
 from typing import Any
 
 import click
 
-from .._io import atomic_write
+from .._io import atomic_write, dumps
 from ..errors import HysfuzzError
 
-__all__ = ["main", "HysfuzzGroup", "HysfuzzCommand", "NumberListOption", "write_json"]
+__all__ = ["main", "HysfuzzGroup", "HysfuzzCommand", "NumberListOption", "write_json", "echo_json", "cli_words"]
 
 
 def _version() -> str:
@@ -150,13 +150,44 @@ class HysfuzzGroup(click.Group):
     def invoke(self, ctx: click.Context) -> Any:
         try:
             return super().invoke(ctx)
-        except HysfuzzError as exc:
+        except (HysfuzzError, OSError) as exc:
             where = ctx.command_path
+            sub = self.get_command(ctx, ctx.invoked_subcommand) if ctx.invoked_subcommand else None
             if ctx.invoked_subcommand:
                 where = f"{where} {ctx.invoked_subcommand}"
-            msg = " ".join(str(exc).split())  # one line, whatever the message
+            if isinstance(exc, HysfuzzError):
+                msg = str(exc)
+            else:  # an OS error no check foresaw: the path and the reason, not a traceback
+                path = exc.filename if exc.filename is not None else ""
+                msg = f"cannot write {path}: {exc.strerror or exc}" if path else (exc.strerror or str(exc))
+            msg = cli_words(" ".join(msg.split()), sub)  # one line, whatever the message, in the CLI's words
             click.echo(f"{where}: error: {msg}", err=True)
             ctx.exit(2)
+
+
+_API_FLAGS = re.compile(r"\b(force|resume)=True\b")
+_LEAD = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?=(:| must | is | exceeds ))")
+
+
+def cli_words(msg: str, command: click.Command | None) -> str:
+    """An API error message in the CLI's words: ``force=True`` -> ``--force``; a leading parameter name -> its option.
+
+    ``T must be positive`` becomes ``--T must be positive`` when the command has an option for ``T``.
+    """
+    msg = _API_FLAGS.sub(lambda m: f"--{m.group(1)}", msg)
+    if command is None:
+        return msg
+    opts = {}
+    for p in command.params:
+        if isinstance(p, click.Option) and p.name:
+            longs = [o for o in p.opts if o.startswith("--")]
+            if longs:
+                opts[p.name] = longs[0]
+                opts.setdefault(longs[0].lstrip("-").replace("-", "_"), longs[0])
+    m = _LEAD.match(msg)
+    if m and m.group(1) in opts:
+        msg = opts[m.group(1)] + msg[m.end(1):]
+    return msg
 
 
 @click.group(
@@ -167,4 +198,11 @@ def main() -> None:
     """Adaptive fuzzy control (IAFC) of nonlinear systems with backlash-like hysteresis."""
 
 def write_json(path: Any, obj: Any, force: bool) -> None:
-    atomic_write(path, lambda fh: json.dump(obj, fh, indent=1, default=float), binary=False, force=force)
+    """Write ``obj`` as strict JSON (NaN and inf as null) to ``path``, atomically."""
+    text = dumps(obj, indent=1) + "\n"
+    atomic_write(path, lambda fh: fh.write(text), binary=False, force=force)
+
+
+def echo_json(obj: Any) -> None:
+    """Print ``obj`` as one line of strict JSON (NaN and inf as null; never a bare NaN)."""
+    click.echo(dumps(obj))

@@ -8,13 +8,12 @@ is checked before any work starts: an existing file is an :class:`~hysfuzz.error
 from __future__ import annotations
 
 import io
-import os
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write
-from ..errors import OutputExistsError, ParameterError
+from ..errors import OutputExistsError
 
 #: dots per inch of the PNG figures (small files for the docs)
 DPI = 90
@@ -36,11 +35,4 @@ def _refuse_existing(paths: Iterable[Path], force: bool) -> None:
     existing = [str(p) for p in paths if p.exists()]
     if existing:
         more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
-        raise OutputExistsError(f"{existing[0]} exists{more}; pass force=True (CLI: --force) to overwrite")
-
-
-def _out_dir(out: str | os.PathLike) -> Path:
-    path = Path(out)
-    if path.exists() and not path.is_dir():
-        raise ParameterError(f"out must be a directory (got {str(path)!r}, an existing file)")
-    return path
+        raise OutputExistsError(f"{existing[0]} exists{more}; pass force=True to overwrite")

@@ -13,7 +13,6 @@ unless ``force``.
 from __future__ import annotations
 
 import inspect
-import json
 import os
 import time
 from collections.abc import Sequence
@@ -21,11 +20,13 @@ from pathlib import Path
 from typing import Any
 
 from .. import examples as _examples
+from .._io import dumps
+from .._preflight import staged_folder
 from .._validate import positive
 from ..errors import ParameterError
 from ..scenario import Scenario
-from ..simulation import MODES, SimulationResult, simulate
-from ._files import _atomic_write, _out_dir, _refuse_existing, _save_figure
+from ..simulation import MODES, SimulationResult, check_size, simulate
+from ._files import _atomic_write, _refuse_existing, _save_figure
 from .records import ReproductionReport, RunRecord, RunReport
 
 __all__ = ["run_example", "reproduce", "UNITS"]
@@ -130,7 +131,8 @@ def run_example(
         Folder for ``<example>_<controller>_<mode>_{tracking,control,error,loop}.png`` and the time series
         ``<example>_<controller>_<mode>.npz`` (loads back with :meth:`SimulationResult.load`) and ``.csv``.
     force : bool
-        Overwrite existing files in ``out``.
+        Overwrite existing files of this run in ``out`` (other files in ``out`` stay). The files are written
+        into a hidden staging folder and moved into ``out`` when all are complete.
     data : sequence of {"npz", "csv"}
         Which time-series files to write into ``out``.
 
@@ -157,25 +159,31 @@ def run_example(
     sc = _scenario(example, seed, notes)
     sc.controller(controller)  # unknown controller: ParameterError before any work
     T, dt = _check_grid(sc.T if T is None else T, dt)
+    check_size(sc, controller, T, dt)
     if sc.paper_mse.get(controller) is not None and abs(T - sc.T) > 1e-12:
         notes.append(f"the paper's MSE covers 0-{sc.T:g} s and this run 0-{T:g} s: the ratio is not a comparison")
-    targets: dict[str, Path] = {}
-    if out is not None:
-        d = _out_dir(out)
-        stem = f"{sc.name}_{controller}_{mode}"
-        targets = {k: d / f"{stem}_{k}.png" for k in ("tracking", "control", "error", "loop")}
-        targets.update({k: d / f"{stem}.{k}" for k in data})
-        _refuse_existing(targets.values(), force)
-    res = _run_one(sc, controller, mode, T, dt, strict=True)
-    rec = _record(sc, controller, res, T, dt)
     files: dict[str, Path] = {}
-    if out is not None:
-        for k, fig in _figure_set(sc.name, [res], [controller]).items():
-            files[k] = _save_figure(fig, targets[k])
-        if "npz" in data:
-            files["npz"] = res.save(targets["npz"], force=force)
-        if "csv" in data:
-            files["csv"] = res.to_csv(targets["csv"], force=force)
+    if out is None:
+        res = _run_one(sc, controller, mode, T, dt, strict=True)
+        rec = _record(sc, controller, res, T, dt)
+    else:
+        # the run's files are written into a staging folder and moved into out/ when all are complete;
+        # other files in out/ stay (several runs share a folder)
+        with staged_folder(out, name="out", replace=False) as st:
+            d = st.target
+            stem = f"{sc.name}_{controller}_{mode}"
+            targets = {k: d / f"{stem}_{k}.png" for k in ("tracking", "control", "error", "loop")}
+            targets.update({k: d / f"{stem}.{k}" for k in data})
+            _refuse_existing(targets.values(), force)
+            res = _run_one(sc, controller, mode, T, dt, strict=True)
+            rec = _record(sc, controller, res, T, dt)
+            for k, fig in _figure_set(sc.name, [res], [controller]).items():
+                _save_figure(fig, st.path(targets[k]))
+            if "npz" in data:
+                res.save(st.path(targets["npz"]))
+            if "csv" in data:
+                res.to_csv(st.path(targets["csv"]))
+        files = {k: targets[k] for k in (*("tracking", "control", "error", "loop"), *data)}
     return RunReport(result=res, record=rec, files=files, notes=notes, total_s=time.perf_counter() - t0)
 
 
@@ -228,7 +236,10 @@ def reproduce(
         ``wall_s``, ...), ``<example>_{tracking,control,error,loop}.png`` (the paper's Figs 5-11, all
         controllers on one axes), ``fig2_hysteresis_loop.png`` and ``fig4_displacement.png``.
     force : bool
-        Overwrite existing files (otherwise OutputExistsError before anything runs).
+        Replace an existing, non-empty ``out`` folder as a whole (otherwise OutputExistsError before anything
+        runs). The folder is built in a hidden staging folder beside ``out`` under a lock file and renamed into
+        place when every file is written: an interrupted run leaves the old folder as it was, and a second
+        process writing the same ``out`` meanwhile is refused (OutputLockedError).
     progress : bool
         Show a tqdm progress bar on stderr.
     examples : sequence of str or Scenario, optional
@@ -246,11 +257,20 @@ def reproduce(
         raise ParameterError(f"mode must be one of {MODES} (got {mode!r})")
     scenarios = _scenarios(examples)
     for sc in scenarios:
-        _check_grid(sc.T if T is None else T, dt)
-    targets: dict[str, Path] = {}
-    if out is not None:
-        targets = _targets(_out_dir(out), scenarios)
-        _refuse_existing(targets.values(), force)
+        Tx, dtx = _check_grid(sc.T if T is None else T, dt)
+        for c in sc.controllers:
+            check_size(sc, c, Tx, dtx)
+    if out is None:
+        return _reproduce(scenarios, mode, None, progress, T, dt)
+    # complete folder or none: built in a staging folder under a lock, renamed into place when complete
+    with staged_folder(out, name="out", force=force, replace=True) as st:
+        return _reproduce(scenarios, mode, st, progress, T, dt)
+
+
+def _reproduce(scenarios: list[Scenario], mode: str, st: Any, progress: bool, T: float | None,
+               dt: float) -> ReproductionReport:
+    out = None if st is None else st.target
+    targets = {} if out is None else _targets(out, scenarios)
     jobs = [(sc, c) for sc in scenarios for c in sc.controllers]
     from tqdm import tqdm  # the console bar (stderr): tqdm.auto warns in notebooks without ipywidgets
 
@@ -272,7 +292,7 @@ def reproduce(
             paper={sc.name: dict(sc.paper) for sc in scenarios},
         )
         if out is not None:
-            _write_report(report, scenarios, targets, bar, t0)
+            _write_report(report, scenarios, targets, bar, t0, st)
     finally:
         bar.close()
     report.wall_s = time.perf_counter() - t0
@@ -280,7 +300,8 @@ def reproduce(
 
 
 def _write_report(
-    report: ReproductionReport, scenarios: Sequence[Scenario], targets: dict[str, Path], bar: Any, t0: float
+    report: ReproductionReport, scenarios: Sequence[Scenario], targets: dict[str, Path], bar: Any, t0: float,
+    st: Any,
 ) -> None:
     from .. import plots
 
@@ -289,17 +310,20 @@ def _write_report(
         bar.set_postfix_str(f"{sc.name} figures")
         res = [report.results[(sc.name, c)] for c in sc.controllers]
         for kind, fig in _figure_set(sc.name, res, list(sc.controllers)).items():
-            figs[f"{sc.name}_{kind}"] = _save_figure(fig, targets[f"{sc.name}_{kind}"])
+            _save_figure(fig, st.path(targets[f"{sc.name}_{kind}"]))
+            figs[f"{sc.name}_{kind}"] = targets[f"{sc.name}_{kind}"]
         bar.update()
     bar.set_postfix_str("Figs 2, 4, table, summary")
-    figs["fig2"] = _save_figure(plots.plot_fig2(), targets["fig2"])
-    figs["fig4"] = _save_figure(plots.plot_fig4(), targets["fig4"])
+    for k, fig in (("fig2", plots.plot_fig2()), ("fig4", plots.plot_fig4())):
+        _save_figure(fig, st.path(targets[k]))
+        figs[k] = targets[k]
     report.figures = figs
     files = dict(figs)
-    files["table_md"] = _atomic_write(targets["table_md"], report.markdown().encode())
-    files["table_csv"] = _atomic_write(targets["table_csv"], report.csv().encode())
+    for k, text in (("table_md", report.markdown()), ("table_csv", report.csv())):
+        _atomic_write(st.path(targets[k]), text.encode())
+        files[k] = targets[k]
     files["summary"] = targets["summary"]
     report.files = files
     report.wall_s = time.perf_counter() - t0  # so far: every run and figure, all but the summary itself
-    _atomic_write(targets["summary"], (json.dumps(report.to_dict(), indent=2, allow_nan=False) + "\n").encode())
+    _atomic_write(st.path(targets["summary"]), (dumps(report.to_dict(), indent=2) + "\n").encode())
     bar.update()

@@ -29,8 +29,8 @@ Modules: :mod:`~hysfuzz.simulation.run` (:func:`simulate`, the runner cache), :m
 from __future__ import annotations
 
 from .result import SimulationResult, check_grid
-from .run import MODES, clear_cache, simulate
+from .run import MODES, check_size, clear_cache, simulate
 from .sampled import compiled_loop_setting, sampled_plant_step, use_compiled_loop
 
 __all__ = ["simulate", "sampled_plant_step", "SimulationResult", "MODES", "clear_cache", "check_grid",
-           "use_compiled_loop", "compiled_loop_setting"]
+           "use_compiled_loop", "compiled_loop_setting", "check_size"]

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from .._preflight import check_samples
 from .._validate import nonnegative, positive
 from ..controllers.base import Controller
 from ..errors import ParameterError, SimulationError
@@ -17,7 +18,7 @@ from .loop import _Loop
 from .result import SimulationResult, _truncate
 from .sampled import _Sampled, compiled_loop_setting
 
-__all__ = ["simulate", "MODES", "clear_cache"]
+__all__ = ["simulate", "MODES", "clear_cache", "check_size", "signals"]
 
 MODES = ("continuous", "sampled")
 
@@ -35,6 +36,21 @@ def _resolve(scenario: Scenario, controller: str | Controller) -> Controller:
     if not isinstance(controller, str):
         raise ParameterError(f"controller must be a name or a Controller (got {controller!r})")
     return scenario.controller(controller)
+
+
+def signals(scenario: Scenario, controller: str | Controller) -> int:
+    """Columns a result stores per sample (states, hysteresis, input, controller state, outputs): for size checks."""
+    ctrl = _resolve(scenario, controller)
+    n_h = len(scenario.initial_hysteresis_state())
+    return int(scenario.plant.n + n_h + 1 + np.size(ctrl.initial_state()) + 8)
+
+
+def check_size(scenario: Scenario, controller: str | Controller, T: float, dt: float) -> int:
+    """Samples of one run of ``controller`` on ``scenario``; ParameterError above the documented limits.
+
+    See :data:`hysfuzz._preflight.MAX_SAMPLES` and :data:`hysfuzz._preflight.MAX_RESULT_BYTES`.
+    """
+    return check_samples(T, dt, signals(scenario, controller))
 
 
 def simulate(
@@ -119,6 +135,7 @@ def simulate(
         raise ParameterError(f"dt must not exceed T (got dt={dt:g}, T={T:g})")
     x0 = scenario.plant.check_state(scenario.x0 if x0 is None else x0, "x0")
     z0 = ctrl.check_state(ctrl.initial_state() if z0 is None else z0, "z0")
+    check_samples(T, dt, signals(scenario, ctrl))  # before any allocation: T=1e300 or dt=1e-300 is refused here
     N = int(round(T / dt))
     if abs(N * dt - T) > 1e-9 * T:
         raise ParameterError(f"T must be a whole number of dt steps (got T={T:g}, dt={dt:g})")
