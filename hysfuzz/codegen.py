@@ -325,7 +325,7 @@ def export(
     if out.exists() and not out.is_dir():
         raise ParameterError(f"out_dir must be a directory (got the file {out})")
     if out.is_dir() and any(out.iterdir()) and not force:
-        raise OutputExistsError(f"{out} exists and has files in it; pass force=True (CLI: --force) to write into it")
+        raise OutputExistsError(f"{out} exists and has files in it; pass force=True to write into it")
 
     z0 = controller.check_state(controller.initial_state(), "initial_state()")
     u0 = float(scenario.u0) if scenario is not None else 0.0

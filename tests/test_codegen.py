@@ -241,7 +241,7 @@ def test_export_failure_leaves_nothing(tmp_path, monkeypatch):
 def test_cli_codegen_verify(compiler, tmp_path):
     out = tmp_path / "gen"
     r = CliRunner().invoke(main, ["codegen", "example1", "--controller", "iafc", "--out", str(out), "--verify",
-                                  "--points", "100", "--horizon", "5", "--json"])
+                                  "--points", "100", "--T", "5", "--json"])
     assert r.exit_code == 0, r.output
     data = json.loads(r.output)
     v = data["verify"]
@@ -262,8 +262,8 @@ def test_cli_codegen_verify_reports_a_diverging_closed_loop(compiler, tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["example9", "--out", "{d}/g"], "example must be one of"),
     (["example1", "--controller", "nope", "--out", "{d}/g"], "controller must be one of"),
-    (["example1", "--sample-time", "0", "--out", "{d}/g"], "sample-time must be positive"),
-    (["example1", "--sample-time", "-1e-3", "--out", "{d}/g"], "sample-time must be positive"),
+    (["example1", "--dt", "0", "--out", "{d}/g"], "--dt must be positive"),
+    (["example1", "--dt", "-1e-3", "--out", "{d}/g"], "--dt must be positive"),
     (["example1", "--out", "{d}/full"], "has files in it"),
 ])
 def test_cli_codegen_errors(tmp_path, args, message):

@@ -55,7 +55,7 @@ def test_save_adds_suffix_and_refuses_to_overwrite(result, tmp_path):
     p = result.save(tmp_path / "run")
     assert p.name == "run.npz" and p.exists()
     before = p.read_bytes()
-    with pytest.raises(OutputExistsError, match=r"run\.npz exists; pass force=True \(CLI: --force\)"):
+    with pytest.raises(OutputExistsError, match=r"run\.npz exists; pass force=True"):
         result.save(tmp_path / "run.npz")
     assert p.read_bytes() == before
     short = h.simulate(h.examples.example1(), mode="sampled", T=0.1)

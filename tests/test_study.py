@@ -72,7 +72,7 @@ def test_model_loop_figure():
 
 def test_cli_study_hysteresis(tmp_path):
     out = tmp_path / "out"
-    args = ["study", "hysteresis", "--out", str(out), "--mode", "sampled", "--horizon", "0.2"]
+    args = ["study", "hysteresis", "--out", str(out), "--mode", "sampled", "--T", "0.2"]
     r = CliRunner().invoke(main, args)
     assert r.exit_code == 0, r.output
     assert "dead_zone" in r.output and "MSE" in r.output

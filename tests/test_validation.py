@@ -186,10 +186,10 @@ def test_cli_design_errors_are_one_line(args, fragments):
         (["run", "example9"], ["example must be one of", "example9"]),
         (["run", "example1", "--T", "-1"], ["T must be positive", "T=-1"]),
         (["run", "example1", "--controller", "pid"], ["controller must be one of", "pid"]),
-        (["codegen", "example1", "--sample-time", "0", "--out", "unused"], ["sample-time must be positive"]),
+        (["codegen", "example1", "--dt", "0", "--out", "unused"], ["--dt must be positive"]),
         (["sweep", "example1", "--param", "nope", "--range", "0", "1", "--runs", "3", "--out", "unused.csv"],
          ["example1 has no parameter 'nope'", "seed"]),
-        (["study", "hysteresis", "--horizon", "-2"], ["T must be positive", "T=-2"]),
+        (["study", "hysteresis", "--T", "-2"], ["--T must be positive", "T=-2"]),
     ],
 )
 def test_cli_errors_of_the_other_verbs_are_one_line(args, fragments, tmp_path, monkeypatch):

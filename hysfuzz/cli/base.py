@@ -37,7 +37,13 @@ import click
 from .._io import atomic_write, dumps
 from ..errors import HysfuzzError
 
-__all__ = ["main", "HysfuzzGroup", "HysfuzzCommand", "NumberListOption", "write_json", "echo_json", "cli_words"]
+__all__ = ["main", "HysfuzzGroup", "HysfuzzCommand", "NumberListOption", "write_json", "echo_json", "cli_words",
+           "T_HELP", "QUIET_HELP"]
+
+
+#: help texts of the options every verb spells alike
+T_HELP = "Horizon (s) [default: the example's, 20]."
+QUIET_HELP = "No progress bar or progress lines on stderr."
 
 
 def _version() -> str:

@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import json
-
 import click
 
-from .base import main
+from .base import T_HELP, echo_json, main
 
 
 @main.command()
 @click.argument("example")
 @click.option("--controller", "controller", default="iafc", show_default=True,
               help="Controller of the example to export (iafc, abc).")
-@click.option("--sample-time", "sample_time", type=float, default=1e-3, show_default=True,
+@click.option("--dt", "sample_time", type=float, default=1e-3, show_default=True,
               help="Sample time Ts (s) the step function is generated for.")
 @click.option("--out", "out", type=click.Path(file_okay=False), required=True, help="Output directory.")
 @click.option("--name", "name", default=None, help="C prefix of the API and files (default: the controller name).")
@@ -23,8 +21,7 @@ from .base import main
 @click.option("--precision", type=click.Choice(["double", "float"]), default="double", show_default=True,
               help="C type to compile with for --verify (-Dcasadi_real=float).")
 @click.option("--points", type=int, default=1000, show_default=True, help="Random points for --verify.")
-@click.option("--horizon", type=float, default=None,
-              help="Closed-loop horizon (s) of --verify (default: the example's T).")
+@click.option("--T", "horizon", type=float, default=None, help="Closed-loop horizon (s) of --verify; " + T_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def codegen(example: str, controller: str, sample_time: float, out: str, name: str | None, force: bool,
             do_verify: bool, precision: str, points: int, horizon: float | None, as_json: bool) -> None:
@@ -34,11 +31,13 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
     """
     from .. import codegen as _codegen
     from .. import examples as _examples
+    from .._preflight import check_folder
     from .._validate import positive
 
-    positive("sample-time", sample_time)
+    positive("--dt", sample_time)
     if horizon is not None:
-        positive("horizon", horizon)
+        positive("--T", horizon)
+    check_folder(out, name="--out")  # before any work (the export's own checks: hysfuzz.codegen)
     if points < 1:
         raise click.BadParameter(f"must be a positive integer (got {points})", param_hint="--points")
     sc = _examples.get(example)
@@ -47,8 +46,8 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
     rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon,
                            precision=precision) if do_verify else None
     if as_json:
-        click.echo(json.dumps({"out": str(res.out_dir), "files": res.files, "sizes": res.sizes,
-                               "verify": rep.to_dict() if rep else None}))
+        echo_json({"out": str(res.out_dir), "files": res.files, "sizes": res.sizes,
+                   "verify": rep.to_dict() if rep else None})
     else:
         click.echo(f"wrote {len(res.files)} files to {res.out_dir}: {', '.join(res.files)}")
         st = res.sizes["step"]

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from typing import Any
 
 import click
 import numpy as np
 
-from .base import NumberListOption, main
+from .base import NumberListOption, echo_json, main
 
 
 def _matrix(a: Any) -> str:
@@ -61,6 +60,6 @@ def design(k: Sequence[float], poles: Sequence[complex], q: float, as_json: bool
     gains = _design.gains_from_poles(poles) if poles else k
     d = _design.design(gains, q, strict=True)
     if as_json:
-        click.echo(json.dumps(d.to_dict()))
+        echo_json(d.to_dict())
     else:
         _print_design(d)

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import json
-
 import click
 
-from .base import main
+from .base import QUIET_HELP, T_HELP, echo_json, main
 
 
 @main.command()
@@ -14,21 +12,28 @@ from .base import main
               help="Folder for the table (Markdown, CSV), the figures (PNG) and summary.json.")
 @click.option("--mode", type=click.Choice(["continuous", "sampled"]), default="continuous", show_default=True,
               help="Simulation mode of every run.")
-@click.option("--T", "T", type=float, default=None, help="Horizon (s) [default: the paper's 20].")
-@click.option("--force", is_flag=True, help="Overwrite existing files.")
+@click.option("--T", "T", type=float, default=None, help=T_HELP)
+@click.option("--force", is_flag=True, help="Replace an existing, non-empty --out folder as a whole.")
 @click.option("--docs", type=click.Path(file_okay=False), default=None,
               help="Also (re)generate DOCS/results.md and DOCS/img/results/ from this run.")
-@click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
+@click.option("--quiet", is_flag=True, help=QUIET_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print the JSON summary instead of the table.")
-def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | None, progress: bool,
+def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | None, quiet: bool,
               as_json: bool) -> None:
     """Run the paper's three examples with every controller; print and write the MSE table and the figures.
 
     Example: hysfuzz reproduce --out results/
     """
-    from .. import reproduction as _rep
+    from pathlib import Path
 
-    report = _rep.reproduce(mode=mode, out=out, force=force, progress=progress, T=T)
+    from .. import reproduction as _rep
+    from .._preflight import check_file, check_folder
+
+    if docs is not None:  # the docs targets too are checked before the first simulation
+        check_folder(docs, name="--docs")
+        check_file(Path(docs) / "results.md", name="--docs", force=force)
+        check_folder(Path(docs) / "img" / "results", name="--docs")
+    report = _rep.reproduce(mode=mode, out=out, force=force, progress=not quiet, T=T)
     page = None
     if docs is not None:
         cmd = f"hysfuzz reproduce --docs {docs}" + (f" --mode {mode}" if mode != "continuous" else "")
@@ -37,7 +42,7 @@ def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | Non
         d = report.to_dict()
         if page is not None:
             d["files"]["results_page"] = str(page)
-        click.echo(json.dumps(d))
+        echo_json(d)
         return
     click.echo(report.markdown(), nl=False)
     for ex, w in report.winners().items():

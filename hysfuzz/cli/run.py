@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import click
 
-from .base import main
+from .base import T_HELP, echo_json, main
 
 
 def _e(v: Any) -> str:
@@ -19,14 +18,14 @@ def _e(v: Any) -> str:
 @click.option("--controller", default="iafc", show_default=True, help="A controller of the example (iafc, abc).")
 @click.option("--mode", type=click.Choice(["continuous", "sampled"]), default="continuous", show_default=True,
               help="CVODES on the closed-loop ODE, or a zero-order hold with sample time --dt.")
-@click.option("--T", "T", type=float, default=None, help="Horizon (s) [default: the example's, 20].")
+@click.option("--T", "T", type=float, default=None, help=T_HELP)
 @click.option("--dt", type=float, default=1e-3, show_default=True,
               help="Sample time (sampled mode) or output grid step (continuous mode), s.")
 @click.option("--seed", type=int, default=None,
               help="Seed of example 1's random theta(0) [default: 0]; examples 2 and 3 ignore it (with a note).")
 @click.option("--out", type=click.Path(file_okay=False), default=None,
               help="Write the figures (PNG) and the time series (NPZ, CSV) into this folder.")
-@click.option("--force", is_flag=True, help="Overwrite existing files in --out.")
+@click.option("--force", is_flag=True, help="Overwrite this run's existing files in --out (other files stay).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def run(example: str, controller: str, mode: str, T: float | None, dt: float, seed: int | None,
         out: str | None, force: bool, as_json: bool) -> None:
@@ -39,7 +38,7 @@ def run(example: str, controller: str, mode: str, T: float | None, dt: float, se
     rep = run_example(example, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force)
     rec = rep.record
     if as_json:
-        click.echo(json.dumps(rep.to_dict()))
+        echo_json(rep.to_dict())
         return
     for note in rep.notes:
         click.echo(f"note: {note}", err=True)

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import json
-
 import click
 
-from .base import HysfuzzGroup, main, write_json
+from .base import QUIET_HELP, T_HELP, HysfuzzGroup, echo_json, main, write_json
 
 
 @main.group(cls=HysfuzzGroup)
@@ -19,43 +17,38 @@ def study() -> None:
               help="Directory for hysteresis_study_<mode>.png, hysteresis_models.png, hysteresis_study.json.")
 @click.option("--mode", type=click.Choice(["continuous", "sampled", "both"]), default="both", show_default=True,
               help="Simulation mode(s).")
-@click.option("--horizon", "T", type=float, default=None, help="Horizon T (s); default the example's (20 s).")
+@click.option("--T", "T", type=float, default=None, help=T_HELP)
 @click.option("--no-compensation", is_flag=True, help="Skip the PI-inverse feed-forward run (iafc_ff).")
 @click.option("--json", "as_json", is_flag=True, help="Print the table as one JSON object.")
-@click.option("--force", is_flag=True, help="Overwrite existing output files.")
+@click.option("--force", is_flag=True, help="Replace an existing, non-empty --out folder as a whole.")
+@click.option("--quiet", is_flag=True, help=QUIET_HELP)
 def study_hysteresis(out: str, mode: str, T: float | None, no_compensation: bool, as_json: bool,
-                     force: bool) -> None:
+                     force: bool, quiet: bool) -> None:
     """Example 1's controllers, designed for the backlash-like model, against other hysteresis models.
 
     Prints a table of MSEs (and how far each model is from Assumption 2) and writes the figures.
     """
-    from pathlib import Path
-
     import matplotlib
 
     matplotlib.use("Agg")
     from .. import study as _study
-    from ..errors import OutputExistsError
+    from .._preflight import staged_folder
     from ..simulation import MODES
     from ..study import plots as _plots
 
     modes = MODES if mode == "both" else (mode,)
-    paths = {k: Path(out) / f"hysteresis_{k}" for k in ("models.png", "study.json")}
-    paths.update({md: Path(out) / f"hysteresis_study_{md}.png" for md in modes})
-    for p in paths.values():
-        if p.exists() and not force:
-            raise OutputExistsError(f"{p} exists; pass --force to overwrite it")
-    echo = (lambda msg: click.echo(msg, err=True)) if not as_json else None
-    res = _study.hysteresis_study(modes=modes, T=T, compensate=not no_compensation, progress=echo)
-    for md in modes:
-        _plots.save_figure(_plots.study_figure(res, mode=md), paths[md], force=force)
-    _plots.save_figure(_plots.loops_figure(res.models, res.models.get("backlash_like")), paths["models.png"],
-                       force=force)
-    write_json(paths["study.json"], res.to_dict(), force)
+    echo = (lambda msg: click.echo(msg, err=True)) if not (as_json or quiet) else None
+    # complete folder or none: checked and locked before the first run, renamed into place when complete
+    with staged_folder(out, name="--out", force=force, replace=True) as st:
+        paths = {k: st.folder / f"hysteresis_{k}" for k in ("models.png", "study.json")}
+        paths.update({md: st.folder / f"hysteresis_study_{md}.png" for md in modes})
+        res = _study.hysteresis_study(modes=modes, T=T, compensate=not no_compensation, progress=echo)
+        for md in modes:
+            _plots.save_figure(_plots.study_figure(res, mode=md), paths[md])
+        _plots.save_figure(_plots.loops_figure(res.models, res.models.get("backlash_like")), paths["models.png"])
+        write_json(paths["study.json"], res.to_dict(), True)
     if as_json:
-        click.echo(json.dumps(res.to_dict()))
+        echo_json(res.to_dict())
     else:
         click.echo(res.table())
         click.echo(f"figures and table written to {out}/")
-
-

@@ -8,7 +8,7 @@ import click
 import numpy as np
 
 from .._io import atomic_write
-from .base import main
+from .base import QUIET_HELP, T_HELP, main
 
 
 @main.command()
@@ -19,15 +19,16 @@ from .base import main
 @click.option("--runs", type=int, default=11, show_default=True, help="Number of runs.")
 @click.option("--random", "random_", is_flag=True, help="Uniform random draws in the range instead of a grid.")
 @click.option("--seed", "draw_seed", type=int, default=0, show_default=True, help="Seed of the random draws.")
-@click.option("--mode", type=click.Choice(["sampled", "continuous"]), default="sampled", show_default=True)
-@click.option("--T", "T", type=float, default=None, help="Horizon (s); default the example's.")
+@click.option("--mode", type=click.Choice(["sampled", "continuous"]), default="sampled", show_default=True,
+              help="Simulation mode of every run (sampled: the fast zero-order-hold loop).")
+@click.option("--T", "T", type=float, default=None, help=T_HELP)
 @click.option("--out", "out", type=click.Path(dir_okay=False), required=True,
               help="CSV of the runs (appended as they finish; an existing file of the same sweep is resumed).")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None, help="Save a plot of the metric.")
 @click.option("--metric", type=click.Choice(["mse", "mse_after", "max_abs_e", "max_abs_u"]), default="mse",
-              show_default=True)
+              show_default=True, help="Metric of the summary line and the plot.")
 @click.option("--force", is_flag=True, help="Overwrite an existing --out (and --plot) instead of resuming.")
-@click.option("--quiet", is_flag=True, help="No progress bar.")
+@click.option("--quiet", is_flag=True, help=QUIET_HELP)
 def sweep(example: str, param: str, range_: tuple[float, float], runs: int, random_: bool, draw_seed: int,
           mode: str, T: float | None, out: str, plot: str | None, metric: str, force: bool, quiet: bool) -> None:
     """Sweep one parameter of an example over a range and tabulate the metric of each run.
@@ -37,13 +38,13 @@ def sweep(example: str, param: str, range_: tuple[float, float], runs: int, rand
     from pathlib import Path
 
     from .. import sweeps as _sw
-    from ..errors import OutputExistsError, ParameterError
+    from .._preflight import check_file, check_runs, plot_formats
 
     lo, hi = range_
-    if runs < 1:
-        raise ParameterError(f"--runs must be a positive integer (got {runs})")
-    if plot is not None and Path(plot).exists() and not force:
-        raise OutputExistsError(f"{plot} exists; pass --force to overwrite it")
+    check_runs(runs, "--runs")  # before the grid is made: --runs 99999999999 is refused, not a MemoryError
+    check_file(out, name="--out", force=True)  # an existing CSV of the same sweep is resumed
+    if plot is not None:
+        check_file(plot, name="--plot", force=force, formats=plot_formats())
     integer = param == "seed"
     if random_:
         values: Any = _sw.integers(int(lo), int(hi) + 1) if integer else _sw.uniform(lo, hi)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -11,8 +12,9 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write, refuse_existing
+from .._preflight import check_file, os_error
 from .._validate import finite_vector
-from ..errors import ParameterError
+from ..errors import HysfuzzError, OutputError, ParameterError
 
 __all__ = ["SimulationResult", "check_grid"]
 
@@ -121,12 +123,23 @@ class SimulationResult:
     def save(self, path: str | os.PathLike, *, force: bool = False) -> Path:
         """Write the result to an ``.npz`` file atomically (temporary file, then rename).
 
-        Loads back bit-identical with :meth:`load`. An existing file is not overwritten unless ``force``.
+        Loads back bit-identical with :meth:`load`. An existing file is not overwritten unless ``force``; a
+        path without the ``.npz`` suffix gets it, and a path that is a folder is an error (give a file name).
+
+        Raises
+        ------
+        OutputExistsError
+            The file exists and ``force`` is False.
+        OutputError
+            ``path`` is a folder, under a file, or not writable (before anything is written).
         """
         path = Path(path)
+        if path.is_dir():
+            raise OutputError(f"path: {path} is a folder where a file goes; give a file name such as "
+                              f"{path / 'result.npz'}")
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
-        refuse_existing(path, force)
+        check_file(path, name="path", force=force)
         arrays = {k: getattr(self, k) for k in ("t", "x", "u", "u_cmd", "s", "omega", "r", "z")}
         arrays.update({f"diag_{k}": v for k, v in self.diagnostics.items()})
         meta = {
@@ -139,16 +152,38 @@ class SimulationResult:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> SimulationResult:
-        """Read a result written by :meth:`save`."""
-        with np.load(Path(path), allow_pickle=False) as f:
-            meta = json.loads(str(f["meta"]))
-            diag = {k: f[f"diag_{k}"] for k in meta["diagnostics"]}
-            return cls(
-                t=f["t"], x=f["x"], u=f["u"], u_cmd=f["u_cmd"], s=f["s"], omega=f["omega"], r=f["r"],
-                z=f["z"], diagnostics=diag, blocks=meta["blocks"], scenario=meta["scenario"],
-                controller=meta["controller"], mode=meta["mode"], settings=meta["settings"],
-                wall_s=meta["wall_s"], status=meta["status"], message=meta["message"],
-            )
+        """Read a result written by :meth:`save`.
+
+        Raises
+        ------
+        ParameterError
+            The file is missing, not a ``.npz`` archive, damaged (truncated), or lacks the arrays and metadata
+            :meth:`save` writes; the message says which and what to do.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise ParameterError(f"path must be a result file written by SimulationResult.save (got {str(path)!r}: "
+                                 f"{'a folder' if path.is_dir() else 'no such file'})")
+        what = "it is damaged or not a result written by SimulationResult.save; write it again with save()"
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                meta = json.loads(str(f["meta"]))
+                diag = {k: f[f"diag_{k}"] for k in meta["diagnostics"]}
+                return cls(
+                    t=f["t"], x=f["x"], u=f["u"], u_cmd=f["u_cmd"], s=f["s"], omega=f["omega"], r=f["r"],
+                    z=f["z"], diagnostics=diag, blocks=meta["blocks"], scenario=meta["scenario"],
+                    controller=meta["controller"], mode=meta["mode"], settings=meta["settings"],
+                    wall_s=meta["wall_s"], status=meta["status"], message=meta["message"],
+                )
+        except HysfuzzError:
+            raise
+        except OSError as exc:
+            if exc.errno is not None:
+                raise os_error(exc, path, "read") from None
+            raise ParameterError(f"cannot read {path}: {what} ({exc})") from None
+        except (ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+            reason = f"missing {exc}" if isinstance(exc, KeyError) else f"{type(exc).__name__}: {exc}"
+            raise ParameterError(f"cannot read {path}: {what} ({reason})") from None
 
     def to_csv(self, path: str | os.PathLike, *, force: bool = False) -> Path:
         """Write t, y, y_ref, e, u, u_cmd, omega, the states, diagnostics and parameters as CSV (atomically)."""

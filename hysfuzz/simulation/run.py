@@ -135,7 +135,6 @@ def simulate(
         raise ParameterError(f"dt must not exceed T (got dt={dt:g}, T={T:g})")
     x0 = scenario.plant.check_state(scenario.x0 if x0 is None else x0, "x0")
     z0 = ctrl.check_state(ctrl.initial_state() if z0 is None else z0, "z0")
-    check_samples(T, dt, signals(scenario, ctrl))  # before any allocation: T=1e300 or dt=1e-300 is refused here
     N = int(round(T / dt))
     if abs(N * dt - T) > 1e-9 * T:
         raise ParameterError(f"T must be a whole number of dt steps (got T={T:g}, dt={dt:g})")
@@ -153,12 +152,14 @@ def simulate(
             positive("max_step", max_step)
         settings = dict(dt=dt, tau=tau, tau_s=tau_s, sign_eps=sign_eps, rtol=rtol, atol=atol,
                         max_num_steps=max_num_steps, max_step=max_step, chunk=chunk)
-        runner = _runner(_Continuous, scenario, ctrl, settings)
+        cls: type[_Loop] = _Continuous
     else:
         if not isinstance(substeps, int) or substeps < 1:
             raise ParameterError(f"substeps must be a positive integer (got {substeps!r})")
         settings = dict(dt=dt, substeps=substeps)
-        runner = _runner(_Sampled, scenario, ctrl, settings)
+        cls = _Sampled
+    check_samples(T, dt, signals(scenario, ctrl))  # before any allocation: T=1e300 or dt=1e-300 is refused here
+    runner = _runner(cls, scenario, ctrl, settings)
     settings = dict(settings)
     settings["T"] = T
     t_grid = dt * np.arange(N + 1)  # after every check: nothing is allocated for a bad call

@@ -37,7 +37,7 @@ from ..hysteresis import (
     PrandtlIshlinskii,
 )
 from ..scenario import Scenario
-from ..simulation import MODES, simulate
+from ..simulation import MODES, check_size, simulate
 
 __all__ = ["study_models", "hysteresis_study", "HysteresisStudy", "StudyRun", "MODEL_NAMES"]
 
@@ -95,7 +95,7 @@ class StudyRun:
     e: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready numbers (no signals)."""
+        """JSON-ready numbers (no signals); a number that is missing (a failed run, a short T) is None."""
         return {"model": self.model, "controller": self.controller, "mode": self.mode, "status": self.status,
                 "mse": self.mse, "mse_after_1s": self.mse_after_1s, "d_rms": self.d_rms,
                 "sign_agreement": self.sign_agreement,
@@ -136,11 +136,13 @@ class HysteresisStudy:
                  f"(c = {self.c:g}, d = {self.rho:g})", head, "-" * len(head)]
         for r in self.runs:
             ref = nominal.get((r.controller, r.mode), nominal.get((r.controller.removesuffix("_ff"), r.mode)))
-            ratio = r.mse / ref if ref and r.status == "ok" else float("nan")
-            mse = f"{r.mse:11.4e}" if r.status == "ok" else f"{'failed':>11}"
-            mse1 = f"{r.mse_after_1s:11.4e}" if r.status == "ok" else f"{'-':>11}"
-            lines.append(f"{r.model:<20} {r.controller:<12} {r.mode:<11} {mse} {ratio:9.3f} {mse1} {r.d_rms:7.3f} "
-                         f"{r.sign_agreement:9.3f}  {r.status}{': ' + r.message if r.message else ''}")
+            ok = r.status == "ok"
+            ratio = _num(r.mse / ref if ref and ok else None, 9, ".3f")
+            mse = _num(r.mse, 11, ".4e") if ok else f"{'failed':>11}"
+            mse1 = _num(r.mse_after_1s, 11, ".4e") if ok else f"{'failed':>11}"
+            lines.append(f"{r.model:<20} {r.controller:<12} {r.mode:<11} {mse} {ratio} {mse1} "
+                         f"{_num(r.d_rms, 7, '.3f')} {_num(r.sign_agreement, 9, '.3f')}  "
+                         f"{r.status}{': ' + r.message if r.message else ''}")
         lines.append("d_rms = rms(d(u) + sgn(du/dt) d)/d (0: Assumption 2 exact); sgn agree = share of samples with "
                      "sgn d(u) = -sgn(du/dt)")
         return "\n".join(lines)
@@ -153,6 +155,13 @@ class HysteresisStudy:
                             "displacement_bound": m.displacement_bound} for nm, m in self.models.items()},
             "runs": [r.to_dict() for r in self.runs],
         }
+
+
+def _num(v: float | None, width: int, fmt: str) -> str:
+    """``v`` formatted, or "n/a" (right-aligned in ``width``) when it is missing or not finite."""
+    if v is None or not np.isfinite(v):
+        return f"{'n/a':>{width}}"
+    return f"{v:{width}{fmt}}"
 
 
 def _assumption_measures(u: np.ndarray, omega: np.ndarray, c: float, rho: float) -> tuple[float, float]:
@@ -233,6 +242,8 @@ def hysteresis_study(
         raise ParameterError(f"decimate must be a positive integer (got {decimate!r})")
     if T is not None:
         T = positive("T", T)  # before any run
+    for cname in sc.controllers:
+        check_size(sc, cname, sc.T if T is None else T, 1e-3)
     c, rho = nominal.slope, nominal.displacement_bound
     runs: list[StudyRun] = []
     for mname, model in chosen.items():

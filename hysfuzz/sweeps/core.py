@@ -43,9 +43,11 @@ from typing import Any
 import numpy as np
 
 from .. import examples
+from .._preflight import check_file
+from .._validate import positive
 from ..errors import ParameterError
 from ..scenario import Scenario
-from ..simulation import MODES, SimulationResult, simulate
+from ..simulation import MODES, SimulationResult, check_size, simulate
 from . import csvfile
 from .distributions import _plan
 from .runner import METRICS, _build, _controller, _initial, _run_chunk, _Spec, _split_params
@@ -229,6 +231,11 @@ def sweep(
     sc0 = _build(spec, build0)
     ctrl0 = _controller(sc0, controller, cattrs0)
     _initial(sc0, ctrl0, runtime0)
+    # sizes before any run: one run's samples x signals (the runs themselves were bounded by _plan)
+    T_run = positive("T", simulate_kwargs.get("T", sc0.T))
+    check_size(sc0, ctrl0, T_run, positive("dt", simulate_kwargs.get("dt", 1e-3)))
+    if out is not None:
+        check_file(out, name="out", force=True)  # a folder, a dangling link, a read-only folder: before any run
 
     path = Path(out) if out is not None else None
     done: dict[int, dict[str, str]] = {}

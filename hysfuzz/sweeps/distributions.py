@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from .._preflight import check_runs
 from ..errors import ParameterError
 
 __all__ = ["Distribution", "uniform", "loguniform", "normal", "integers", "choice"]
@@ -82,6 +83,7 @@ def _plan(parameters: Any, runs: int | None, seed: int) -> list[dict[str, Any]]:
         if rand:
             if runs is None or not isinstance(runs, int) or runs < 1:
                 raise ParameterError(f"random draws need runs = a positive integer (got runs={runs!r})")
+            check_runs(runs)
             rng = np.random.default_rng(seed)
             out = []
             for _ in range(runs):
@@ -105,6 +107,7 @@ def _plan(parameters: Any, runs: int | None, seed: int) -> list[dict[str, Any]]:
             if not v:
                 raise ParameterError(f"parameters[{k!r}] must list at least one value")
             values.append(v)
+        check_runs(int(np.prod([len(v) for v in values], dtype=float)) if values else 1, "the grid's runs")
         out = [dict(zip(names, combo, strict=True)) for combo in itertools.product(*values)]
         if runs is not None and runs != len(out):
             raise ParameterError(f"runs={runs} does not match the grid's {len(out)} runs (leave runs unset)")
