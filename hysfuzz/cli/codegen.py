@@ -13,7 +13,7 @@ from .base import T_HELP, echo_json, main
               help="Controller of the example to export (iafc, abc).")
 @click.option("--dt", "sample_time", type=float, default=1e-3, show_default=True,
               help="Sample time Ts (s) the step function is generated for.")
-@click.option("--out", "out", type=click.Path(file_okay=False), required=True, help="Output directory.")
+@click.option("--out", "out", type=click.Path(), required=True, help="Output directory.")
 @click.option("--name", "name", default=None, help="C prefix of the API and files (default: the controller name).")
 @click.option("--force", is_flag=True, help="Write into an output directory that has files in it.")
 @click.option("--verify", "do_verify", is_flag=True,

@@ -8,13 +8,13 @@ from .base import QUIET_HELP, T_HELP, echo_json, main
 
 
 @main.command()
-@click.option("--out", type=click.Path(file_okay=False), default="results", show_default=True,
+@click.option("--out", type=click.Path(), default="results", show_default=True,
               help="Folder for the table (Markdown, CSV), the figures (PNG) and summary.json.")
 @click.option("--mode", type=click.Choice(["continuous", "sampled"]), default="continuous", show_default=True,
               help="Simulation mode of every run.")
 @click.option("--T", "T", type=float, default=None, help=T_HELP)
 @click.option("--force", is_flag=True, help="Replace an existing, non-empty --out folder as a whole.")
-@click.option("--docs", type=click.Path(file_okay=False), default=None,
+@click.option("--docs", type=click.Path(), default=None,
               help="Also (re)generate DOCS/results.md and DOCS/img/results/ from this run.")
 @click.option("--quiet", is_flag=True, help=QUIET_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print the JSON summary instead of the table.")

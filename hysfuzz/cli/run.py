@@ -23,7 +23,7 @@ def _e(v: Any) -> str:
               help="Sample time (sampled mode) or output grid step (continuous mode), s.")
 @click.option("--seed", type=int, default=None,
               help="Seed of example 1's random theta(0) [default: 0]; examples 2 and 3 ignore it (with a note).")
-@click.option("--out", type=click.Path(file_okay=False), default=None,
+@click.option("--out", type=click.Path(), default=None,
               help="Write the figures (PNG) and the time series (NPZ, CSV) into this folder.")
 @click.option("--force", is_flag=True, help="Overwrite this run's existing files in --out (other files stay).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")

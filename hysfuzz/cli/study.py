@@ -13,7 +13,7 @@ def study() -> None:
 
 
 @study.command("hysteresis")
-@click.option("--out", "out", type=click.Path(file_okay=False), default="study-hysteresis", show_default=True,
+@click.option("--out", "out", type=click.Path(), default="study-hysteresis", show_default=True,
               help="Directory for hysteresis_study_<mode>.png, hysteresis_models.png, hysteresis_study.json.")
 @click.option("--mode", type=click.Choice(["continuous", "sampled", "both"]), default="both", show_default=True,
               help="Simulation mode(s).")

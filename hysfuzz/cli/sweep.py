@@ -22,9 +22,9 @@ from .base import QUIET_HELP, T_HELP, main
 @click.option("--mode", type=click.Choice(["sampled", "continuous"]), default="sampled", show_default=True,
               help="Simulation mode of every run (sampled: the fast zero-order-hold loop).")
 @click.option("--T", "T", type=float, default=None, help=T_HELP)
-@click.option("--out", "out", type=click.Path(dir_okay=False), required=True,
+@click.option("--out", "out", type=click.Path(), required=True,
               help="CSV of the runs (appended as they finish; an existing file of the same sweep is resumed).")
-@click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None, help="Save a plot of the metric.")
+@click.option("--plot", "plot", type=click.Path(), default=None, help="Save a plot of the metric.")
 @click.option("--metric", type=click.Choice(["mse", "mse_after", "max_abs_e", "max_abs_u"]), default="mse",
               show_default=True, help="Metric of the summary line and the plot.")
 @click.option("--force", is_flag=True, help="Overwrite an existing --out (and --plot) instead of resuming.")
