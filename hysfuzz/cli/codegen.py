@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .base import T_HELP, echo_json, main
+from .base import echo_json, main
 
 
 @main.command()
@@ -21,7 +21,8 @@ from .base import T_HELP, echo_json, main
 @click.option("--precision", type=click.Choice(["double", "float"]), default="double", show_default=True,
               help="C type to compile with for --verify (-Dcasadi_real=float).")
 @click.option("--points", type=int, default=1000, show_default=True, help="Random points for --verify.")
-@click.option("--T", "horizon", type=float, default=None, help="Closed-loop horizon (s) of --verify; " + T_HELP)
+@click.option("--T", "horizon", type=float, default=None,
+              help="Closed-loop horizon (s) of --verify [default: the example's, 20].")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def codegen(example: str, controller: str, sample_time: float, out: str, name: str | None, force: bool,
             do_verify: bool, precision: str, points: int, horizon: float | None, as_json: bool) -> None:
