@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write, refuse_existing
+from .._io import atomic_write, dumps, refuse_existing
 from .._preflight import check_file, os_error
 from .._validate import finite_vector
 from ..errors import HysfuzzError, OutputError, ParameterError
@@ -147,7 +147,7 @@ class SimulationResult:
             "mode": self.mode, "settings": self.settings, "wall_s": self.wall_s, "status": self.status,
             "message": self.message, "diagnostics": list(self.diagnostics),
         }
-        arrays["meta"] = np.array(json.dumps(meta, default=str))
+        arrays["meta"] = np.array(dumps(meta, default=str))  # strict JSON: a missing number is null
         return atomic_write(path, lambda fh: np.savez(fh, **arrays), force=force)
 
     @classmethod
