@@ -5,7 +5,7 @@ What is checked (see docs/failure-modes.md, "Outputs and sizes")
 * **Targets** (:func:`check_file`, :func:`check_folder`): the path is not a dangling symlink or a symlink
   loop; a file does not go where a folder is, nor a folder where a file is; the nearest existing parent is a
   folder we may write into (the missing folders below it are made when writing); a plot's extension is one
-  matplotlib writes (:func:`plot_formats`); an existing target is refused unless ``force``.
+  matplotlib writes (:func:`hysfuzz.plots.plot_formats`); an existing target is refused unless ``force``.
 * **Sizes** (:func:`check_samples`, :func:`check_runs`): the samples of one run (``T/dt + 1``), the bytes
   of its result (samples x signals x 8) and the number of runs of a sweep are bounded by :data:`MAX_SAMPLES`,
   :data:`MAX_RESULT_BYTES` and :data:`MAX_RUNS`; above them a :class:`~hysfuzz.errors.ParameterError` names
@@ -36,7 +36,7 @@ from .errors import OutputError, OutputExistsError, OutputLockedError, Parameter
 
 __all__ = [
     "MAX_SAMPLES", "MAX_RESULT_BYTES", "MAX_RUNS", "TMP_PREFIX", "STAGE_PREFIX",
-    "check_samples", "check_runs", "check_file", "check_folder", "plot_formats", "os_error",
+    "check_samples", "check_runs", "check_file", "check_folder", "os_error",
     "clean_stale", "staged_folder", "Stage",
 ]
 
@@ -153,7 +153,7 @@ def check_file(path: str | os.PathLike, *, name: str | None = "out", force: bool
     force : bool
         An existing file may be overwritten.
     formats : set of str, optional
-        Allowed extensions without the dot (e.g. :func:`plot_formats`).
+        Allowed extensions without the dot (e.g. :func:`hysfuzz.plots.plot_formats`).
     """
     path = Path(path)
     if formats is not None:
@@ -189,13 +189,6 @@ def check_folder(path: str | os.PathLike, *, name: str = "out") -> Path:
     if path.is_dir():
         clean_stale(path)
     return path
-
-
-def plot_formats() -> set[str]:
-    """The file extensions matplotlib can save a figure as (png, pdf, svg, ...)."""
-    from matplotlib.backend_bases import FigureCanvasBase
-
-    return set(FigureCanvasBase.get_supported_filetypes())
 
 
 # ------------------------------------------------------------------------------------------------ leftovers

@@ -371,3 +371,14 @@ def plot_fig4(
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper right", fontsize="small")
     return fig
+
+
+def plot_formats() -> set[str]:
+    """The file extensions matplotlib can save a figure as (``png``, ``pdf``, ``svg``, ``jpg``, ``eps``, ...).
+
+    Used by the output checks (:func:`hysfuzz._preflight.check_file`) before any work: a plot target with
+    another extension is refused at once instead of after the runs.
+    """
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return set(FigureCanvasBase.get_supported_filetypes())

@@ -38,12 +38,14 @@ def sweep(example: str, param: str, range_: tuple[float, float], runs: int, rand
     from pathlib import Path
 
     from .. import sweeps as _sw
-    from .._preflight import check_file, check_runs, plot_formats
+    from .._preflight import check_file, check_runs
 
     lo, hi = range_
     check_runs(runs, "--runs")  # before the grid is made: --runs 99999999999 is refused, not a MemoryError
     check_file(out, name="--out", force=True)  # an existing CSV of the same sweep is resumed
     if plot is not None:
+        from ..plots import plot_formats
+
         check_file(plot, name="--plot", force=force, formats=plot_formats())
     integer = param == "seed"
     if random_:
