@@ -318,6 +318,8 @@ def staged_folder(target: str | os.PathLike, *, name: str = "out", force: bool =
         files are moved into the existing target one by one (each complete; other files there stay).
     """
     target = check_folder(target, name=name)
+    if target.name in ("", ".", ".."):  # "." or "..": the folder's own name is needed beside it
+        target = Path(os.path.abspath(target))
     if replace and target.is_dir() and any(target.iterdir()) and not force:
         raise OutputExistsError(f"{target} exists and is not empty; pass force=True to replace it as a whole")
     try:
