@@ -10,7 +10,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["HysfuzzError", "ParameterError", "DesignError", "SimulationError", "OutputExistsError"]
+__all__ = [
+    "HysfuzzError", "ParameterError", "DesignError", "SimulationError", "OutputExistsError", "UserCodeError",
+]
 
 
 class HysfuzzError(Exception):
@@ -27,6 +29,27 @@ class DesignError(ParameterError):
 
 class OutputExistsError(HysfuzzError, FileExistsError):
     """An output file or directory exists and overwriting it was not asked for (``force=False``)."""
+
+
+class UserCodeError(HysfuzzError):
+    """The user's scenario file or module (``hysfuzz run my_plant.py:build``) failed to load or to build.
+
+    The message is one line naming the file and line of the user's code where the error arose
+    (``my_plant.py:12: NameError: name 'ca' is not defined``); the original exception is chained as
+    ``__cause__`` (the CLI prints its traceback with ``--debug``).
+
+    Attributes
+    ----------
+    filename : str or None
+        The user's file (None when the error has no frame in it).
+    lineno : int or None
+        The line in that file.
+    """
+
+    def __init__(self, message: str, *, filename: str | None = None, lineno: int | None = None) -> None:
+        self.filename = filename
+        self.lineno = lineno
+        super().__init__(message)
 
 
 class SimulationError(HysfuzzError, RuntimeError):

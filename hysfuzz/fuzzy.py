@@ -188,6 +188,78 @@ class FuzzyBasis:
         self._shape = tuple(c.size for c in cs)
         self._clip = tuple(_clip_range(c, float(wi)) for c, wi in zip(cs, w, strict=True))
 
+    @classmethod
+    def uniform(
+        cls,
+        lo: float | Sequence[float],
+        hi: float | Sequence[float],
+        n: int | Sequence[int],
+        *,
+        crossing: float = 0.5,
+        inputs: int | None = None,
+        name: str = "xi",
+    ) -> FuzzyBasis:
+        r"""A grid basis with ``n`` evenly spaced sets over ``[lo, hi]`` on each input, widths from the spacing.
+
+        Centres ``numpy.linspace(lo_i, hi_i, n_i)``; the width of input i is chosen so that neighbouring
+        memberships cross at the grade ``crossing``:
+        :math:`\exp(-(\Delta_i/2)^2 / (2 w_i^2)) = \text{crossing}`, i.e.
+        :math:`w_i = \Delta_i / (2\sqrt{-2\ln \text{crossing}})` with :math:`\Delta_i` the spacing
+        (``crossing = 0.5``: :math:`w_i \approx 0.425\,\Delta_i`, the half-maximum crossing).
+
+        Parameters
+        ----------
+        lo, hi : float or sequence of float
+            Range of each input (units of the input), ``lo < hi``; a scalar is used for every input.
+        n : int or sequence of int
+            Number of sets on each input, ``>= 2``.
+        crossing : float
+            Membership grade at which neighbouring sets cross, ``0 < crossing < 1``.
+        inputs : int, optional
+            Number of inputs when ``lo``, ``hi`` and ``n`` are all scalars (default 1).
+        name : str
+            Name of the CasADi function.
+
+        Returns
+        -------
+        FuzzyBasis
+
+        Examples
+        --------
+        >>> b = FuzzyBasis.uniform([-1, -2], [1, 2], 5)
+        >>> [c.tolist() for c in b.centres]
+        [[-1.0, -0.5, 0.0, 0.5, 1.0], [-2.0, -1.0, 0.0, 1.0, 2.0]]
+        """
+        if not (isinstance(crossing, (int, float, np.floating)) and 0.0 < float(crossing) < 1.0):
+            raise ParameterError(f"crossing must be a number in (0, 1) (got crossing={crossing!r})")
+        sizes = [np.size(v) for v in (lo, hi, n) if np.ndim(v) > 0]
+        if inputs is not None:
+            if not isinstance(inputs, (int, np.integer)) or inputs < 1:
+                raise ParameterError(f"inputs must be a positive integer (got inputs={inputs!r})")
+            sizes.append(int(inputs))
+        m = sizes[0] if sizes else 1
+        if any(s != m for s in sizes):
+            raise ParameterError(
+                f"lo, hi, n (and inputs) must give the same number of inputs (got lo={np.asarray(lo).tolist()}, "
+                f"hi={np.asarray(hi).tolist()}, n={np.asarray(n).tolist()}, inputs={inputs})"
+            )
+        los = finite_vector("lo", np.broadcast_to(np.asarray(lo, dtype=float), (m,)))
+        his = finite_vector("hi", np.broadcast_to(np.asarray(hi, dtype=float), (m,)))
+        ns = list(np.broadcast_to(np.asarray(n, dtype=object), (m,)))
+        centres, widths = [], []
+        k = 2.0 * np.sqrt(-2.0 * np.log(float(crossing)))
+        for i in range(m):
+            ni = ns[i]
+            if not isinstance(ni, (int, np.integer)) or isinstance(ni, bool) or ni < 2:
+                raise ParameterError(f"n must be an integer >= 2 on every input (got n={ni!r} on input {i})")
+            if not los[i] < his[i]:
+                raise ParameterError(f"lo must be below hi on every input (got lo={los[i]:g}, hi={his[i]:g} "
+                                     f"on input {i})")
+            c = np.linspace(los[i], his[i], int(ni))
+            centres.append(c)
+            widths.append((c[1] - c[0]) / k)
+        return cls(centres, widths, name=name)
+
     # ------------------------------------------------------------------ properties
     @property
     def n_inputs(self) -> int:

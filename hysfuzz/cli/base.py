@@ -6,7 +6,11 @@ Conventions shared by every verb
 --------------------------------
 * Any :class:`~hysfuzz.errors.HysfuzzError` raised by a verb is printed as ONE line on stderr,
   ``hysfuzz <verb>: error: <message>``, and the exit status is 2 (no traceback). This is done once,
-  in :class:`HysfuzzGroup`; click's own usage errors keep click's format and exit status 2.
+  in :class:`HysfuzzGroup`; click's own usage errors keep click's format and exit status 2. With
+  ``hysfuzz --debug <verb> ...`` the error propagates instead, with its full traceback (for an error in a
+  user's scenario file, the traceback of the user's code is chained to it).
+* Every verb that takes a scenario accepts an example name or the user's own ``FILE.py:FUNCTION`` /
+  ``package.module:FUNCTION`` (:func:`load_scenario_arg`, one resolver: :mod:`hysfuzz.scenario_loader`).
 * Options that take a list of numbers (``--k 10 1``) are declared with ``cls=NumberListOption``:
   the option consumes every following token that reads as a number, up to the next token that
   does not (an option such as ``--q``, or ``--``). ``--k 10 --k 1`` and ``--k 10,1`` mean the
@@ -37,7 +41,11 @@ import click
 from .._io import atomic_write
 from ..errors import HysfuzzError
 
-__all__ = ["main", "HysfuzzGroup", "HysfuzzCommand", "NumberListOption", "write_json"]
+__all__ = ["main", "HysfuzzGroup", "HysfuzzCommand", "NumberListOption", "write_json", "load_scenario_arg",
+           "SCENARIO_METAVAR"]
+
+#: the metavar of a scenario argument
+SCENARIO_METAVAR = "EXAMPLE|FILE.py:FUNC|MODULE:FUNC"
 
 
 def _version() -> str:
@@ -151,6 +159,8 @@ class HysfuzzGroup(click.Group):
         try:
             return super().invoke(ctx)
         except HysfuzzError as exc:
+            if ctx.find_root().params.get("debug"):
+                raise
             where = ctx.command_path
             if ctx.invoked_subcommand:
                 where = f"{where} {ctx.invoked_subcommand}"
@@ -163,8 +173,20 @@ class HysfuzzGroup(click.Group):
     name="hysfuzz", cls=HysfuzzGroup, context_settings={"help_option_names": ["-h", "--help"]}
 )
 @click.version_option(_version(), "--version", prog_name="hysfuzz")
-def main() -> None:
-    """Adaptive fuzzy control (IAFC) of nonlinear systems with backlash-like hysteresis."""
+@click.option("--debug", is_flag=True, help="Show the full traceback of an error (e.g. in your scenario file).")
+def main(debug: bool) -> None:
+    """Adaptive fuzzy control (IAFC) of nonlinear systems with backlash-like hysteresis.
+
+    Every verb that takes a scenario accepts example1, example2, example3, or your own scenario as
+    FILE.py:FUNCTION or package.module:FUNCTION, a function returning a hysfuzz.Scenario.
+    """
+
+
+def load_scenario_arg(spec: str, **kwargs: Any) -> Any:
+    """The Scenario named on the command line (see :mod:`hysfuzz.scenario_loader`), built with ``kwargs``."""
+    from ..scenario_loader import load_scenario
+
+    return load_scenario(spec, **kwargs)
 
 def write_json(path: Any, obj: Any, force: bool) -> None:
     atomic_write(path, lambda fh: json.dump(obj, fh, indent=1, default=float), binary=False, force=force)

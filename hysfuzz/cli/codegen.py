@@ -6,11 +6,11 @@ import json
 
 import click
 
-from .base import main
+from .base import SCENARIO_METAVAR, load_scenario_arg, main
 
 
 @main.command()
-@click.argument("example")
+@click.argument("example", metavar=SCENARIO_METAVAR)
 @click.option("--controller", "controller", default="iafc", show_default=True,
               help="Controller of the example to export (iafc, abc).")
 @click.option("--sample-time", "sample_time", type=float, default=1e-3, show_default=True,
@@ -30,10 +30,11 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
             do_verify: bool, precision: str, points: int, horizon: float | None, as_json: bool) -> None:
     """Export a controller of EXAMPLE as C code (CasADi code generator plus a plain C wrapper).
 
+    EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION.
+
     Example: hysfuzz codegen example1 --controller iafc --out gen/ --verify
     """
     from .. import codegen as _codegen
-    from .. import examples as _examples
     from .._validate import positive
 
     positive("sample-time", sample_time)
@@ -41,7 +42,7 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
         positive("horizon", horizon)
     if points < 1:
         raise click.BadParameter(f"must be a positive integer (got {points})", param_hint="--points")
-    sc = _examples.get(example)
+    sc = load_scenario_arg(example)
     ctrl = sc.controller(controller)
     res = _codegen.export(ctrl, out, sample_time, name, scenario=sc, force=force)
     rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon,

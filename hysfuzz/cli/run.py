@@ -1,4 +1,4 @@
-"""``hysfuzz run``: one example with one controller, its MSE (34) beside the paper's."""
+"""``hysfuzz run``: one example (or the user's own scenario) with one controller, its MSE (34) beside the paper's."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from .base import main
+from .base import SCENARIO_METAVAR, main
 
 
 def _e(v: Any) -> str:
@@ -15,28 +15,45 @@ def _e(v: Any) -> str:
 
 
 @main.command()
-@click.argument("example")
-@click.option("--controller", default="iafc", show_default=True, help="A controller of the example (iafc, abc).")
+@click.argument("example", metavar=SCENARIO_METAVAR)
+@click.option("--controller", default="iafc", show_default=True, help="A controller of the scenario (iafc, abc).")
 @click.option("--mode", type=click.Choice(["continuous", "sampled"]), default="continuous", show_default=True,
               help="CVODES on the closed-loop ODE, or a zero-order hold with sample time --dt.")
 @click.option("--T", "T", type=float, default=None, help="Horizon (s) [default: the example's, 20].")
 @click.option("--dt", type=float, default=1e-3, show_default=True,
               help="Sample time (sampled mode) or output grid step (continuous mode), s.")
 @click.option("--seed", type=int, default=None,
-              help="Seed of example 1's random theta(0) [default: 0]; examples 2 and 3 ignore it (with a note).")
+              help="Seed of example 1's random theta(0) [default: 0]; examples 2 and 3 ignore it (with a note); "
+                   "passed to your own build(seed=...) if it takes one.")
 @click.option("--out", type=click.Path(file_okay=False), default=None,
               help="Write the figures (PNG) and the time series (NPZ, CSV) into this folder.")
 @click.option("--force", is_flag=True, help="Overwrite existing files in --out.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def run(example: str, controller: str, mode: str, T: float | None, dt: float, seed: int | None,
         out: str | None, force: bool, as_json: bool) -> None:
-    """Simulate one example with one controller and print its MSE (34) beside the paper's.
+    """Simulate one scenario with one controller and print its MSE (34) beside the paper's.
 
-    Example: hysfuzz run example1 --mode sampled --out results/
+    EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION
+    returning a hysfuzz.Scenario. --json also carries the metrics (IAE, ISE, ITAE, settling time, ...).
+
+    Example: hysfuzz run example1 --mode sampled --out results/; hysfuzz run my_plant.py:build --json
     """
     from ..reproduction import run_example
+    from ..scenario_loader import is_example, load_builder
 
-    rep = run_example(example, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force)
+    notes: list[str] = []
+    source: Any = example
+    if not is_example(example):
+        builder = load_builder(example)
+        kw: dict[str, Any] = {}
+        if seed is not None:
+            if builder.accepts("seed"):
+                kw["seed"] = seed
+            else:
+                notes.append(f"{example} takes no seed: seed={seed} ignored")
+        source, seed = builder(**kw), None
+    rep = run_example(source, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force)
+    rep.notes[:0] = notes
     rec = rep.record
     if as_json:
         click.echo(json.dumps(rep.to_dict()))

@@ -6,7 +6,7 @@ import json
 
 import click
 
-from .base import HysfuzzGroup, main, write_json
+from .base import SCENARIO_METAVAR, HysfuzzGroup, load_scenario_arg, main, write_json
 
 
 @main.group(cls=HysfuzzGroup)
@@ -20,12 +20,15 @@ def study() -> None:
 @click.option("--mode", type=click.Choice(["continuous", "sampled", "both"]), default="both", show_default=True,
               help="Simulation mode(s).")
 @click.option("--horizon", "T", type=float, default=None, help="Horizon T (s); default the example's (20 s).")
+@click.option("--scenario", "scenario", default="example1", show_default=True, metavar=SCENARIO_METAVAR,
+              help="The scenario whose controllers are tried (its hysteresis must be backlash-like).")
 @click.option("--no-compensation", is_flag=True, help="Skip the PI-inverse feed-forward run (iafc_ff).")
 @click.option("--json", "as_json", is_flag=True, help="Print the table as one JSON object.")
 @click.option("--force", is_flag=True, help="Overwrite existing output files.")
-def study_hysteresis(out: str, mode: str, T: float | None, no_compensation: bool, as_json: bool,
+def study_hysteresis(out: str, mode: str, T: float | None, scenario: str, no_compensation: bool, as_json: bool,
                      force: bool) -> None:
-    """Example 1's controllers, designed for the backlash-like model, against other hysteresis models.
+    """A scenario's controllers (default example 1's), designed for the backlash-like model, against other
+    hysteresis models.
 
     Prints a table of MSEs (and how far each model is from Assumption 2) and writes the figures.
     """
@@ -46,7 +49,8 @@ def study_hysteresis(out: str, mode: str, T: float | None, no_compensation: bool
         if p.exists() and not force:
             raise OutputExistsError(f"{p} exists; pass --force to overwrite it")
     echo = (lambda msg: click.echo(msg, err=True)) if not as_json else None
-    res = _study.hysteresis_study(modes=modes, T=T, compensate=not no_compensation, progress=echo)
+    sc = load_scenario_arg(scenario)
+    res = _study.hysteresis_study(sc, modes=modes, T=T, compensate=not no_compensation, progress=echo)
     for md in modes:
         _plots.save_figure(_plots.study_figure(res, mode=md), paths[md], force=force)
     _plots.save_figure(_plots.loops_figure(res.models, res.models.get("backlash_like")), paths["models.png"],

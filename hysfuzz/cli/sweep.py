@@ -8,12 +8,14 @@ import click
 import numpy as np
 
 from .._io import atomic_write
-from .base import main
+from .base import SCENARIO_METAVAR, main
 
 
 @main.command()
-@click.argument("example")
-@click.option("--param", "param", required=True, help="Swept parameter, e.g. plant.a, iafc.gamma1, x0[0], seed.")
+@click.argument("example", metavar=SCENARIO_METAVAR)
+@click.option("--param", "param", required=True,
+              help="Swept parameter, e.g. plant.a, iafc.gamma1, x0[0], seed; for your own "
+              "FILE.py:FUNCTION, plant.<name> or <name> is a keyword of the function.")
 @click.option("--range", "range_", type=float, nargs=2, required=True, metavar="LOW HIGH",
               help="Range of the parameter.")
 @click.option("--runs", type=int, default=11, show_default=True, help="Number of runs.")
@@ -30,7 +32,9 @@ from .base import main
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def sweep(example: str, param: str, range_: tuple[float, float], runs: int, random_: bool, draw_seed: int,
           mode: str, T: float | None, out: str, plot: str | None, metric: str, force: bool, quiet: bool) -> None:
-    """Sweep one parameter of an example over a range and tabulate the metric of each run.
+    """Sweep one parameter of a scenario over a range and tabulate the metric of each run.
+
+    EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION.
 
     Example: hysfuzz sweep example1 --param plant.a --range 0.5 1.5 --runs 21 --out a.csv --plot a.png
     """
@@ -38,6 +42,7 @@ def sweep(example: str, param: str, range_: tuple[float, float], runs: int, rand
 
     from .. import sweeps as _sw
     from ..errors import OutputExistsError, ParameterError
+    from ..scenario_loader import load_builder
 
     lo, hi = range_
     if runs < 1:
@@ -55,7 +60,8 @@ def sweep(example: str, param: str, range_: tuple[float, float], runs: int, rand
         kw = {}
     if T is not None:
         kw["T"] = T
-    res = _sw.sweep(example, spec, mode=mode, out=out, force=force, progress=not quiet, **kw)
+    source = load_builder(example).sweep_source()
+    res = _sw.sweep(source, spec, mode=mode, out=out, force=force, progress=not quiet, **kw)
     tab = res.table
     ok = tab[tab["status"] == "ok"]
     click.echo(f"{len(tab)} runs ({len(ok)} ok, {len(tab) - len(ok)} failed) in {res.wall_s:.2f} s -> {out}")

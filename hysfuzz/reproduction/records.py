@@ -95,11 +95,12 @@ class RunReport:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: the record's keys (``wall_s``: the simulation) plus ``total_s`` (set-up, run and files),
-        ``files`` and ``notes``."""
+        ``files``, ``notes`` and ``metrics`` (:meth:`SimulationResult.metrics`, None for a failed run)."""
         d = self.record.to_dict()
         d["total_s"] = self.total_s
         d["files"] = {k: str(v) for k, v in self.files.items()}
         d["notes"] = list(self.notes)
+        d["metrics"] = self.result.metrics() if self.result.status == "ok" and self.result.t.size > 1 else None
         return d
 
 

@@ -109,6 +109,106 @@ class SimulationResult:
             raise ParameterError(f"no samples with {after} <= t <= {until} (the run spans 0-{self.t[-1]:g} s)")
         return float(np.mean(self.e[mask] ** 2))
 
+    def metrics(self, after: float = 1.0, *, settling_threshold: float = 0.02) -> dict[str, float | None]:
+        r"""Tracking and effort metrics of the run, JSON-ready (non-finite values are None).
+
+        Parameters
+        ----------
+        after : float
+            ``mse_after`` and ``max_abs_e_after`` are taken over :math:`t \ge` ``after`` (s).
+        settling_threshold : float
+            Band of the settling times, a fraction (``control.step_info``'s ``SettlingTimeThreshold``).
+
+        Returns
+        -------
+        dict
+            ``mse``: paper (34), :math:`\frac1N\sum_k e_k^2` over the whole grid; ``mse_after``: the same over
+            ``t >= after``; ``iae`` :math:`\int_0^T |e|\,dt`, ``ise`` :math:`\int_0^T e^2\,dt`, ``itae``
+            :math:`\int_0^T t|e|\,dt` (trapezoidal rule on the output grid; units of e times s, e^2 s, e s^2);
+            ``max_abs_e``, ``max_abs_e_after``; ``settling_time`` (s), ``overshoot`` (%), ``rise_time`` (s):
+            ``control.step_info`` of the output y with the final value y_m(T) (the step-response sense: they
+            mean something for a step-like reference); ``e_settling_time``: the first time after which
+            :math:`|e| \le` ``settling_threshold`` :math:`\max|y_m|` until the end (s; None if never);
+            ``max_abs_u`` and ``max_abs_du``: :math:`\max|u|` and :math:`\max|\Delta u / \Delta t|`
+            between output samples (units of u and u/s; in sampled mode u is the held value, so this is the
+            largest step divided by the sample time).
+        """
+        import control
+        from scipy.integrate import trapezoid
+
+        after = float(after)
+        if not np.isfinite(after) or after < 0:
+            raise ParameterError(f"after must be finite and >= 0 (got after={after!r})")
+        if not (0 < settling_threshold < 1):
+            raise ParameterError(f"settling_threshold must be in (0, 1) (got {settling_threshold!r})")
+        t, e, ae = self.t, self.e, np.abs(self.e)
+        late = t >= after - 1e-12
+        out: dict[str, Any] = {
+            "mse": self.mse(),
+            "mse_after": self.mse(after=after) if np.any(late) else None,
+            "after": after,
+            "iae": float(trapezoid(ae, t)),
+            "ise": float(trapezoid(e**2, t)),
+            "itae": float(trapezoid(t * ae, t)),
+            "max_abs_e": float(np.max(ae)),
+            "max_abs_e_after": float(np.max(ae[late])) if np.any(late) else None,
+        }
+        try:
+            info = control.step_info(self.y, t, final_output=float(self.y_ref[-1]),
+                                     SettlingTimeThreshold=settling_threshold)
+        except Exception:  # a degenerate response (e.g. constant) has no step information  # noqa: BLE001
+            info = {}
+        out["settling_time"] = info.get("SettlingTime")
+        out["overshoot"] = info.get("Overshoot")
+        out["rise_time"] = info.get("RiseTime")
+        band = settling_threshold * float(np.max(np.abs(self.y_ref)))
+        outside = np.nonzero(ae > band)[0]
+        if outside.size == 0:
+            out["e_settling_time"] = float(t[0])
+        elif outside[-1] == t.size - 1:
+            out["e_settling_time"] = None
+        else:
+            out["e_settling_time"] = float(t[outside[-1] + 1])
+        out["max_abs_u"] = float(np.max(np.abs(self.u)))
+        out["max_abs_du"] = float(np.max(np.abs(np.diff(self.u) / np.diff(t)))) if t.size > 1 else None
+        for k, v in out.items():
+            if v is not None:
+                v = float(v)
+                out[k] = v if np.isfinite(v) else None
+        return out
+
+    # -- python-control -------------------------------------------------------------------------------------
+    def to_timeresponse(self) -> Any:
+        """The run as a ``control.TimeResponseData`` (time last: arrays (n_signals, N)), so ``.plot()`` works.
+
+        Outputs ``y``, ``e``, ``u``, ``w`` (the output, the tracking error, the hysteresis input and output),
+        inputs ``y_m`` and its derivatives ``y_m_d1``.. ``y_m_dn``, states the plant's (by its state names)
+        then the controller's (``theta_f[0]``, ...). Numbers are copied, not recomputed.
+        """
+        import control
+
+        n = self.x.shape[1]
+        names = self.settings.get("state_names") or [f"x{i + 1}" for i in range(n)]
+        z_names = [f"{nm}[{j}]" for nm, size in self.blocks.items() for j in range(size)]
+        return control.TimeResponseData(
+            np.array(self.t), np.vstack([self.y, self.e, self.u, self.omega]),
+            states=np.vstack([self.x.T, self.z.T]), inputs=np.array(self.r.T),
+            output_labels=["y", "e", "u", "w"], state_labels=list(names) + z_names,
+            input_labels=["y_m"] + [f"y_m_d{i}" for i in range(1, self.r.shape[1])],
+            title=f"{self.scenario} / {self.controller} ({self.mode})", sysname=f"{self.scenario}_{self.controller}",
+            plot_inputs=False, success=self.status == "ok", message=self.message or None,
+        )
+
+    def __repr__(self) -> str:
+        span = f"{self.t[0]:g}-{self.t[-1]:g} s" if self.t.size else "empty"
+        try:
+            mse = f", mse={self.mse():.4g}" if self.t.size else ""
+        except Exception:  # noqa: BLE001
+            mse = ""
+        return (f"SimulationResult(scenario={self.scenario!r}, controller={self.controller!r}, mode={self.mode!r}, "
+                f"t={span} ({self.t.size} points), n={self.x.shape[1] if self.x.ndim == 2 else '?'}, "
+                f"status={self.status!r}{mse})")
+
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary: names, MSE (whole run and after 1 s), wall time, status."""
         return {
