@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import codegen, design, examples, simulation, sweeps
+from . import codegen, design, examples, interop, simulation, sweeps
 from .controllers import IAFC, AdaptiveBackstepping, Controller, FeedForwardCompensated, Modification, Projection
 from .design import Design, check_hurwitz, companion, gains_from_poles, lyapunov_P
 from .errors import DesignError, HysfuzzError, OutputExistsError, ParameterError, SimulationError
@@ -40,6 +40,6 @@ __all__ = [
     "FeedForwardCompensated", "FuzzyApproximator", "FuzzyBasis", "GeneralizedDuhem", "HysfuzzError",
     "HysteresisModel", "IAFC", "Modification", "OutputExistsError", "ParameterError", "Plant", "PrandtlIshlinskii",
     "Projection", "Reference", "Scenario", "SimulationError", "SimulationResult", "check_hurwitz", "codegen",
-    "companion", "design", "examples", "gains_from_poles", "gaussian", "lyapunov_P", "simulate", "simulation",
-    "sinusoid", "sweep", "sweeps", "SweepResult", "__version__",
+    "companion", "design", "examples", "interop", "gains_from_poles", "gaussian", "lyapunov_P", "simulate",
+    "simulation", "sinusoid", "sweep", "sweeps", "SweepResult", "__version__",
 ]

@@ -184,5 +184,64 @@ class Plant:
         return control.ss(A, Bw, C, np.zeros((1, 1)), inputs=[input], outputs=["y"],
                           states=list(self.state_names), name=f"{self.name}_lin")
 
+    # -- python-control -------------------------------------------------------------------------------------
+    def to_nlsys(self, *, tau: float | None = None, name: str | None = None) -> control.NonlinearIOSystem:
+        r"""The plant (1) with its hysteresis as a python-control ``NonlinearIOSystem``.
+
+        The hysteresis models are rate-independent ODEs in u (e.g. (2): :math:`\dot w = \alpha|\dot u|(cu - w)
+        + B\dot u`): they need :math:`\dot u` as well as u. Two forms, chosen by ``tau``:
+
+        * ``tau=None`` (default): **u' as a second input**. Inputs ``u`` and ``du`` (the caller gives both,
+          consistently: ``du`` = du/dt), states the plant's then the hysteresis's (``h_<name>``);
+        * ``tau > 0``: **the actuator of the continuous mode** (:func:`hysfuzz.simulate`,
+          ``mode="continuous"``): input ``u`` is the command, a state ``u_a`` follows it,
+          :math:`\tau\,\dot u_a = u - u_a`, and drives the hysteresis with :math:`\dot u_a`.
+
+        Outputs ``y`` (= x1) and ``w`` (the hysteresis output). The right-hand side is one CasADi Function of the
+        same expressions the simulator uses (:attr:`rhs_function`, the model's ``output`` and ``state_rate``),
+        evaluated numerically; nothing is re-typed. The time argument is the plant's t (time-varying plants).
+
+        Parameters
+        ----------
+        tau : float, optional
+            Actuator time constant (s), > 0; None: u' as a second input.
+        name : str, optional
+            System name (default the plant's).
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+            Usable in ``control.input_output_response`` and ``control.interconnect``. The initial state of a
+            rest at ``u0``, ``omega0``: ``numpy.concatenate([x0, plant.hysteresis.initial_state(u0, omega0)])``
+            (and ``[u0]`` after it with ``tau``).
+        """
+        hy = self.hysteresis
+        h = ca.SX.sym("h", hy.n_states)
+        if tau is None:
+            u, du = ca.SX.sym("u"), ca.SX.sym("du")
+            U, X, ua, uadot = ca.vertcat(u, du), ca.vertcat(self._x, h), u, du
+            inputs, extra = ["u", "du"], []
+        else:
+            tau = finite_scalar("tau", tau)
+            if tau <= 0:
+                raise ParameterError(f"tau must be positive (got tau={tau!r})")
+            U, ua = ca.SX.sym("u"), ca.SX.sym("u_a")
+            uadot = (U - ua) / tau
+            X, inputs, extra = ca.vertcat(self._x, h, ua), ["u"], [uadot]
+        w = hy.output(ua, h)
+        parts = [self.rhs_function(self._x, w, self._t), hy.state_rate(ua, uadot, h), *extra]
+        fn = ca.Function("plant_nlsys", [self._t, X, U], [ca.densify(ca.vertcat(*parts)),
+                                                           ca.densify(ca.vertcat(self._x[0], w))])
+
+        def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
+            return np.asarray(fn(t, x, u)[0], dtype=float).ravel()
+
+        def outfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
+            return np.asarray(fn(t, x, u)[1], dtype=float).ravel()
+
+        states = list(self.state_names) + [f"h_{nm}" for nm in hy.state_names] + (["u_a"] if tau is not None else [])
+        return control.nlsys(updfcn, outfcn, inputs=inputs, outputs=["y", "w"], states=states,
+                             name=name or self.name)
+
     def __repr__(self) -> str:
         return f"Plant(name={self.name!r}, n={self.n}, hysteresis={self.hysteresis!r})"

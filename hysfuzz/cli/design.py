@@ -9,7 +9,7 @@ from typing import Any
 import click
 import numpy as np
 
-from .base import NumberListOption, main
+from .base import SCENARIO_METAVAR, NumberListOption, load_scenario_arg, main
 
 
 def _matrix(a: Any) -> str:
@@ -48,14 +48,39 @@ def _print_design(d: Any) -> None:
               help="Choose k from these error poles instead (complex as -1+2j, conjugate pairs).")
 @click.option("--q", "q", type=float, default=50.0, show_default=True,
               help="Q = q I in Lambda^T P + P Lambda = -Q (28).")
+@click.option("--scenario", "scenario", default=None, metavar=SCENARIO_METAVAR,
+              help="Instead of --k/--poles: check the IAFC design of a scenario (your own FILE.py:FUNCTION).")
+@click.option("--controller", "controller", default="iafc", show_default=True,
+              help="With --scenario: the IAFC of the scenario to check.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def design(k: Sequence[float], poles: Sequence[complex], q: float, as_json: bool) -> None:
-    """Design Lambda (22) and P (28) for gains k (or error poles), with Q = q I.
+def design(k: Sequence[float], poles: Sequence[complex], q: float, scenario: str | None, controller: str,
+           as_json: bool) -> None:
+    """Design Lambda (22) and P (28) for gains k (or error poles), with Q = q I; or check a scenario's IAFC.
 
-    Example: hysfuzz design --k 10 1 --q 50  (gives the paper's P = [[255, 25], [25, 5]]).
+    With --scenario: Lambda, P, the error poles, P b and the adaptation speeds of the scenario's IAFC, and the
+    checks of Assumption 1 (g > 0 on the g-basis span), c > B, c and d against the hysteresis, the reference
+    inside the bases' spans and g-hat(0) against g (the last two advisory: "warn"). Exit status 1 when a
+    check (not a warning) fails.
+
+    Example: hysfuzz design --k 10 1 --q 50  (gives the paper's P = [[255, 25], [25, 5]]);
+    hysfuzz design --scenario my_plant.py:build
     """
     from .. import design as _design
 
+    if scenario is not None:
+        if k or poles:
+            raise click.UsageError("give either --scenario or --k/--poles, not both")
+        from ..design_report import design_report
+
+        rep = design_report(load_scenario_arg(scenario), controller)
+        if as_json:
+            click.echo(json.dumps(rep.to_dict()))
+        else:
+            for line in rep.lines():
+                click.echo(line)
+        if not rep.ok:
+            raise SystemExit(1)
+        return
     if bool(k) == bool(poles):
         raise click.UsageError("give exactly one of --k and --poles")
     gains = _design.gains_from_poles(poles) if poles else k

@@ -22,21 +22,10 @@ class _Continuous(_Loop):
 
     def __init__(self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> None:
         super().__init__(scenario, ctrl, settings)
-        pl, hy = scenario.plant, scenario.plant.hysteresis
-        x, h, ua, z, vf = self.split(self.X)
         t = self.t
         r = self.ref(t)
-        v = ctrl.uncompensated(x, z, r)
-        band = float(ctrl.direction_band)
-        # play operator of half-width `band` on v, relaxed with time constant tau_s; s is the side v is on
-        pdot = (ca.fmin(ca.fmax(vf, v - band), v + band) - vf) / settings["tau_s"]
-        s = smooth_sign(v - vf, settings["sign_eps"])
-        u = ctrl.law(x, z, r, s)
-        uadot = (u - ua) / settings["tau"]
-        w = hy.output(ua, h)
-        Xdot = ca.vertcat(pl.rhs(x, w, t), hy.state_rate(ua, uadot, h), uadot, ctrl.rate(x, z, r, s), pdot)
+        Xdot, (u, s, w, diag) = self.closed_loop(self.X, t, r)
         self.rhs = ca.Function("closed_loop_rhs", [self.X, t], [Xdot], {"cse": True})
-        diag = ctrl.diagnostics(x, z, r, s)
         self.output_map = ca.Function(
             "closed_loop_outputs", [self.X, t], [ca.vertcat(u, s, w, r, *diag.values())], {"cse": True}
         )
@@ -53,6 +42,26 @@ class _Continuous(_Loop):
             opts["max_step_size"] = settings["max_step"]
         self._dae, self._opts, self._dt = dae, opts, dt
         self._integrators: dict[int, ca.Function] = {}
+
+    def closed_loop(self, X: SX, t: SX, r: SX) -> tuple[SX, tuple[SX, SX, SX, dict[str, SX]]]:
+        """The closed-loop ODE of this mode for the state ``X``, time ``t`` and reference vector ``r``.
+
+        Returns ``Xdot`` and ``(u_cmd, s, w, diagnostics)``. :meth:`__init__` calls it with ``r = y_m(t)``;
+        :func:`hysfuzz.interop.closed_loop_nlsys` with ``r`` a symbol (the reference as an input).
+        """
+        ctrl, settings = self.ctrl, self.settings
+        pl, hy = self.sc.plant, self.sc.plant.hysteresis
+        x, h, ua, z, vf = self.split(X)
+        v = ctrl.uncompensated(x, z, r)
+        band = float(ctrl.direction_band)
+        # play operator of half-width `band` on v, relaxed with time constant tau_s; s is the side v is on
+        pdot = (ca.fmin(ca.fmax(vf, v - band), v + band) - vf) / settings["tau_s"]
+        s = smooth_sign(v - vf, settings["sign_eps"])
+        u = ctrl.law(x, z, r, s)
+        uadot = (u - ua) / settings["tau"]
+        w = hy.output(ua, h)
+        Xdot = ca.vertcat(pl.rhs(x, w, t), hy.state_rate(ua, uadot, h), uadot, ctrl.rate(x, z, r, s), pdot)
+        return Xdot, (u, s, w, ctrl.diagnostics(x, z, r, s))
 
     def _integrator(self, m: int) -> ca.Function:
         if m not in self._integrators:
