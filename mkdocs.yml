@@ -69,6 +69,7 @@ nav:
       - Controllers: guide/controllers.md
       - Simulation modes: guide/simulation.md
       - Command line: guide/cli.md
+      - Your own plant: guide/own-plant.md
       - Adaptive backstepping (ABC): abc.md
   - Hysteresis models:
       - Overview: hysteresis/README.md
@@ -86,6 +87,7 @@ nav:
       - IAFC against ABC: notebooks/04_comparison.ipynb
       - C code generation: notebooks/05_codegen.ipynb
       - Other hysteresis models: notebooks/06_hysteresis_models.ipynb
+      - Your own plant: notebooks/07_own_plant.ipynb
   - Differences from the paper: differences.md
   - Modelling choices: modelling-choices.md
   - Reproduction results: results.md
