@@ -80,6 +80,27 @@ def gaussian(x: Any, centre: Any, width: Any = 1.0) -> Any:
     return np.exp(-(d**2) / (2 * w**2))
 
 
+def _clip_range_sets(c: np.ndarray, w: np.ndarray) -> tuple[float, float]:
+    """``(lo, hi)`` for memberships of different widths ``w`` (one per centre): beyond them the normalised
+    memberships are one-hot in double precision (the widest set's exponent leads by more than 800, growing)."""
+    span = float(c[-1] - c[0]) if c.size > 1 else 1.0
+    L = max(span, float(np.max(w)))
+    big = np.finfo(float).max
+    for _ in range(2000):
+        ok = True
+        for x in (c[0] - L, c[-1] + L, c[0] - 2 * L, c[-1] + 2 * L):
+            a = -((x - c) ** 2) / (2.0 * w**2)
+            if np.sum(a - a.max() > -800.0) != 1:
+                ok = False
+                break
+        if ok:
+            return float(c[0] - L), float(c[-1] + L)
+        L *= 2.0
+        if not np.isfinite(L) or L > big / 4:
+            break
+    return -big, big
+
+
 def _clip_range(c: np.ndarray, width: float) -> tuple[float, float]:
     """``(lo, hi)`` outside which the normalised memberships of centres ``c`` are one-hot in double precision."""
     if c.size == 1:
@@ -110,9 +131,10 @@ class FuzzyBasis:
     centres : sequence of sequences of float
         One list of membership centres per input (units of that input), each non-empty, finite and
         strictly increasing.
-    widths : float or sequence of float, optional
-        Gaussian width (standard deviation) of every membership of each input, a scalar for all
-        inputs or one value per input; finite and > 0. Default 1, as in the paper's (32)-(33).
+    widths : float, sequence of float or sequence of sequences of float, optional
+        Gaussian width (standard deviation) of the memberships: a scalar for all inputs, one value per
+        input, or one list per input with a width per set (``[[0.5, 1, 0.5], [2, 2]]``); finite and
+        > 0. Default 1, as in the paper's (32)-(33).
     name : str, optional
         Name of the CasADi function built by :attr:`function` (a valid identifier).
         Default ``"xi"``.
@@ -138,6 +160,12 @@ class FuzzyBasis:
     is below ``exp(-800)``, i.e. exactly 0 in double precision, so ``x_i`` is first clipped to
     ``[lo_i, hi_i]``: the values are unchanged (bit for bit) and nothing overflows however large ``|x_i|``
     is (``1e308``, ``inf``) or however narrow the widths. NaN inputs give NaN.
+
+    With a width per set that differ on an input, that input's exponents
+    ``a_j = -(x_i - c_j)^2 / (2 w_{ij}^2)`` are evaluated directly (the linear form above needs one width)
+    and, far out, the widest set takes over; the clip range is found numerically (the points beyond
+    which the normalised memberships are one-hot in double precision). An input whose per-set widths are
+    all equal is the one-width case, bit for bit.
     """
 
     def __init__(
@@ -164,6 +192,29 @@ class FuzzyBasis:
             a.setflags(write=False)
             cs.append(a)
         n = len(cs)
+        set_w: list[np.ndarray | None] = [None] * n
+        if (not isinstance(widths, (str, bytes)) and isinstance(widths, Sequence | np.ndarray)
+                and any(np.ndim(wi) > 0 for wi in widths)):
+            # a width per set: one list per input
+            if len(widths) != n:
+                raise ParameterError(f"widths must have one list of widths per input, {n} (got {len(widths)})")
+            per_input = []
+            for i, (ci, wi) in enumerate(zip(cs, widths, strict=True)):
+                a = finite_vector(f"widths[{i}]", np.atleast_1d(np.asarray(wi, dtype=float)))
+                if a.size == 1:
+                    a = np.full(ci.size, float(a[0]))
+                if a.size != ci.size:
+                    raise ParameterError(f"widths[{i}] must have one width per set of input {i}, {ci.size} "
+                                         f"(got {a.size})")
+                if np.any(a <= 0):
+                    raise ParameterError(f"widths must be finite and > 0 (got widths[{i}]={a.tolist()})")
+                if np.all(a == a[0]):
+                    per_input.append(float(a[0]))
+                else:
+                    a.setflags(write=False)
+                    set_w[i] = a
+                    per_input.append(float(np.max(a)))
+            widths = per_input
         w = np.asarray(widths, dtype=float) if not isinstance(widths, str) else None
         if w is None:
             raise ParameterError(
@@ -186,7 +237,9 @@ class FuzzyBasis:
         self._widths = w
         self._name = name
         self._shape = tuple(c.size for c in cs)
-        self._clip = tuple(_clip_range(c, float(wi)) for c, wi in zip(cs, w, strict=True))
+        self._set_widths = tuple(set_w)
+        self._clip = tuple(_clip_range(c, float(wi)) if sw is None else _clip_range_sets(c, sw)
+                           for c, wi, sw in zip(cs, w, set_w, strict=True))
 
     @classmethod
     def uniform(
@@ -282,9 +335,22 @@ class FuzzyBasis:
         return self._centres
 
     @property
-    def widths(self) -> np.ndarray:
-        """Gaussian width of each input, shape ``(n,)`` (units of the input)."""
+    def widths(self) -> np.ndarray | tuple[np.ndarray, ...]:
+        """Gaussian width of each input, shape ``(n,)`` (units of the input); for a basis with a width per set
+        that differ on some input, :attr:`set_widths` instead (a tuple of per-set arrays)."""
+        if any(sw is not None for sw in self._set_widths):
+            return self.set_widths
         return self._widths
+
+    @property
+    def set_widths(self) -> tuple[np.ndarray, ...]:
+        """The width of every set, one read-only array per input (shape ``(p_i,)``, units of the input)."""
+        out = []
+        for c, wi, sw in zip(self._centres, self._widths, self._set_widths, strict=True):
+            a = np.full(c.size, float(wi)) if sw is None else sw
+            a.setflags(write=False)
+            out.append(a)
+        return tuple(out)
 
     @property
     def name(self) -> str:
@@ -301,6 +367,12 @@ class FuzzyBasis:
     def _factor(self, i: int, xi: np.ndarray) -> np.ndarray:
         """Normalised memberships of input ``i`` at points ``xi`` (N,), shape (N, p_i)."""
         c = self._centres[i]
+        if self._set_widths[i] is not None:  # a width per set (class Notes)
+            xi = np.clip(xi, *self._clip[i])
+            with np.errstate(over="ignore", invalid="ignore"):
+                a = -((xi[:, None] - c[None, :]) ** 2) / (2.0 * self._set_widths[i][None, :] ** 2)
+                e = np.exp(a - a.max(axis=1, keepdims=True))
+                return e / e.sum(axis=1, keepdims=True)
         w2 = 2.0 * self._widths[i] ** 2
         c0 = c[0]
         xi = np.clip(xi, *self._clip[i])  # exact: beyond the range the result is one-hot (class Notes)
@@ -376,6 +448,15 @@ class FuzzyBasis:
         out = None
         for i in range(n):
             c = ca.DM(self._centres[i].tolist())
+            if self._set_widths[i] is not None:  # a width per set (class Notes)
+                lo, hi = self._clip[i]
+                xc = ca.if_else(x[i] < lo, lo, ca.if_else(x[i] > hi, hi, x[i]))
+                w2s = ca.DM((2.0 * self._set_widths[i] ** 2).tolist())
+                a = -((xc - c) ** 2) / w2s
+                mu = ca.exp(a - ca.mmax(a))
+                f = mu / ca.sum1(mu)
+                out = f if out is None else ca.kron(out, f)
+                continue
             c0 = float(self._centres[i][0])
             w2 = 2.0 * float(self._widths[i]) ** 2
             lo, hi = self._clip[i]
@@ -396,7 +477,10 @@ class FuzzyBasis:
 
     def __repr__(self) -> str:
         cs = ", ".join("[" + ", ".join(f"{v:g}" for v in c) + "]" for c in self._centres)
-        ws = ", ".join(f"{v:g}" for v in self._widths)
+        if any(sw is not None for sw in self._set_widths):
+            ws = ", ".join("[" + ", ".join(f"{v:g}" for v in a) + "]" for a in self.set_widths)
+        else:
+            ws = ", ".join(f"{v:g}" for v in self._widths)
         return f"FuzzyBasis(centres=[{cs}], widths=[{ws}], name={self._name!r}, size={self.size})"
 
 

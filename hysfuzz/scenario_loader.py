@@ -179,7 +179,7 @@ def _split(spec: str) -> tuple[str, str]:
         return left, right
     if spec.endswith(".py"):
         return spec, "build"
-    raise ParameterError(f"scenario must be one of {sorted(_examples.EXAMPLES)}, FILE.py:FUNCTION or "
+    raise ParameterError(f"example must be one of {sorted(_examples.EXAMPLES)}, or your own FILE.py:FUNCTION or "
                          f"package.module:FUNCTION (got {spec!r})")
 
 

@@ -341,3 +341,32 @@ def test_design_report_fails_where_g_changes_sign(cubic):
     ok, msg = rep.checks["Assumption 1 (g of one sign)"]
     assert not ok and not rep.ok and "g must stay > 0" in msg
     assert rep.g_range[0] == pytest.approx(-0.5)
+
+
+def test_a_width_per_set():
+    import casadi as ca
+
+    b = hf.FuzzyBasis([[-1.0, 0.0, 1.0], [0.0, 2.0]], [[0.5, 1.0, 0.5], [1.0, 1.0]])
+    x = np.array([0.3, 1.0])
+    # by hand: normalised Gaussians of each input, then the grid product (C order, last input fastest)
+    m1 = np.exp(-((0.3 - np.array([-1.0, 0.0, 1.0])) ** 2) / (2 * np.array([0.5, 1.0, 0.5]) ** 2))
+    m2 = np.exp(-((1.0 - np.array([0.0, 2.0])) ** 2) / 2)
+    np.testing.assert_allclose(b(x), np.kron(m1 / m1.sum(), m2 / m2.sum()), rtol=1e-14)
+    X = ca.SX.sym("x", 2)
+    np.testing.assert_allclose(np.asarray(ca.Function("f", [X], [b.symbolic(X)])(x)).ravel(), b(x), rtol=1e-14)
+    # far out, the widest set of input 0 (the middle one) takes over, finite however large |x|
+    np.testing.assert_array_equal(b([1e300, -1e300]), [0, 0, 1, 0, 0, 0])
+    assert [w.tolist() for w in b.set_widths] == [[0.5, 1.0, 0.5], [1.0, 1.0]]
+    assert "widths=[[0.5, 1, 0.5], [1, 1]]" in repr(b)
+    # equal widths per set are the one-width basis, bit for bit
+    same = hf.FuzzyBasis([[-1.0, 0.0, 1.0], [0.0, 2.0]], [[0.7, 0.7, 0.7], [1.3, 1.3]])
+    ref = hf.FuzzyBasis([[-1.0, 0.0, 1.0], [0.0, 2.0]], [0.7, 1.3])
+    pts = np.random.default_rng(0).normal(scale=3.0, size=(50, 2))
+    np.testing.assert_array_equal(same(pts), ref(pts))
+    np.testing.assert_array_equal(same.widths, [0.7, 1.3])
+    with pytest.raises(ParameterError, match=r"widths\[0\] must have one width per set of input 0, 3"):
+        hf.FuzzyBasis([[-1.0, 0.0, 1.0], [0.0, 2.0]], [[0.5, 1.0], [1.0, 1.0]])
+    with pytest.raises(ParameterError, match="widths must be finite and > 0"):
+        hf.FuzzyBasis([[-1.0, 0.0, 1.0], [0.0, 2.0]], [[0.5, -1.0, 0.5], [1.0, 1.0]])
+    with pytest.raises(ParameterError, match="one list of widths per input, 2"):
+        hf.FuzzyBasis([[-1.0, 0.0, 1.0], [0.0, 2.0]], [[0.5, 1.0, 0.5]])
