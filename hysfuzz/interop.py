@@ -1,7 +1,7 @@
 """python-control interop: the closed loop as a ``control.NonlinearIOSystem``, and back.
 
 * :meth:`hysfuzz.Plant.to_nlsys`: the plant with its hysteresis (input u and u', or u through the actuator);
-* :func:`closed_loop_nlsys` (also :meth:`hysfuzz.Scenario.closed_loop_nlsys`): the closed loop of the
+* :func:`closed_loop_nlsys`: the closed loop of the
   ``continuous`` mode of :func:`hysfuzz.simulate` with the reference as input;
 * :meth:`hysfuzz.SimulationResult.to_timeresponse`: a run as ``control.TimeResponseData``;
 * :meth:`hysfuzz.Plant.linearize`: the linearisation at an operating point as ``control.StateSpace``.

@@ -102,15 +102,6 @@ class Scenario:
         """The MSEs the paper publishes, by controller name (None where it gives none)."""
         return dict(self.paper.get("mse", {}))
 
-    def closed_loop_nlsys(self, controller: str | Controller = "iafc", **kwargs: Any) -> Any:
-        """The closed loop with ``controller`` as a python-control ``NonlinearIOSystem``, the reference as input.
-
-        See :func:`hysfuzz.interop.closed_loop_nlsys` (keywords ``tau``, ``tau_s``, ``sign_eps``, ``name``).
-        """
-        from .interop import closed_loop_nlsys  # the simulation layer sits above this module
-
-        return closed_loop_nlsys(self, controller, **kwargs)
-
     def initial_hysteresis_state(self) -> np.ndarray:
         """The hysteresis state at t = 0 from ``u0`` and ``omega0``."""
         return self.plant.hysteresis.initial_state(self.u0, self.omega0)

@@ -197,7 +197,7 @@ def test_closed_loop_nlsys_equals_the_continuous_run(cubic):
     # T = 1 s, tau = 10 ms (less stiff: RK45 finishes in a few seconds); both integrators at tight tolerances
     T, tau = 1.0, 1e-2
     res = hf.simulate(cubic, "iafc", T=T, tau=tau, rtol=1e-10, atol=1e-12)
-    sys = cubic.closed_loop_nlsys("iafc", tau=tau)
+    sys = interop.closed_loop_nlsys(cubic, "iafc", tau=tau)
     assert sys.input_labels == ["y_m", "y_m_d1", "y_m_d2"]
     resp = control.input_output_response(sys, res.t, interop.reference_inputs(cubic, res.t),
                                          interop.closed_loop_initial_state(cubic, "iafc"),
@@ -215,7 +215,7 @@ def test_closed_loop_nlsys_equals_the_continuous_run(cubic):
 def test_closed_loop_nlsys_interconnects(cubic):
     ref = control.nlsys(None, lambda t, x, u, p: [u[0], u[1], u[2]], inputs=3, outputs=["y_m", "y_m_d1", "y_m_d2"],
                         name="ref")
-    loop = cubic.closed_loop_nlsys("abc")
+    loop = interop.closed_loop_nlsys(cubic, "abc")
     ic = control.interconnect([ref, loop], inplist=["ref.u[0]", "ref.u[1]", "ref.u[2]"],
                               outlist=["cubic_abc.y", "cubic_abc.e"], check_unused=False)
     assert ic.nstates == loop.nstates and ic.noutputs == 2
