@@ -336,7 +336,10 @@ class FuzzyBasis(Frozen):
         return cls(centres, widths, name=name)
 
     def _key_fields(self) -> dict[str, Any]:
-        return {"centres": [c for c in self._centres], "widths": self._widths, "name": self._name}
+        fields = {"centres": [c for c in self._centres], "widths": self._widths, "name": self._name}
+        if any(sw is not None for sw in self._set_widths):  # a width per set: the per-input widths do not say it
+            fields["set_widths"] = list(self.set_widths)
+        return fields
 
     # ------------------------------------------------------------------ properties
     @property

@@ -336,7 +336,7 @@ def test_design_report_fails_where_g_changes_sign(cubic):
     from hysfuzz.design_report import design_report
 
     plant = hf.Plant(2, F=lambda x, t: -x[0], g=lambda x, t: 0.5 + x[0], hysteresis=cubic.plant.hysteresis)
-    sc = cubic.replace(plant=plant, controllers={"iafc": cubic.controller("iafc")})
+    sc = cubic.replace(plant=plant, controllers={"iafc": cubic.controller("iafc")}, check_gain_sign=False)
     rep = design_report(sc)
     ok, msg = rep.checks["Assumption 1 (g of one sign)"]
     assert not ok and not rep.ok and "g must stay > 0" in msg
@@ -364,6 +364,10 @@ def test_a_width_per_set():
     pts = np.random.default_rng(0).normal(scale=3.0, size=(50, 2))
     np.testing.assert_array_equal(same(pts), ref(pts))
     np.testing.assert_array_equal(same.widths, [0.7, 1.3])
+    assert same.key == ref.key
+    # the value key tells per-set widths apart (same per-input maxima, other widths: another basis)
+    other = hf.FuzzyBasis([[-1.0, 0.0, 1.0], [0.0, 2.0]], [[0.6, 1.0, 0.6], [1.0, 1.0]])
+    assert other.key != b.key and other != b
     with pytest.raises(ParameterError, match=r"widths\[0\] must have one width per set of input 0, 3"):
         hf.FuzzyBasis([[-1.0, 0.0, 1.0], [0.0, 2.0]], [[0.5, 1.0], [1.0, 1.0]])
     with pytest.raises(ParameterError, match="widths must be finite and > 0"):
