@@ -12,7 +12,7 @@ import numpy as np
 
 __all__ = [
     "HysfuzzError", "ParameterError", "DesignError", "SimulationError", "OutputExistsError", "OutputError",
-    "OutputLockedError",
+    "OutputLockedError", "UserCodeError",
 ]
 
 
@@ -50,6 +50,25 @@ class OutputError(HysfuzzError, OSError):
 
 class OutputLockedError(OutputError):
     """Another live process is writing the same output folder (its lock file is named in the message)."""
+class UserCodeError(HysfuzzError):
+    """The user's scenario file or module (``hysfuzz run my_plant.py:build``) failed to load or to build.
+
+    The message is one line naming the file and line of the user's code where the error arose
+    (``my_plant.py:12: NameError: name 'ca' is not defined``); the original exception is chained as
+    ``__cause__`` (the CLI prints its traceback with ``--debug``).
+
+    Attributes
+    ----------
+    filename : str or None
+        The user's file (None when the error has no frame in it).
+    lineno : int or None
+        The line in that file.
+    """
+
+    def __init__(self, message: str, *, filename: str | None = None, lineno: int | None = None) -> None:
+        self.filename = filename
+        self.lineno = lineno
+        super().__init__(message)
 
 
 class SimulationError(HysfuzzError, RuntimeError):

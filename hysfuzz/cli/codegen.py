@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import click
 
-from .base import echo_json, main
+from .base import SCENARIO_METAVAR, echo_json, load_scenario_arg, main
 
 
 @main.command()
-@click.argument("example")
+@click.argument("example", metavar=SCENARIO_METAVAR)
 @click.option("--controller", "controller", default="iafc", show_default=True,
               help="Controller of the example to export (iafc, abc).")
 @click.option("--dt", "sample_time", type=float, default=1e-3, show_default=True,
@@ -28,10 +28,11 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
             do_verify: bool, precision: str, points: int, horizon: float | None, as_json: bool) -> None:
     """Export a controller of EXAMPLE as C code (CasADi code generator plus a plain C wrapper).
 
+    EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION.
+
     Example: hysfuzz codegen example1 --controller iafc --out gen/ --verify
     """
     from .. import codegen as _codegen
-    from .. import examples as _examples
     from .._preflight import check_folder
     from .._validate import positive
 
@@ -41,7 +42,7 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
     check_folder(out, name="--out")  # before any work (the export's own checks: hysfuzz.codegen)
     if points < 1:
         raise click.BadParameter(f"must be a positive integer (got {points})", param_hint="--points")
-    sc = _examples.get(example)
+    sc = load_scenario_arg(example)
     ctrl = sc.controller(controller)
     res = _codegen.export(ctrl, out, sample_time, name, scenario=sc, force=force)
     rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon,

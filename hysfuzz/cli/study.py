@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .base import QUIET_HELP, T_HELP, HysfuzzGroup, echo_json, main, write_json
+from .base import QUIET_HELP, SCENARIO_METAVAR, T_HELP, HysfuzzGroup, echo_json, load_scenario_arg, main, write_json
 
 
 @main.group(cls=HysfuzzGroup)
@@ -18,13 +18,16 @@ def study() -> None:
 @click.option("--mode", type=click.Choice(["continuous", "sampled", "both"]), default="both", show_default=True,
               help="Simulation mode(s).")
 @click.option("--T", "T", type=float, default=None, help=T_HELP)
+@click.option("--scenario", "scenario", default="example1", show_default=True, metavar=SCENARIO_METAVAR,
+              help="The scenario whose controllers are tried (its hysteresis must be backlash-like).")
 @click.option("--no-compensation", is_flag=True, help="Skip the PI-inverse feed-forward run (iafc_ff).")
 @click.option("--json", "as_json", is_flag=True, help="Print the table as one JSON object.")
 @click.option("--force", is_flag=True, help="Replace an existing, non-empty --out folder as a whole.")
 @click.option("--quiet", is_flag=True, help=QUIET_HELP)
-def study_hysteresis(out: str, mode: str, T: float | None, no_compensation: bool, as_json: bool,
+def study_hysteresis(out: str, mode: str, T: float | None, scenario: str, no_compensation: bool, as_json: bool,
                      force: bool, quiet: bool) -> None:
-    """Example 1's controllers, designed for the backlash-like model, against other hysteresis models.
+    """A scenario's controllers (default example 1's), designed for the backlash-like model, against other
+    hysteresis models.
 
     Prints a table of MSEs (and how far each model is from Assumption 2) and writes the figures.
     """
@@ -38,11 +41,12 @@ def study_hysteresis(out: str, mode: str, T: float | None, no_compensation: bool
 
     modes = MODES if mode == "both" else (mode,)
     echo = (lambda msg: click.echo(msg, err=True)) if not (as_json or quiet) else None
+    sc = load_scenario_arg(scenario)  # before the folder is locked: a broken file is one line, nothing written
     # complete folder or none: checked and locked before the first run, renamed into place when complete
     with staged_folder(out, name="--out", force=force, replace=True) as st:
         paths = {k: st.folder / f"hysteresis_{k}" for k in ("models.png", "study.json")}
         paths.update({md: st.folder / f"hysteresis_study_{md}.png" for md in modes})
-        res = _study.hysteresis_study(modes=modes, T=T, compensate=not no_compensation, progress=echo)
+        res = _study.hysteresis_study(sc, modes=modes, T=T, compensate=not no_compensation, progress=echo)
         for md in modes:
             _plots.save_figure(_plots.study_figure(res, mode=md), paths[md])
         _plots.save_figure(_plots.loops_figure(res.models, res.models.get("backlash_like")), paths["models.png"])
