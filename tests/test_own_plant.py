@@ -145,7 +145,7 @@ def test_codegen_verify_on_the_users_plant(tmp_path):
     if hf.codegen.find_compiler() is None:
         pytest.skip("no C compiler found (gcc/cc/$CC)")
     r = invoke(["codegen", f"{CUBIC}:build", "--out", str(tmp_path / "gen"), "--verify", "--points", "50",
-                "--horizon", "1", "--json"])
+                "--T", "1", "--json"])
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
     assert out["verify"]["ok"] is True
