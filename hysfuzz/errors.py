@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["HysfuzzError", "ParameterError", "DesignError", "SimulationError", "OutputExistsError"]
+__all__ = ["HysfuzzError", "ParameterError", "DesignError", "SimulationError", "OutputExistsError", "StoreError"]
 
 
 class HysfuzzError(Exception):
@@ -27,6 +27,10 @@ class DesignError(ParameterError):
 
 class OutputExistsError(HysfuzzError, FileExistsError):
     """An output file or directory exists and overwriting it was not asked for (``force=False``)."""
+
+
+class StoreError(HysfuzzError):
+    """A sweep's store file is not one: empty, not SQLite, a foreign database, another schema, or damaged."""
 
 
 class SimulationError(HysfuzzError, RuntimeError):

@@ -136,7 +136,7 @@ def test_only_figure_modules_import_matplotlib():
     allowed = {"plots.py", "cli.py"}
     offenders = [
         str(p.relative_to(ROOT)) for p in (ROOT / "hysfuzz").rglob("*.py")
-        if p.name not in allowed and not p.name.endswith("_plots.py")
+        if p.name not in allowed and not p.name.endswith("_plots.py") and p.parent.name != "cli"
         and re.search(r"^\s*(import|from)\s+matplotlib", p.read_text(), re.MULTILINE)
     ]
     assert offenders == []

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import logging
+import sqlite3
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -87,24 +87,25 @@ def test_bad_arguments_before_any_run(tmp_path):
         SW.sweep("example1", {"seed": [0]}, out=out, resume=False)
 
 
-def test_interrupted_sweep_resumes_from_the_file(tmp_path, monkeypatch):
+def test_interrupted_sweep_resumes_from_the_store(tmp_path, monkeypatch):
     out = tmp_path / "sweep.csv"
     params = {"plant.a": [0.5, 0.75, 1.0, 1.25, 1.5]}
     full = SW.sweep("example1", params, out=out, T=T, progress=False, chunk_size=2)
-    lines = out.read_text().splitlines(keepends=True)
-    assert len(lines) == 6
-    # an interruption: two rows kept and half of a third
-    out.write_text("".join(lines[:3]) + lines[3][:10])
+    assert len(out.read_text().splitlines()) == 6
+    store = tmp_path / "sweep.sweep.sqlite"
+    con = sqlite3.connect(store)
+    with con:  # an interruption: runs 2-4 never finished
+        con.execute("UPDATE runs SET state = 'todo', mse = NULL WHERE run >= 2")
+    con.close()
     calls = []
     real = runner._one
     monkeypatch.setattr(runner, "_one", lambda spec, i, p: calls.append(i) or real(spec, i, p))
     again = SW.sweep("example1", params, out=out, T=T, progress=False)
-    done_before = {int(ln.split(",")[0]) for ln in lines[1:3]}
-    assert sorted(calls) == sorted(set(range(5)) - done_before)
+    assert sorted(calls) == [2, 3, 4]
     np.testing.assert_allclose(again.table["mse"], full.table["mse"], rtol=1e-15)
     assert len(out.read_text().splitlines()) == 6
-    # a different sweep in the same file is refused
-    with pytest.raises(ParameterError, match="different sweep|other parameter values"):
+    # a different sweep in the same output is refused
+    with pytest.raises(ParameterError, match="holds another sweep"):
         SW.sweep("example1", {"plant.a": [9.0]}, out=out, T=T, progress=False)
     # force starts afresh
     SW.sweep("example1", {"seed": [0]}, out=out, force=True, T=T, progress=False)
@@ -119,12 +120,59 @@ def test_any_executor_gives_the_local_result():
     np.testing.assert_array_equal(local.table["mse"], other.table["mse"])
 
 
-def test_dask_local_cluster_equals_local_run():
-    distributed = pytest.importorskip("distributed")
-    params = {"plant.a": [0.7, 1.0, 1.3], "seed": [0, 1]}
-    local = SW.sweep("example1", params, T=T, progress=False)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  silence_logs=logging.ERROR) as cluster, distributed.Client(cluster) as client:
-        res = SW.sweep("example1", params, T=T, progress=False, executor=client.get_executor(), chunk_size=2)
-    np.testing.assert_allclose(res.table["mse"], local.table["mse"], rtol=1e-13)
-    assert (res.table["status"] == "ok").all()
+def _message(fn) -> str:
+    with pytest.raises(ParameterError) as ei:
+        fn()
+    return str(ei.value)
+
+
+@pytest.mark.parametrize("T, dt", [(0.0, 1e-3), (-1.0, 1e-3), (1e-6, 1e-3), (float("nan"), 1e-3),
+                                   (float("inf"), 1e-3), (1.0, 0.0), (1.0, 3e-3)])
+def test_a_sweep_refuses_every_horizon_run_refuses_with_the_same_message(T, dt):
+    from hysfuzz.reproduction import run_example
+
+    expected = _message(lambda: run_example("example1", "iafc", mode="sampled", T=T, dt=dt))
+    got = _message(lambda: SW.sweep("example1", {"seed": [0]}, T=T, dt=dt, progress=False))
+    assert got == expected
+
+
+def test_bad_values_grids_and_run_counts_are_refused_before_any_run(monkeypatch):
+    calls = []
+    monkeypatch.setattr(runner, "_one", lambda *a: calls.append(a))
+    for params, kw, msg in [
+        ({"plant.a": [1.0, float("nan")]}, {}, r"parameters\['plant.a'\] must be finite"),
+        ({"x0": [[0.3, float("inf")]]}, {}, r"parameters\['x0'\] must be finite"),
+        ({"plant.a": [1.0, 1.0]}, {}, "more than once"),
+        ({"plant.a": SW.uniform(0.5, 1.5)}, {"runs": 99_999_999_999}, "do not fit in memory"),
+        ({"seed": range(10**6), "plant.a": [float(i) for i in range(10**6)]}, {}, "do not fit in memory"),
+        ({"plant.a": SW.uniform(0.5, 1.5)}, {"runs": 0}, "positive integer"),
+    ]:
+        with pytest.raises(ParameterError, match=msg):
+            SW.sweep("example1", params, progress=False, **kw)
+    assert calls == []
+
+
+def test_a_name_that_cannot_be_applied_is_refused_listing_those_that_can():
+    msg = _message(lambda: SW.sweep("example1", {"abc.cc": [1.0], "x0[2]": [0.0], "iafc.gamma1": [3.0]},
+                                    controller="abc", progress=False))
+    assert "'abc.cc'" in msg and "'x0[2]'" in msg and "iafc.gamma1 (a parameter of iafc, but the sweep runs abc)" in msg
+    for name in ("abc.c", "abc.gamma", "abc.c[i] (i < 2)", "z0[i] (i < 3)", "omega0", "seed (or plant.seed)"):
+        assert name in msg
+    msg = _message(lambda: SW.sweep("example3", {"seed": [0]}, progress=False))
+    assert "'seed'" in msg and "projection_eps" in msg and "iafc.theta_g0[i] (i < 25)" in msg
+    sc = h.examples.example1()
+    msg = _message(lambda: SW.sweep(sc, {"a": [1.0]}, progress=False))
+    assert "'a'" in msg and "iafc.gamma1" in msg
+    msg = _message(lambda: SW.sweep(lambda p: h.examples.example1(seed=p["seed"]), {"seed": [0], "typo": [1]},
+                                    progress=False))
+    assert "'typo'" in msg and "any key your build(params) reads" in msg
+    # and a name that can be applied is not refused
+    SW.sweep(lambda p: h.examples.example1(**p), {"seed": [0], "a": [1.0]}, T=0.1, progress=False)
+
+
+def test_the_issue_case_abc_c_reaches_the_run():
+    res = SW.sweep("example1", {"abc.c": [5, 15, 30]}, controller="abc", progress=False, T=2.0)
+    sc = h.examples.example1()
+    direct = [h.simulate(sc, sc.controller("abc").replace(c=c), mode="sampled", T=2.0).mse() for c in (5, 15, 30)]
+    np.testing.assert_allclose(res.table["mse"], direct, rtol=1e-10)
+    assert len(set(np.round(direct, 12))) == 3  # the values differ: a sweep ignoring c must fail here

@@ -188,7 +188,7 @@ def test_cli_design_errors_are_one_line(args, fragments):
         (["run", "example1", "--controller", "pid"], ["controller must be one of", "pid"]),
         (["codegen", "example1", "--sample-time", "0", "--out", "unused"], ["sample-time must be positive"]),
         (["sweep", "example1", "--param", "nope", "--range", "0", "1", "--runs", "3", "--out", "unused.csv"],
-         ["example1 has no parameter 'nope'", "seed"]),
+         ["cannot sweep 'nope'", "seed (or plant.seed)"]),
         (["study", "hysteresis", "--horizon", "-2"], ["T must be positive", "T=-2"]),
     ],
 )

@@ -1,4 +1,4 @@
-"""``hysfuzz sweep``: one parameter over a range, a table of runs."""
+"""``hysfuzz sweep``: one parameter over a range, a table of runs (kept in a SQLite store, exported as CSV)."""
 
 from __future__ import annotations
 
@@ -13,35 +13,56 @@ from .base import main
 
 @main.command()
 @click.argument("example")
-@click.option("--param", "param", required=True, help="Swept parameter, e.g. plant.a, iafc.gamma1, x0[0], seed.")
+@click.option("--param", "param", required=True,
+              help="Swept parameter: plant.a, seed, x0[0], z0[3], u0, omega0, iafc.gamma1, iafc.k[0], abc.c, ... "
+                   "(a name that cannot be applied is refused before any run, listing those that can).")
 @click.option("--range", "range_", type=float, nargs=2, required=True, metavar="LOW HIGH",
-              help="Range of the parameter.")
+              help="Range of the parameter: finite, LOW < HIGH (LOW = HIGH only with --runs 1).")
 @click.option("--runs", type=int, default=11, show_default=True, help="Number of runs.")
 @click.option("--random", "random_", is_flag=True, help="Uniform random draws in the range instead of a grid.")
 @click.option("--seed", "draw_seed", type=int, default=0, show_default=True, help="Seed of the random draws.")
-@click.option("--mode", type=click.Choice(["sampled", "continuous"]), default="sampled", show_default=True)
-@click.option("--T", "T", type=float, default=None, help="Horizon (s); default the example's.")
+@click.option("--controller", default="iafc", show_default=True, help="A controller of the example (iafc, abc).")
+@click.option("--mode", type=click.Choice(["continuous", "sampled"]), default="continuous", show_default=True,
+              help="CVODES on the closed-loop ODE, or a zero-order hold with sample time --dt (the compiled fast "
+                   "path); the same default as `hysfuzz run`.")
+@click.option("--T", "T", type=float, default=None, help="Horizon (s) [default: the example's, 20].")
+@click.option("--dt", type=float, default=1e-3, show_default=True,
+              help="Sample time (sampled mode) or output grid step (continuous mode), s.")
 @click.option("--out", "out", type=click.Path(dir_okay=False), required=True,
-              help="CSV of the runs (appended as they finish; an existing file of the same sweep is resumed).")
+              help="Export of the runs: CSV, or Parquet for a .parquet name (needs pyarrow); the store of record "
+                   "is OUT's name with .sweep.sqlite beside it (an existing store of the same sweep is resumed).")
+@click.option("--store", "store", type=click.Path(dir_okay=False), default=None,
+              help="The SQLite store of the sweep [default: beside --out, a.csv -> a.sweep.sqlite].")
+@click.option("--scheduler", "scheduler", default=None, metavar="ADDRESS",
+              help="Run on a dask.distributed cluster: the scheduler's address (tcp://host:8786); this process "
+                   "writes the store.")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None, help="Save a plot of the metric.")
 @click.option("--metric", type=click.Choice(["mse", "mse_after", "max_abs_e", "max_abs_u"]), default="mse",
-              show_default=True)
-@click.option("--force", is_flag=True, help="Overwrite an existing --out (and --plot) instead of resuming.")
+              show_default=True, help="The metric summarised and plotted.")
+@click.option("--force", is_flag=True, help="Start afresh: replace an existing store and --out (and --plot).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def sweep(example: str, param: str, range_: tuple[float, float], runs: int, random_: bool, draw_seed: int,
-          mode: str, T: float | None, out: str, plot: str | None, metric: str, force: bool, quiet: bool) -> None:
+          controller: str, mode: str, T: float | None, dt: float, out: str, store: str | None,
+          scheduler: str | None, plot: str | None, metric: str, force: bool, quiet: bool) -> None:
     """Sweep one parameter of an example over a range and tabulate the metric of each run.
 
-    Example: hysfuzz sweep example1 --param plant.a --range 0.5 1.5 --runs 21 --out a.csv --plot a.png
+    Example: hysfuzz sweep example1 --param plant.a --range 0.5 1.5 --runs 21 --mode sampled --out a.csv
     """
     from pathlib import Path
 
     from .. import sweeps as _sw
+    from .._validate import finite_scalar
     from ..errors import OutputExistsError, ParameterError
+    from ..sweeps.distributions import check_run_count
 
-    lo, hi = range_
+    lo = finite_scalar("--range LOW", range_[0])
+    hi = finite_scalar("--range HIGH", range_[1])
     if runs < 1:
         raise ParameterError(f"--runs must be a positive integer (got {runs})")
+    check_run_count("--runs", runs)
+    if runs > 1 and not lo < hi:
+        raise ParameterError(f"--range needs LOW < HIGH for {runs} runs (got LOW={lo:g}, HIGH={hi:g}): "
+                             "a degenerate grid")
     if plot is not None and Path(plot).exists() and not force:
         raise OutputExistsError(f"{plot} exists; pass --force to overwrite it")
     integer = param == "seed"
@@ -55,7 +76,24 @@ def sweep(example: str, param: str, range_: tuple[float, float], runs: int, rand
         kw = {}
     if T is not None:
         kw["T"] = T
-    res = _sw.sweep(example, spec, mode=mode, out=out, force=force, progress=not quiet, **kw)
+    kw["dt"] = dt
+    client = None
+    if scheduler is not None:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ParameterError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from None
+        try:
+            client = Client(scheduler, timeout=10)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ParameterError(f"--scheduler: cannot reach the Dask scheduler at {scheduler!r} ({exc})") from None
+        kw["executor"] = client.get_executor()
+    try:
+        res = _sw.sweep(example, spec, controller=controller, mode=mode, out=out, store=store, force=force,
+                        progress=not quiet, **kw)
+    finally:
+        if client is not None:
+            client.close()
     tab = res.table
     ok = tab[tab["status"] == "ok"]
     click.echo(f"{len(tab)} runs ({len(ok)} ok, {len(tab) - len(ok)} failed) in {res.wall_s:.2f} s -> {out}")

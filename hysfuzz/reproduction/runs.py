@@ -21,10 +21,10 @@ from pathlib import Path
 from typing import Any
 
 from .. import examples as _examples
-from .._validate import positive
 from ..errors import ParameterError
 from ..scenario import Scenario
-from ..simulation import MODES, SimulationResult, simulate
+from ..simulation import SimulationResult
+from ..simulation.run import MODES, check_horizon, simulate
 from ._files import _atomic_write, _out_dir, _refuse_existing, _save_figure
 from .records import ReproductionReport, RunRecord, RunReport
 
@@ -59,10 +59,7 @@ def _scenario(example: str | Scenario, seed: int | None, notes: list[str]) -> Sc
 
 
 def _check_grid(T: float, dt: float) -> tuple[float, float]:
-    T = positive("T", T)
-    dt = positive("dt", dt)
-    if dt > T:
-        raise ParameterError(f"dt must not exceed T (got dt={dt:g}, T={T:g})")
+    T, dt, _ = check_horizon(T, dt)  # simulate()'s rules, checked before any run
     return T, dt
 
 

@@ -17,7 +17,7 @@ from .loop import _Loop
 from .result import SimulationResult, _truncate
 from .sampled import _Sampled, compiled_loop_setting
 
-__all__ = ["simulate", "MODES", "clear_cache"]
+__all__ = ["simulate", "MODES", "clear_cache", "check_horizon"]
 
 MODES = ("continuous", "sampled")
 
@@ -35,6 +35,36 @@ def _resolve(scenario: Scenario, controller: str | Controller) -> Controller:
     if not isinstance(controller, str):
         raise ParameterError(f"controller must be a name or a Controller (got {controller!r})")
     return scenario.controller(controller)
+
+
+def check_horizon(T: Any, dt: Any) -> tuple[float, float, int]:
+    """The horizon and time-step rules of :func:`simulate` (and of every verb that runs it).
+
+    Parameters
+    ----------
+    T : float
+        Horizon (s), > 0.
+    dt : float
+        Sample time or output step (s), ``0 < dt <= T``, with T a whole number of dt steps.
+
+    Returns
+    -------
+    (T, dt, N) : (float, float, int)
+        The checked values and the number of steps N = T / dt.
+
+    Raises
+    ------
+    ParameterError
+        A rule broken, naming it.
+    """
+    T = positive("T", T)
+    dt = positive("dt", dt)
+    if dt > T:
+        raise ParameterError(f"dt must not exceed T (got dt={dt:g}, T={T:g})")
+    N = int(round(T / dt))
+    if abs(N * dt - T) > 1e-9 * T:
+        raise ParameterError(f"T must be a whole number of dt steps (got T={T:g}, dt={dt:g})")
+    return T, dt, N
 
 
 def simulate(
@@ -113,15 +143,9 @@ def simulate(
     ctrl = _resolve(scenario, controller)
     if mode not in MODES:
         raise ParameterError(f"mode must be one of {MODES} (got {mode!r})")
-    T = positive("T", scenario.T if T is None else T)
-    dt = positive("dt", dt)
-    if dt > T:
-        raise ParameterError(f"dt must not exceed T (got dt={dt:g}, T={T:g})")
+    T, dt, N = check_horizon(scenario.T if T is None else T, dt)
     x0 = scenario.plant.check_state(scenario.x0 if x0 is None else x0, "x0")
     z0 = ctrl.check_state(ctrl.initial_state() if z0 is None else z0, "z0")
-    N = int(round(T / dt))
-    if abs(N * dt - T) > 1e-9 * T:
-        raise ParameterError(f"T must be a whole number of dt steps (got T={T:g}, dt={dt:g})")
     state_bound = positive("state_bound", state_bound)
     if mode == "continuous":
         tau = positive("tau", tau)

@@ -1,10 +1,13 @@
 """Batched closed-loop runs (:func:`hysfuzz.sweep`): grids or random draws of parameters, on all local cores or any
 Executor.
 
-Modules: :mod:`~hysfuzz.sweeps.core` (:func:`sweep`, :class:`SweepResult`; how parameter names map onto a run),
-:mod:`~hysfuzz.sweeps.distributions` (:func:`uniform`, :func:`loguniform`, :func:`normal`, :func:`integers`,
-:func:`choice`), :mod:`~hysfuzz.sweeps.runner` (one run: the compiled fast path or :func:`hysfuzz.simulate`),
-:mod:`~hysfuzz.sweeps.csvfile` (the ``out`` file and resume) and :mod:`~hysfuzz.sweeps.plots` (:func:`plot_sweep`).
+Modules: :mod:`~hysfuzz.sweeps.core` (:func:`sweep`, :class:`SweepResult`), :mod:`~hysfuzz.sweeps.params` (what a
+parameter name does: the construction path, checked before any run), :mod:`~hysfuzz.sweeps.distributions`
+(:func:`uniform`, :func:`loguniform`, :func:`normal`, :func:`integers`, :func:`choice`),
+:mod:`~hysfuzz.sweeps.runner` (one run: the compiled fast path or :func:`hysfuzz.simulate`),
+:mod:`~hysfuzz.sweeps.store` (the SQLite store of record: resume, concurrent writers),
+:mod:`~hysfuzz.sweeps.workers` (process pools whose workers die with their parent) and
+:mod:`~hysfuzz.sweeps.plots` (:func:`plot_sweep`).
 """
 
 from __future__ import annotations

@@ -1,54 +1,51 @@
-"""Batched closed-loop runs: grids or random draws of parameters, on all local cores or any Executor.
+"""Batched closed-loop runs: grids or random draws of parameters, on all local cores, any Executor or Dask.
 
 ``sweep(scenario, parameters)`` runs one simulation per variant and returns a table of metrics per run.
 
-How a parameter name maps onto a run
-------------------------------------
-* ``x0[i]``, ``z0[i]`` (or ``x0``, ``z0`` for a whole vector), ``u0``, ``omega0``: the initial plant state,
-  controller state (adaptive parameters) and hysteresis input / output of the run.
-* ``<controller>.<attr>`` (e.g. ``iafc.gamma1``): a design parameter of the swept controller, applied with
-  :meth:`hysfuzz.Controller.replace`.
-* anything else (``seed``, ``a``, or ``plant.a``: the prefix ``plant.`` is dropped) is a keyword of the scenario
-  builder: ``example1(seed=..., a=...)`` when ``scenario`` is an example name, or an entry of the dict passed to
-  your own ``build(params) -> Scenario`` callable.
-
-The fast path
--------------
-In the sampled mode with a C compiler available, runs share one compiled loop (:mod:`hysfuzz.simulation.compiled`) and
-only metrics come back (no trajectory is stored). Builder keywords and controller attributes that the builder
-accepts as CasADi symbols (``example1``'s ``a``; the IAFC's ``gamma1``, ``gamma2``, ``c``, ``d``, ``beta``)
-become inputs of that one loop; others (e.g. the gains ``k``) give one compiled loop per distinct value.
-Runs execute on a thread pool (the compiled loop releases the GIL). A run whose metrics show a failure (a
-non-finite state, a state above ``state_bound``, or the controller's failure rule on the running min/max of its
-diagnostics) is run again with :func:`hysfuzz.simulate` to record its error. Continuous-mode sweeps and
-``trajectories=True`` call :func:`hysfuzz.simulate` per run.
+How a parameter name maps onto a run: :mod:`hysfuzz.sweeps.params` (the construction path: the builder,
+:meth:`hysfuzz.Controller.replace`, the initial states; a name that cannot be applied is refused before any run,
+listing those that can). How one run executes (the compiled fast path or :func:`hysfuzz.simulate`):
+:mod:`hysfuzz.sweeps.runner`. Where the runs are kept, resumed and shared between writers: the SQLite store of
+:mod:`hysfuzz.sweeps.store`; ``out`` (CSV or Parquet) is an export of it.
 
 Metrics per run: ``mse`` (34) over the whole grid, ``mse_after`` (t >= ``after``), ``max_abs_e``,
-``max_abs_u``; ``status`` ("ok" or "failed") and ``error``.
+``max_abs_u``; ``status`` ("ok" or "failed"), ``error`` and ``resolved`` (the full parameter set, JSON).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import importlib.util
 import inspect
+import json
 import math
 import os
 import pickle
+import signal
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, wait
+from concurrent.futures.process import BrokenProcessPool
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .. import examples
-from ..errors import ParameterError
+from .._io import atomic_write
+from ..errors import HysfuzzError, OutputExistsError, ParameterError
 from ..scenario import Scenario
 from ..simulation import MODES, SimulationResult, simulate
-from . import csvfile
-from .distributions import _plan
-from .runner import METRICS, _build, _controller, _initial, _run_chunk, _Spec, _split_params
+from ..simulation.run import check_horizon
+from ..simulation.sampled import _Sampled
+from . import params as P
+from .distributions import _describe, _is_random, _plan
+from .runner import METRICS, _run_chunk, _Spec
+from .store import Store, store_path
+from .workers import process_pool
 
 __all__ = ["sweep", "SweepResult", "METRICS"]
 
@@ -56,7 +53,9 @@ _ROW_FIXED = ("run",)
 #: local sweeps of at least this many runs use one process per core (measured faster than threads, see
 #: docs/performance.md); smaller ones, unpicklable builders and ``workers=`` use threads in this process
 _PROCESS_MIN_RUNS = 200
-_ROW_TAIL = ("status", "error", *METRICS, "wall_s")
+_ROW_TAIL = ("status", "error", *METRICS, "wall_s", "resolved")
+#: how often a writer with nothing left to claim looks at the runs other writers hold (s)
+_WAIT_S = 0.2
 
 
 # ------------------------------------------------------------------------------------------------ result
@@ -97,13 +96,66 @@ def _table(rows: list[dict[str, Any]], columns: list[str]):
     for k in (*METRICS, "wall_s"):
         df[k] = pd.to_numeric(df[k], errors="coerce")
     df["error"] = df["error"].fillna("").astype(str)
+    df["resolved"] = df["resolved"].fillna("").astype(str)
     for k in columns:
-        if k in ("run", "status", "error", *METRICS, "wall_s"):
+        if k in _ROW_FIXED or k in _ROW_TAIL:
             continue
         conv = pd.to_numeric(df[k], errors="coerce")
         if not conv.isna().any():
             df[k] = conv
     return df.sort_values("run").reset_index(drop=True)
+
+
+def _version() -> str:
+    try:
+        return metadata.version("hysfuzz")
+    except metadata.PackageNotFoundError:  # a source tree
+        return "0.1.0+unknown"
+
+
+def _fingerprint(spec: _Spec, first: P.Setup) -> str:
+    """A hash of the closed loop the first run builds (plant, hysteresis, reference, controller) and its start."""
+    io = _Sampled(first.scenario, first.controller, {"dt": 1e-3, "substeps": 1}).io  # settings: own fields
+    h = hashlib.sha256(io.serialize().encode())
+    h.update(np.asarray(first.X0, dtype=float).tobytes())
+    h.update(repr((first.scenario.name, first.scenario.T)).encode())
+    return h.hexdigest()[:32]
+
+
+def _specification(scenario: Any, controller: str, mode: str, after: float, sim: Mapping[str, Any],
+                   T: float, parameters: Any, runs: int | None, seed: int, plan_json: list[str],
+                   fingerprint: str) -> dict[str, Any]:
+    """The complete specification of a sweep (what its hash identifies); one field per item."""
+    defaults = {k: p.default for k, p in inspect.signature(simulate).parameters.items()
+                if p.default is not inspect.Parameter.empty and k not in ("controller", "mode", "x0", "z0",
+                                                                          "raise_on_failure", "T")}
+    opts = {**defaults, **{k: v for k, v in sim.items() if k != "T"}}
+    kind = "example" if isinstance(scenario, str) else "Scenario" if isinstance(scenario, Scenario) else "build"
+    spec: dict[str, Any] = {
+        "scenario": P.source_label(scenario), "scenario_kind": kind, "scenario_fingerprint": fingerprint,
+        "controller": controller, "mode": mode, "T": float(T), **P.jsonable(opts), "after": float(after),
+        "parameters": _describe(parameters), "runs": len(plan_json), "draw_seed": int(seed),
+        "plan": hashlib.sha256("\n".join(plan_json).encode()).hexdigest()[:32], "version": _version(),
+    }
+    if not _is_random(parameters):
+        spec["draw_seed"] = None  # a grid or a list: the seed of the draws plays no part
+    return spec
+
+
+def _spec_id(spec: Mapping[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:24]
+
+
+def _export(path: Path, table: Any) -> None:
+    """Write ``table`` to ``path`` atomically: Parquet for ``.parquet``, else CSV."""
+    if path.suffix == ".parquet":
+        atomic_write(path, lambda fh: table.to_parquet(fh, index=False))
+    else:
+        atomic_write(path, lambda fh: table.to_csv(fh, index=False), binary=False)
+
+
+class _Terminated(SystemExit):
+    """SIGTERM during a sweep: unwinds like an exception (claims released, partial export), exit 143."""
 
 
 def sweep(
@@ -117,6 +169,7 @@ def sweep(
     after: float = 1.0,
     trajectories: bool = False,
     out: str | os.PathLike | None = None,
+    store: str | os.PathLike | None = None,
     resume: bool = True,
     force: bool = False,
     executor: Executor | None = None,
@@ -124,6 +177,7 @@ def sweep(
     chunk_size: int | None = None,
     progress: bool = True,
     processes: bool = True,
+    fast: bool = True,
     **simulate_kwargs: Any,
 ) -> SweepResult:
     """Run many variants of a closed loop and tabulate their metrics.
@@ -131,14 +185,16 @@ def sweep(
     Parameters
     ----------
     scenario : str, Scenario or callable
-        An example name (``"example1"``), a fixed Scenario (only initial states and controller attributes can
-        vary), or ``build(params) -> Scenario`` receiving the builder parameters of a run (module docstring).
-        With a process-based executor the callable must be picklable (a module-level function; Dask uses
-        cloudpickle, which also takes lambdas).
+        An example name (``"example1"``), a fixed Scenario (only initial states and controller arguments can
+        vary), or ``build(params) -> Scenario`` receiving the builder parameters of a run as a dict
+        (:mod:`hysfuzz.sweeps.params`). With a process-based executor the callable must be picklable (a
+        module-level function; Dask uses cloudpickle, which also takes lambdas).
     parameters : dict or list of dict
         ``{name: values}``: the grid of all combinations; ``{name: Distribution}`` (:func:`uniform`,
         :func:`normal`, :func:`integers`, ...; constants allowed): ``runs`` random draws from
-        ``numpy.random.default_rng(seed)``; or an explicit list of ``{name: value}``. Names: module docstring.
+        ``numpy.random.default_rng(seed)``; or an explicit list of ``{name: value}``. Names:
+        :mod:`hysfuzz.sweeps.params` (``x0[i]``, ``z0[i]``, ``u0``, ``omega0``, ``<controller>.<arg>[i]``,
+        builder keywords such as ``seed`` or ``plant.a``).
     runs : int, optional
         Number of random draws (random parameters only).
     seed : int
@@ -146,33 +202,40 @@ def sweep(
     controller : str
         The controller of the scenario to run.
     mode : {"sampled", "continuous"}
-        Simulation mode (the sampled mode has the compiled fast path).
+        Simulation mode (the sampled mode has the compiled fast path). Default ``"sampled"``.
     after : float
         ``mse_after`` is the MSE over t >= after (s).
     trajectories : bool
-        Keep each run's :class:`~hysfuzz.SimulationResult` (slower: every run goes through ``simulate``).
+        Keep each run's :class:`~hysfuzz.SimulationResult` computed in this call (every run through
+        ``simulate``).
     out : path, optional
-        CSV file the rows are appended to as runs finish (one write and flush per chunk); with ``resume`` an
-        interrupted sweep continues where it stopped, skipping runs already in the file.
+        Export of the table: Parquet for a ``.parquet`` name (needs pyarrow), a name ending in ``.sqlite``
+        is the store itself (no export), else CSV; written atomically when the sweep ends or is interrupted.
+        The store is ``<out without suffix>.sweep.sqlite`` beside it (docs/sweep.md).
+    store : path, optional
+        The SQLite store of the sweep (default: from ``out``; neither: in memory, nothing kept).
     resume : bool
-        Continue an existing ``out`` file of the same sweep (default). False: an existing file is an error
-        unless ``force``.
+        Continue an existing store of the same sweep (default); one of another specification is refused
+        (``ParameterError`` naming the differing fields). False: an existing store is an error unless
+        ``force``.
     force : bool
-        Overwrite an existing ``out`` file (starts afresh).
+        Replace an existing store and export (starts afresh).
     executor : concurrent.futures.Executor, optional
-        Run chunks on this executor (e.g. ``ProcessPoolExecutor``, or Dask's ``Client(...).get_executor()``);
-        default: in this process, runs of a chunk on ``workers`` threads.
+        Run chunks on this executor (e.g. Dask's ``Client(...).get_executor()``); this process writes the
+        store. Default: in this process, runs of a chunk on ``workers`` threads, or a process pool.
     workers : int, optional
         Threads for the local run (default ``os.cpu_count()``); with an executor, threads per task (default 1).
     processes : bool
-        Without an executor, run sweeps of 200 runs or more on a ``ProcessPoolExecutor`` with one process per
-        core (measured faster than threads, docs/performance.md) when the scenario source pickles and
-        ``workers`` is not given; else threads in this process.
+        Without an executor, run sweeps of 200 runs or more on a process pool with one process per core
+        (measured faster than threads, docs/performance.md) when the scenario source pickles and
+        ``workers`` is not given; its workers die with this process. Else threads in this process.
     chunk_size : int, optional
-        Runs per task (default: about four chunks per worker, at most 100 runs, so that per-task overhead
-        stays small and progress and the output file advance steadily).
+        Runs per task (default: about four chunks per worker, at most 100 runs).
     progress : bool
         Show a tqdm progress bar (on stderr).
+    fast : bool
+        Allow the compiled fast path (sampled mode); False runs every run through :func:`hysfuzz.simulate`
+        (the general path; same numbers to rounding, slower).
     **simulate_kwargs
         Passed to :func:`hysfuzz.simulate` (``T``, ``dt``, ``substeps``, ``tau``, ``rtol``, ...).
 
@@ -183,9 +246,12 @@ def sweep(
     Raises
     ------
     ParameterError
-        Bad arguments or an ``out`` file of another sweep, before any run.
+        Bad arguments (the horizon and step rules of ``run``), a name that cannot be applied, or a store of
+        another sweep: before any run.
     OutputExistsError
-        ``out`` exists, ``resume=False`` and not ``force``.
+        The store exists, ``resume=False`` and not ``force``.
+    StoreError
+        The store file is empty, not SQLite, a foreign database, of another schema or damaged.
 
     Examples
     --------
@@ -193,6 +259,7 @@ def sweep(
     >>> res = sweep("example1", {"plant.a": [0.5, 1.0, 1.5], "seed": [0, 1]}, progress=False)  # doctest: +SKIP
     >>> res.table[["plant.a", "seed", "mse"]]  # doctest: +SKIP
     """
+    # -- every check before any run --------------------------------------------------------------------------
     if mode not in MODES:
         raise ParameterError(f"mode must be one of {MODES} (got {mode!r})")
     if not (isinstance(scenario, (str, Scenario)) or callable(scenario)):
@@ -211,6 +278,12 @@ def sweep(
     bad = set(simulate_kwargs) - known
     if bad:
         raise ParameterError(f"unknown simulate option(s) {sorted(bad)}; known: {sorted(known)}")
+    path = Path(out) if out is not None else None
+    spath = store_path(out, store)
+    if path is not None and path.suffix == ".parquet" and not (importlib.util.find_spec("pyarrow")
+                                                              or importlib.util.find_spec("fastparquet")):
+        raise ParameterError(f"out={str(path)!r}: a Parquet export needs pyarrow (pip install pyarrow); "
+                             "or use a .csv name")
     plan = _plan(parameters, runs, seed)
     names = list(dict.fromkeys(k for p in plan for k in p))
     for p in plan:
@@ -219,70 +292,114 @@ def sweep(
     for k in names:
         if k in (*_ROW_FIXED, *_ROW_TAIL):
             raise ParameterError(f"parameter name {k!r} clashes with a column of the result table")
+    P.check_names(scenario, controller, plan[0])
+    first = P.setup(scenario, controller, plan[0])  # the first run's values, built before any run
+    T_given = simulate_kwargs.get("T")
+    T, dt, N = check_horizon(first.scenario.T if T_given is None else T_given, simulate_kwargs.get("dt", 1e-3))
+    sim = dict(simulate_kwargs)
     columns = [*_ROW_FIXED, *names, *_ROW_TAIL]
     ncpu = os.cpu_count() or 1
     threads = workers or (1 if executor is not None else ncpu)
-    spec = _Spec(source=scenario, controller=controller, mode=mode, sim=dict(simulate_kwargs), after=float(after),
-                 threads=threads, trajectories=trajectories)
-    # check the first run's names and values before any work: build its scenario and controller
-    runtime0, cattrs0, build0 = _split_params(plan[0], controller)
-    sc0 = _build(spec, build0)
-    ctrl0 = _controller(sc0, controller, cattrs0)
-    _initial(sc0, ctrl0, runtime0)
+    spec = _Spec(source=scenario, controller=controller, mode=mode, sim=sim, after=float(after),
+                 threads=threads, trajectories=trajectories, fast=bool(fast))
+    plan_json = [json.dumps(P.jsonable(p), default=repr) for p in plan]
+    spec_doc = _specification(scenario, controller, mode, after, sim, T, parameters, runs, seed, plan_json,
+                              _fingerprint(spec, first))
+    sid = _spec_id(spec_doc)
+    spec = dataclasses.replace(spec, key=sid)
+    if spath is not None and path is not None and path != spath and path.exists() and not spath.exists():
+        if not force:
+            raise OutputExistsError(
+                f"{path} exists without its store {spath} (written by an older hysfuzz or another program); "
+                "move it away or pass force=True (--force) to overwrite it")
+    if path is not None and path != spath and not resume and not force and path.exists():
+        raise OutputExistsError(f"{path} exists; pass resume=True to continue it or force=True to overwrite")
+    st = Store.open(spath, sid, spec_doc, columns, plan_json, version=_version(), resume=resume, force=force)
+    try:
+        return _execute(st, spec, plan, columns, names, scenario, executor, workers, chunk_size, progress,
+                        processes, path if path != spath else None, ncpu)
+    finally:
+        st.close()
 
-    path = Path(out) if out is not None else None
-    done: dict[int, dict[str, str]] = {}
-    if path is not None:
-        done = csvfile.prepare(path, columns, plan, resume=resume, force=force)
-    todo = [(i, p) for i, p in enumerate(plan) if i not in done]
-    n_workers = ncpu if executor is None else max(1, getattr(executor, "_max_workers", ncpu))
-    cs = chunk_size or max(1, min(100, math.ceil(len(todo) / (4 * n_workers)) if todo else 1))
-    chunks = [todo[i : i + cs] for i in range(0, len(todo), cs)]
 
-    from tqdm import tqdm  # the console bar (stderr): tqdm.auto warns in notebooks without ipywidgets
-
-    label = scenario if isinstance(scenario, str) else getattr(scenario, "name", "sweep")
-    bar = tqdm(total=len(plan), initial=len(done), disable=not progress, desc=f"sweep {label}", unit="run")
-    rows: list[dict[str, Any]] = [dict(r) for r in done.values()]
-    trajs: dict[int, SimulationResult] = {}
-    t0 = time.perf_counter()
-
-    def collect(results: list[tuple[dict[str, Any], Any]]) -> None:
-        if path is not None and results:
-            csvfile.append_rows(path, columns, [row for row, _ in results])
-        for row, res in results:
-            rows.append(row)
-            if res is not None:
-                trajs[row["run"]] = res
-        bar.update(len(results))
-
+def _execute(st: Store, spec: _Spec, plan: list[dict], columns: list[str], names: list[str], scenario: Any,
+             executor: Executor | None, workers: int | None, chunk_size: int | None, progress: bool,
+             processes: bool, path: Path | None, ncpu: int) -> SweepResult:
+    st.reclaim_stale()
+    n_done0 = len(st.done_runs())
+    n_todo = len(plan) - n_done0
     own = None
-    if executor is None and processes and ncpu > 1 and len(todo) >= _PROCESS_MIN_RUNS and workers is None:
+    if executor is None and processes and ncpu > 1 and n_todo >= _PROCESS_MIN_RUNS and workers is None:
         try:
             pickle.dumps(spec)
         except Exception:  # a lambda or local build function: stay with threads
             pass
         else:
-            own = executor = ProcessPoolExecutor(ncpu)
+            own = executor = process_pool(ncpu)
             spec = dataclasses.replace(spec, threads=1)
-            cs = chunk_size or max(1, min(100, math.ceil(len(todo) / (4 * ncpu))))
-            chunks = [todo[i : i + cs] for i in range(0, len(todo), cs)]
+    n_workers = ncpu if executor is None or own is not None else max(1, getattr(executor, "_max_workers", ncpu))
+    cs = chunk_size or max(1, min(100, math.ceil(n_todo / (4 * n_workers)) if n_todo else 1))
+
+    from tqdm import tqdm  # the console bar (stderr): tqdm.auto warns in notebooks without ipywidgets
+
+    bar = tqdm(total=len(plan), initial=n_done0, disable=not progress, desc=f"sweep {P.source_label(scenario)}",
+               unit="run")
+    trajs: dict[int, SimulationResult] = {}
+    t0 = time.perf_counter()
+
+    def collect(results: list[tuple[dict[str, Any], Any]]) -> None:
+        n = st.finish([row for row, _ in results])
+        for row, res in results:
+            if res is not None:
+                trajs[row["run"]] = res
+        bar.update(n)
+
+    old_term = None
+    if threading.current_thread() is threading.main_thread():
+        def _on_term(signum: int, frame: Any) -> None:
+            raise _Terminated(128 + signal.SIGTERM)
+
+        old_term = signal.signal(signal.SIGTERM, _on_term)
+    inflight: dict[Any, list[int]] = {}
     try:
-        if executor is None:
-            for ch in chunks:
-                collect(_run_chunk(spec, ch))
-        else:
-            futs = [executor.submit(_run_chunk, spec, ch) for ch in chunks]
-            try:
-                for f in as_completed(futs):
-                    collect(f.result())
-            except BaseException:
-                for f in futs:
-                    f.cancel()
-                raise
+        while True:
+            if executor is None:
+                got = st.claim(cs)
+                if got:
+                    collect(_run_chunk(spec, [(i, plan[i]) for i in got]))
+                    continue
+            else:
+                while len(inflight) < 2 * n_workers:
+                    got = st.claim(cs)
+                    if not got:
+                        break
+                    inflight[executor.submit(_run_chunk, spec, [(i, plan[i]) for i in got])] = got
+                if inflight:
+                    ready, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
+                    for f in ready:
+                        inflight.pop(f)
+                        collect(f.result())
+                    continue
+            c = st.counts()
+            if c["claimed"] == 0 and c["todo"] == 0:
+                break
+            time.sleep(_WAIT_S)  # other writers hold the last runs: wait for them (or for their claims to lapse)
+            st.reclaim_stale()
+    except BrokenProcessPool as exc:
+        raise HysfuzzError(
+            f"a worker process died ({exc}); the finished runs are in the store "
+            f"{st.path or '(in memory)'}: run the same sweep again to resume it"
+        ) from None
     finally:
+        for f in inflight:
+            f.cancel()
         bar.close()
         if own is not None:
-            own.shutdown(cancel_futures=True)
-    return SweepResult(table=_table(rows, columns), trajectories=trajs, path=path,
+            own.shutdown(wait=True, cancel_futures=True)
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+        table = _table(st.rows(), columns)
+        if path is not None:
+            _export(path, table)
+    return SweepResult(table=table, trajectories=trajs, path=path if path is not None else st.path,
                        wall_s=time.perf_counter() - t0, parameters=names)

@@ -1,15 +1,32 @@
-"""One sweep run and one chunk of runs: the compiled fast path, the per-run simulate() fallback, the metrics.
+"""One sweep run and one chunk of runs: the compiled fast path, the per-run simulate() path, the metrics.
 
-:func:`_run_chunk` is the unit of work sent to an executor (module level, picklable).
+:func:`run_one` is the unit of one run and :func:`_run_chunk` the unit of work sent to an executor (module
+level, picklable). Every run is built through the construction path of :mod:`hysfuzz.sweeps.params`
+(the builder, :meth:`~hysfuzz.Controller.replace`); the fast path only decides which compiled loop runs it.
+
+The fast path
+-------------
+In the sampled mode with a C compiler, a run's metrics come from a compiled loop (:mod:`hysfuzz.simulation.compiled`)
+shared by every run whose closed loop is the same CasADi Function. Which names change that Function is decided
+by trial builds through the same construction path, once per sweep:
+
+* a builder keyword (or a controller argument) that the construction path accepts as a CasADi symbol (example
+  1's ``a``) becomes an input of one loop: the symbolic build IS the construction path, so every quantity the
+  builder derives from it is derived symbolically;
+* a name whose change leaves the serialized closed loop unchanged (``seed``, ``iafc.theta_f0[i]``, the initial
+  states) only changes the run's initial state, which comes from the run's numeric build;
+* every other name gives one compiled loop per distinct value (cached on disk).
+
+``tests/test_sweep_params.py`` checks, for every sweepable name of the examples, that the fast path and the
+general path (:func:`hysfuzz.simulate` of the objects built with the value) agree.
 """
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
-import re
 import time
+from collections import OrderedDict
 from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -17,17 +34,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .. import examples
-from ..controllers.base import Controller
-from ..errors import HysfuzzError, ParameterError
-from ..scenario import Scenario
+from ..errors import HysfuzzError
 from ..simulation import SimulationResult, simulate
 from ..simulation.sampled import _Sampled
+from . import params as P
 
 METRICS = ("mse", "mse_after", "max_abs_e", "max_abs_u")
-#: controller attributes that may be CasADi symbols in the compiled fast path (read directly by the laws)
-SYMBOLIC_CONTROLLER_ATTRS = ("gamma1", "gamma2", "c", "d", "beta")
-_RUNTIME = re.compile(r"^(x0|z0)(\[(\d+)\])?$|^(u0|omega0)$")
 
 
 # ------------------------------------------------------------------------------------------ the spec
@@ -42,102 +54,31 @@ class _Spec:
     after: float
     threads: int
     trajectories: bool
+    key: str = ""  # the sweep's specification hash (caches compiled templates per sweep source)
+    fast: bool = True  # False: every run through simulate() (the general path)
 
 
-def _split_params(params: Mapping[str, Any], ctrl_name: str) -> tuple[dict, dict, dict]:
-    """(runtime, controller attrs, builder keywords) of one run's parameters."""
-    runtime, cattrs, build = {}, {}, {}
-    for k, v in params.items():
-        if _RUNTIME.match(k):
-            runtime[k] = v
-        elif k.startswith(ctrl_name + "."):
-            cattrs[k[len(ctrl_name) + 1 :]] = v
-        elif k.startswith("plant."):
-            build[k[len("plant.") :]] = v
-        else:
-            build[k] = v
-    return runtime, cattrs, build
-
-
-def _build(spec: _Spec, build_kw: Mapping[str, Any]) -> Scenario:
-    src = spec.source
-    if isinstance(src, str):
-        return examples.get(src, **build_kw)
-    if isinstance(src, Scenario):
-        if build_kw:
-            raise ParameterError(
-                f"a fixed Scenario takes only x0[i], z0[i], u0, omega0 and {spec.controller}.<attr> parameters "
-                f"(got {sorted(build_kw)}); pass an example name or a build(params) -> Scenario callable"
-            )
-        return src
-    sc = src(dict(build_kw))
-    if not isinstance(sc, Scenario):
-        raise ParameterError(f"build(params) must return a Scenario (got {type(sc).__name__})")
-    return sc
-
-
-def _controller(sc: Scenario, name: str, attrs: Mapping[str, Any]) -> Controller:
-    ctrl = sc.controller(name)
-    return ctrl.replace(**attrs) if attrs else ctrl
-
-
-def _initial(sc: Scenario, ctrl: Controller, runtime: Mapping[str, Any]) -> np.ndarray:
-    x0 = np.array(sc.x0, dtype=float)
-    z0 = np.array(ctrl.initial_state(), dtype=float)
-    u0, omega0 = sc.u0, sc.omega0
-    for k, v in runtime.items():
-        m = _RUNTIME.match(k)
-        if m.group(4) == "u0":
-            u0 = float(v)
-        elif m.group(4) == "omega0":
-            omega0 = float(v)
-        else:
-            vec = x0 if m.group(1) == "x0" else z0
-            if m.group(3) is None:
-                vec[:] = np.asarray(v, dtype=float)
-            else:
-                i = int(m.group(3))
-                if i >= vec.size:
-                    raise ParameterError(f"{k}: index {i} out of range (the vector has {vec.size} entries)")
-                vec[i] = float(v)
-    x0 = sc.plant.check_state(x0, "x0")
-    z0 = ctrl.check_state(z0, "z0")
-    return np.concatenate([x0, sc.plant.hysteresis.initial_state(u0, omega0), [u0], z0])
-
-
-def _runtime_kwargs(runtime: Mapping[str, Any], sc: Scenario, ctrl: Controller) -> dict[str, Any]:
-    X0 = _initial(sc, ctrl, runtime)
-    n, nh = sc.plant.n, sc.plant.hysteresis.n_states
-    kw: dict[str, Any] = {"x0": X0[:n], "z0": X0[n + nh + 1 :]}
-    return kw
+def _settings(spec: _Spec) -> dict[str, Any]:
+    return {"dt": spec.sim.get("dt", 1e-3), "substeps": spec.sim.get("substeps", 4)}
 
 
 # -------------------------------------------------------------------------- the compiled fast path
-def _symbolic_controller(ctrl: Controller, attrs: Mapping[str, ca.SX]) -> Controller:
-    c = copy.copy(ctrl)
-    for nm in ("law_function", "rate_function", "diagnostics_function"):
-        c.__dict__.pop(nm, None)
-    for k, v in attrs.items():
-        setattr(c, k, v)
-    return c
-
-
 class _Template:
     """One compiled parametric loop: the sampled closed loop with the symbolic parameters as inputs."""
 
     def __init__(self, spec: _Spec, sym_build: list[str], sym_ctrl: list[str], fixed_build: dict,
-                 fixed_ctrl: dict) -> None:
+                 fixed_changes: dict) -> None:
         syms = {k: ca.SX.sym(k.replace(".", "_")) for k in [*sym_build, *sym_ctrl]}
-        sc = _build(spec, {**fixed_build, **{k: syms[k] for k in sym_build}})
-        ctrl = _controller(sc, spec.controller, fixed_ctrl)
-        if sym_ctrl:
-            ctrl = _symbolic_controller(ctrl, {k: syms[k] for k in sym_ctrl})
+        sc = P.build(spec.source, {**fixed_build, **{k: syms[k] for k in sym_build}}, spec.controller)
+        changes = {**fixed_changes, **{k: syms[k] for k in sym_ctrl}}
+        ctrl = sc.controller(spec.controller)
+        if changes:
+            ctrl = ctrl.replace(**changes)
         if sym_build:
             sc.plant.allow_free_symbols()
         self.names = [*sym_build, *sym_ctrl]
         p = ca.vertcat(*[syms[k] for k in self.names]) if self.names else None
-        settings = {"dt": spec.sim.get("dt", 1e-3), "substeps": spec.sim.get("substeps", 4)}
-        self.runner = _Sampled(sc, ctrl, settings, params=p)
+        self.runner = _Sampled(sc, ctrl, _settings(spec), params=p)
         loop = self.runner.compiled()
         if loop is None:
             raise _NoFastPath("no C compiler (or compilation failed)")
@@ -148,7 +89,14 @@ class _NoFastPath(Exception):
     pass
 
 
-_TEMPLATES: dict[tuple, _Template | None] = {}
+_TEMPLATES: OrderedDict[tuple, Any] = OrderedDict()
+_TEMPLATES_MAX = 64
+
+
+def _cache_put(key: tuple, value: Any) -> None:
+    _TEMPLATES[key] = value
+    while len(_TEMPLATES) > _TEMPLATES_MAX:
+        _TEMPLATES.popitem(last=False)
 
 
 def _perturbed(v: Any) -> Any:
@@ -158,69 +106,86 @@ def _perturbed(v: Any) -> Any:
         return int(v) + 1
     if isinstance(v, (float, np.floating)):
         return float(v) * 1.5 + 0.125
+    if isinstance(v, np.ndarray) and v.dtype.kind == "f":
+        return v * 1.5 + 0.125
     raise TypeError(type(v).__name__)
 
 
-def _io_source(spec: _Spec, build_kw: dict, cattrs: dict) -> str:
-    sc = _build(spec, build_kw)
-    ctrl = _controller(sc, spec.controller, cattrs)
-    settings = {"dt": spec.sim.get("dt", 1e-3), "substeps": spec.sim.get("substeps", 4)}
-    return _Sampled(sc, ctrl, settings).io.serialize()
+def _io_source(spec: _Spec, build_kw: dict, changes: dict) -> str:
+    sc = P.build(spec.source, build_kw, spec.controller)
+    ctrl = sc.controller(spec.controller)
+    if changes:
+        ctrl = ctrl.replace(**changes)
+    return _Sampled(sc, ctrl, _settings(spec)).io.serialize()
 
 
-def _classify(spec: _Spec, build_kw: dict, cattrs: dict) -> tuple[list[str], list[str], list[str]]:
-    """Sort a run's builder keywords and controller attributes, once per sweep (by trial builds).
+def _real(v: Any) -> bool:
+    return isinstance(v, (float, np.floating))
 
-    Returns (symbolic builder keywords, symbolic controller attributes, initial-state-only keywords): the first
-    two become inputs of the compiled loop; the third (e.g. ``seed``, which draws theta(0)) leave the loop
-    unchanged, as a build with another value shows; every other name gives one compiled loop per value.
+
+def _classify(spec: _Spec, build_kw: dict, changes: dict) -> tuple[list[str], list[str], list[str], list[str]]:
+    """Sort a run's builder keywords and controller arguments, once per sweep, by trial builds.
+
+    Returns (symbolic builder keywords, symbolic controller arguments, initial-only builder keywords,
+    initial-only controller arguments); see the module docstring.
     """
-    sym_ctrl = [k for k in cattrs if k in SYMBOLIC_CONTROLLER_ATTRS and isinstance(cattrs[k], (int, float))
-                and not isinstance(cattrs[k], bool)]
-    sym_build, initial_only = [], []
+    sym_build, sym_ctrl, init_build, init_ctrl = [], [], [], []
     base_src = None
-    for k, v in build_kw.items():
-        if not isinstance(v, (bool, np.bool_)) and isinstance(v, (float, int, np.floating, np.integer)) \
-                and not isinstance(v, (int, np.integer)):
+    for kind, kws in (("build", build_kw), ("ctrl", changes)):
+        for k, v in kws.items():
+            if _real(v):
+                try:
+                    if kind == "build":
+                        sc = P.build(spec.source, {**build_kw, k: ca.SX.sym(k)}, spec.controller)
+                        sc.controller(spec.controller).replace(**changes) if changes else None
+                        sym_build.append(k)
+                    else:
+                        P.build(spec.source, build_kw, spec.controller).controller(spec.controller).replace(
+                            **{**changes, k: ca.SX.sym(k)})
+                        sym_ctrl.append(k)
+                    continue
+                except Exception:  # the construction path takes numbers only for k
+                    pass
             try:
-                _build(spec, {**build_kw, k: ca.SX.sym(k)})
-                sym_build.append(k)
+                if base_src is None:
+                    base_src = _io_source(spec, build_kw, changes)
+                if kind == "build":
+                    same = _io_source(spec, {**build_kw, k: _perturbed(v)}, changes) == base_src
+                else:
+                    same = _io_source(spec, build_kw, {**changes, k: _perturbed(v)}) == base_src
+                if same:
+                    (init_build if kind == "build" else init_ctrl).append(k)
+            except Exception:  # cannot tell: one loop per value
                 continue
-            except Exception:  # the builder cannot take a symbol for k
-                pass
-        try:
-            if base_src is None:
-                base_src = _io_source(spec, build_kw, cattrs)
-            if _io_source(spec, {**build_kw, k: _perturbed(v)}, cattrs) == base_src:
-                initial_only.append(k)
-        except Exception:  # cannot tell: one loop per value
-            continue
-    return sym_build, sym_ctrl, initial_only
+    return sym_build, sym_ctrl, init_build, init_ctrl
 
 
-def _template_for(spec: _Spec, build_kw: dict, cattrs: dict) -> tuple[_Template, list[float]] | None:
-    src_key = spec.source if isinstance(spec.source, str) else id(spec.source)
-    key0 = (src_key, spec.controller, tuple(build_kw), tuple(cattrs), spec.sim.get("dt", 1e-3),
-            spec.sim.get("substeps", 4))
+def _key_json(d: Mapping[str, Any]) -> str:
+    return json.dumps(P.jsonable(dict(d)), sort_keys=True, default=repr)
+
+
+def _template_for(spec: _Spec, build_kw: dict, changes: dict) -> tuple[_Template, list[float]] | None:
+    src_key = spec.key or (spec.source if isinstance(spec.source, str) else id(spec.source))
+    key0 = (src_key, spec.controller, tuple(build_kw), tuple(changes), *_settings(spec).values())
     names = _TEMPLATES.get(("names", *key0))
     if names is None:
-        names = _classify(spec, build_kw, cattrs)
-        _TEMPLATES[("names", *key0)] = names
-    sym_build, sym_ctrl, initial_only = names
+        names = _classify(spec, build_kw, changes)
+        _cache_put(("names", *key0), names)
+    sym_build, sym_ctrl, init_build, init_ctrl = names
     fixed_build = {k: v for k, v in build_kw.items() if k not in sym_build}
-    fixed_ctrl = {k: v for k, v in cattrs.items() if k not in sym_ctrl}
-    struct_build = {k: v for k, v in fixed_build.items() if k not in initial_only}
-    key = (*key0, json.dumps(struct_build, sort_keys=True, default=repr),
-           json.dumps(fixed_ctrl, sort_keys=True, default=repr))
+    fixed_changes = {k: v for k, v in changes.items() if k not in sym_ctrl}
+    struct_build = {k: v for k, v in fixed_build.items() if k not in init_build}
+    struct_ctrl = {k: v for k, v in fixed_changes.items() if k not in init_ctrl}
+    key = (*key0, _key_json(struct_build), _key_json(struct_ctrl))
     if key not in _TEMPLATES:
         try:
-            _TEMPLATES[key] = _Template(spec, sym_build, sym_ctrl, fixed_build, fixed_ctrl)
+            _cache_put(key, _Template(spec, sym_build, sym_ctrl, fixed_build, fixed_changes))
         except Exception:  # no compiler, or a symbol reached a part that needs numbers: per-run simulate()
-            _TEMPLATES[key] = None
+            _cache_put(key, None)
     tpl = _TEMPLATES[key]
     if tpl is None:
         return None
-    values = [float(build_kw[k]) if k in build_kw else float(cattrs[k]) for k in tpl.names]
+    values = [float(build_kw[k]) if k in build_kw else float(changes[k]) for k in tpl.names]
     return tpl, values
 
 
@@ -232,31 +197,23 @@ def _metrics_from_result(res: SimulationResult, after: float) -> dict[str, float
     }
 
 
-def _slow_run(spec: _Spec, params: Mapping[str, Any]) -> tuple[dict[str, Any], SimulationResult | None]:
-    runtime, cattrs, build_kw = _split_params(params, spec.controller)
-    sc = _build(spec, build_kw)
-    ctrl = _controller(sc, spec.controller, cattrs)
-    kw = _runtime_kwargs(runtime, sc, ctrl)
-    if "u0" in runtime or "omega0" in runtime:
-        sc = sc.replace(u0=float(runtime.get("u0", sc.u0)), omega0=float(runtime.get("omega0", sc.omega0)))
-    res = simulate(sc, ctrl, mode=spec.mode, **kw, **spec.sim)
+def _slow_run(spec: _Spec, s: P.Setup) -> tuple[dict[str, Any], SimulationResult]:
+    """The general path: :func:`hysfuzz.simulate` of the run's objects."""
+    res = simulate(s.scenario, s.controller, mode=spec.mode, x0=s.x0, z0=s.z0, **spec.sim)
     return _metrics_from_result(res, spec.after), res
 
 
-def _fast_run(spec: _Spec, params: Mapping[str, Any]) -> dict[str, Any] | None:
-    """Metrics of one run by the compiled loop, or None when the fast path does not apply."""
-    runtime, cattrs, build_kw = _split_params(params, spec.controller)
-    got = _template_for(spec, build_kw, cattrs)
+def _fast_run(spec: _Spec, s: P.Setup) -> dict[str, Any] | None:
+    """Metrics of one run by a compiled loop, or None when the fast path does not apply."""
+    got = _template_for(spec, s.build_kw, s.changes)
     if got is None:
         return None
     tpl, pvals = got
-    # the numeric build gives the initial states (cheap; the loop itself is shared)
-    sc = _build(spec, build_kw)
-    ctrl = _controller(sc, spec.controller, cattrs)
-    X0 = _initial(sc, ctrl, runtime)
+    sc, ctrl = s.scenario, s.controller
+    X0 = s.X0
     nxh = sc.plant.n + sc.plant.hysteresis.n_states
     X0 = np.concatenate([X0, ctrl.initial_memory(X0[nxh])])  # the sampled loop's direction memory
-    T = spec.sim.get("T") or sc.T
+    T = sc.T if spec.sim.get("T") is None else spec.sim["T"]
     dt = spec.sim.get("dt", 1e-3)
     N = int(round(T / dt))
     t = dt * np.arange(N + 1)
@@ -269,30 +226,27 @@ def _fast_run(spec: _Spec, params: Mapping[str, Any]) -> dict[str, Any] | None:
     diag = {nm: np.array([lo[4 + n + j], hi[4 + n + j]]) for j, nm in enumerate(dnames)}
     flagged = ctrl.failure(diag)
     if acc[6] >= 0 or not acc[5] <= bound or (flagged is not None and np.any(flagged[0])):
-        raise _Rerun()
+        return None  # a failure: simulate() locates it and gives its message
     return {"mse": acc[0] / (N + 1), "mse_after": acc[1] / acc[2] if acc[2] > 0 else float("nan"),
             "max_abs_e": float(acc[3]), "max_abs_u": float(acc[4])}
 
 
-class _Rerun(Exception):
-    pass
-
-
-def _one(spec: _Spec, idx: int, params: Mapping[str, Any]) -> tuple[dict[str, Any], SimulationResult | None]:
+def run_one(spec: _Spec, idx: int, params: Mapping[str, Any]) -> tuple[dict[str, Any], SimulationResult | None]:
+    """One run: its row (parameters, status, error, metrics, ``resolved``, ``wall_s``) and, with
+    ``spec.trajectories``, its result. The one function boundary around a run's execution."""
     t0 = time.perf_counter()
-    row: dict[str, Any] = {"run": idx, **params, "status": "ok", "error": ""}
+    row: dict[str, Any] = {"run": idx, **params, "status": "ok", "error": "", "resolved": ""}
     res = None
     try:
+        s = P.setup(spec.source, spec.controller, params)
+        row["resolved"] = json.dumps({**s.resolved(spec.source), "sim": P.jsonable(spec.sim)}, sort_keys=True)
         m = None
-        if spec.mode == "sampled" and not spec.trajectories:
-            try:
-                m = _fast_run(spec, params)
-            except _Rerun:
-                m = None
+        if spec.fast and spec.mode == "sampled" and not spec.trajectories:
+            m = _fast_run(spec, s)
         if m is None:
-            m, res = _slow_run(spec, params)
+            m, res = _slow_run(spec, s)
         row.update(m)
-    except (HysfuzzError, RuntimeError, ValueError, TypeError, ArithmeticError) as exc:
+    except (HysfuzzError, RuntimeError, ValueError, TypeError, ArithmeticError, IndexError) as exc:
         row.update({k: float("nan") for k in METRICS})
         row["status"] = "failed"
         row["error"] = " ".join(f"{type(exc).__name__}: {exc}".split())
@@ -300,11 +254,18 @@ def _one(spec: _Spec, idx: int, params: Mapping[str, Any]) -> tuple[dict[str, An
     return row, (res if spec.trajectories else None)
 
 
+_one = run_one  # the name the tests patch
+
+
 def _run_chunk(spec: _Spec, chunk: list[tuple[int, dict]]) -> list[tuple[dict[str, Any], Any]]:
     """Run a chunk of (index, params): the unit of work sent to an executor (module-level, picklable)."""
+    from . import runner as _self  # late lookup: a patched _one is seen
+
     if spec.threads > 1 and len(chunk) > 1:
         if spec.mode == "sampled" and not spec.trajectories:  # build the shared loop once, before the threads
-            _one(spec, *chunk[0])
+            first = _self._one(spec, *chunk[0])
+            with ThreadPoolExecutor(spec.threads) as pool:
+                return [first, *pool.map(lambda c: _self._one(spec, *c), chunk[1:])]
         with ThreadPoolExecutor(spec.threads) as pool:
-            return list(pool.map(lambda c: _one(spec, *c), chunk))
-    return [_one(spec, *c) for c in chunk]
+            return list(pool.map(lambda c: _self._one(spec, *c), chunk))
+    return [_self._one(spec, *c) for c in chunk]

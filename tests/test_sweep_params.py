@@ -1,0 +1,169 @@
+"""Every sweepable name reaches the run: the sweep's metric for a value equals simulate() of the objects built
+with that value (examples 1-3, both controllers, a Scenario or a build callable as the source), through the fast
+compiled path and through the general path (simulate per run), for a grid value and a random draw.
+
+The reference is built here by hand, through the public API only: the example function, ``Controller.replace``,
+``Scenario.replace`` and simulate's ``x0``/``z0``; never through hysfuzz.sweeps.params.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import hysfuzz as h
+import hysfuzz.sweeps as SW
+from hysfuzz.errors import HysfuzzError
+
+T = 0.5
+#: builder keywords with numeric values and their defaults (the example functions' signatures)
+BUILDER = {"example1": {"seed": 0, "a": 1.0}, "example2": {"seed": 0}, "example3": {"g_v": 9.8, "projection_eps": 0.1}}
+
+
+def _vector(ctrl, arg):
+    for v in (ctrl._init_args.get(arg), getattr(ctrl, arg, None)):
+        if v is None or isinstance(v, str):
+            continue
+        try:
+            a = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            continue
+        if a.ndim == 1:
+            return a
+    return None
+
+
+def names(example: str, controller: str, source: str) -> list[tuple[str, str, object, int | None]]:
+    """(name, kind, base value, index) of every numeric sweepable name."""
+    sc = h.examples.get(example)
+    ctrl = sc.controller(controller)
+    out = [(f"x0[{i}]", "x0", sc.x0[i], i) for i in range(sc.plant.n)]
+    z = ctrl.initial_state()
+    out += [(f"z0[{i}]", "z0", z[i], i) for i in range(0, z.size, max(1, z.size // 6))]
+    out += [("u0", "u0", 0.0, None), ("omega0", "omega0", 0.0, None)]
+    for arg, v in ctrl._init_args.items():
+        if isinstance(v, (float, int)) and not isinstance(v, bool) and arg != "n":
+            out.append((f"{controller}.{arg}", "ctrl", float(v), None))
+        elif arg == "robust":
+            out.append((f"{controller}.{arg}", "ctrl", v, None))
+        vec = _vector(ctrl, arg)
+        if vec is not None and arg != "P":
+            for i in sorted({0, vec.size - 1}):
+                out.append((f"{controller}.{arg}[{i}]", "ctrl", float(vec[i]), i))
+    if source != "scenario":
+        for k, default in BUILDER[example].items():
+            out.append((f"plant.{k}" if k == "a" else k, "build", default, None))
+    return out
+
+
+def _value(draw, base, name):
+    if isinstance(base, str):
+        return draw(st.sampled_from(["tanh", "sign"]))
+    if name == "seed":
+        return draw(st.integers(0, 3))
+    if base == 0:
+        return draw(st.floats(0.0, 0.05))
+    return base * draw(st.floats(0.8, 1.25))
+
+
+def direct(example, controller, name, kind, index, value):
+    """simulate() of the objects built with ``value``, by hand."""
+    bkw = {}
+    if kind == "build":
+        bkw[name.removeprefix("plant.")] = value
+    sc = h.examples.get(example, **bkw)
+    ctrl = sc.controller(controller)
+    x0, z0 = None, None
+    if kind == "ctrl":
+        arg = name.split(".", 1)[1].split("[")[0]
+        if index is None:
+            ctrl = ctrl.replace(**{arg: value})
+        else:
+            vec = np.array(_vector(ctrl, arg), dtype=float)
+            vec[index] = value
+            ctrl = ctrl.replace(**{arg: vec})
+    elif kind == "x0":
+        x0 = np.array(sc.x0, dtype=float)
+        x0[index] = value
+    elif kind == "z0":
+        z0 = np.array(ctrl.initial_state(), dtype=float)
+        z0[index] = value
+    elif kind in ("u0", "omega0"):
+        sc = sc.replace(**{kind: value})
+    return h.simulate(sc, ctrl, mode="sampled", T=T, x0=x0, z0=z0)
+
+
+def _source(example, source):
+    if source == "name":
+        return example
+    if source == "scenario":
+        return h.examples.get(example)
+    return lambda p: h.examples.get(example, **p)
+
+
+def _sweep_params(name, value, random, draw):
+    if not random:
+        return {name: [value]}, {}
+    if isinstance(value, str):
+        return {name: SW.choice(["tanh", "sign"])}, {"runs": 1, "seed": draw(st.integers(0, 100))}
+    if name == "seed":
+        return {name: SW.integers(0, 4)}, {"runs": 1, "seed": draw(st.integers(0, 100))}
+    lo, hi = sorted((value, value * 1.1 + 1e-3))
+    return {name: SW.uniform(lo, hi)}, {"runs": 1, "seed": draw(st.integers(0, 100))}
+
+
+CASES = [(e, c) for e in ("example1", "example2", "example3") for c in ("iafc", "abc")]
+
+
+@pytest.mark.parametrize("example, controller", CASES)
+@settings(max_examples=8, deadline=None, suppress_health_check=list(HealthCheck))
+@given(data=st.data())
+def test_every_name_reaches_the_run(example, controller, data):
+    source = data.draw(st.sampled_from(["name", "scenario", "build"]), label="source")
+    name, kind, base, index = data.draw(st.sampled_from(names(example, controller, source)), label="name")
+    value = _value(data.draw, base, name)
+    random = data.draw(st.booleans(), label="random")
+    params, kw = _sweep_params(name, value, random, data.draw)
+    got = {}
+    for fast in (True, False):
+        try:
+            res = SW.sweep(_source(example, source), params, controller=controller, mode="sampled", T=T,
+                           progress=False, fast=fast, **kw)
+        except HysfuzzError as exc:
+            got[fast] = exc
+            continue
+        row = res.table.iloc[0]
+        got[fast] = row
+    v = got[True][name] if not isinstance(got[True], Exception) else value
+    v = v.item() if hasattr(v, "item") else v
+    if name == "seed":
+        v = int(v)
+    try:
+        ref = direct(example, controller, name, kind, index, v)
+    except HysfuzzError as exc:  # the value is refused or the run fails: so must the sweep's run be
+        for g in got.values():
+            assert isinstance(g, Exception) or g["status"] == "failed", (name, v, exc)
+        return
+    for fast, g in got.items():
+        assert not isinstance(g, Exception), (name, v, fast, g)
+        assert g["status"] == "ok", (name, v, fast, g["error"])
+        assert g["mse"] == pytest.approx(ref.mse(), rel=1e-9, abs=0), (name, v, fast)
+        assert g["max_abs_u"] == pytest.approx(float(np.max(np.abs(ref.u_cmd))), rel=1e-9), (name, v, fast)
+
+
+def test_a_value_that_changes_the_run_changes_the_metric():
+    """The comparison above can fail: a swept value that did not reach the run gives the base metric."""
+    sc = h.examples.example1()
+    base = h.simulate(sc, "abc", mode="sampled", T=T).mse()
+    cases = [("abc.c", 30.0), ("abc.gamma", 0.9), ("iafc.k[0]", 12.0), ("u0", 0.3), ("omega0", 0.2), ("z0[1]", 0.7)]
+    for name, value in cases:
+        ctrl = "abc" if name.startswith(("abc", "z0")) else "iafc"
+        kind = "ctrl" if "." in name else name.split("[")[0]
+        index = int(name[-2]) if name.endswith("]") else None
+        ref = direct("example1", ctrl, name, kind, index, value)
+        other = base if ctrl == "abc" else h.simulate(sc, "iafc", mode="sampled", T=T).mse()
+        assert abs(ref.mse() - other) > 1e-8 * other, name  # far above the 1e-10 of the comparison
+        res = SW.sweep("example1", {name: [value]}, controller=ctrl, mode="sampled", T=T, progress=False)
+        assert res.table["mse"].iloc[0] == pytest.approx(ref.mse(), rel=1e-10)
