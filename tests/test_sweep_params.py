@@ -167,3 +167,30 @@ def test_a_value_that_changes_the_run_changes_the_metric():
         assert abs(ref.mse() - other) > 1e-8 * other, name  # far above the 1e-10 of the comparison
         res = SW.sweep("example1", {name: [value]}, controller=ctrl, mode="sampled", T=T, progress=False)
         assert res.table["mse"].iloc[0] == pytest.approx(ref.mse(), rel=1e-10)
+
+
+@pytest.mark.parametrize("controller", ["iafc", "abc"])
+def test_every_scalar_controller_argument_fast_path_equals_general_path(controller):
+    """Deterministic complement of the property test: each scalar constructor argument of example 1's
+    controllers, one value each, through the fast path (loop inputs where proven equal) and simulate()."""
+    from hysfuzz.sweeps import runner
+
+    sc = h.examples.example1()
+    ctrl = sc.controller(controller)
+    args = [k for k, v in ctrl._init_args.items() if isinstance(v, float) and not (controller == "iafc" and k == "Q")]
+    assert len(args) >= 6
+    for arg in args:
+        value = ctrl._init_args[arg] * 1.2 + 0.01
+        ref = h.simulate(sc, ctrl.replace(**{arg: value}), mode="sampled", T=T).mse()
+        for fast in (True, False):
+            res = SW.sweep("example1", {f"{controller}.{arg}": [value]}, controller=controller, mode="sampled", T=T,
+                           progress=False, fast=fast)
+            assert res.table["mse"].iloc[0] == pytest.approx(ref, rel=1e-9), (arg, fast)
+    # which of them became loop inputs (the rest: one loop per value); direction_band is read through float()
+    spec = runner._Spec(source="example1", controller=controller, mode="sampled", sim={"T": T}, after=1.0,
+                        threads=1, trajectories=False, key=f"test-{controller}")
+    s = h.sweeps.params.setup("example1", controller, {f"{controller}.{a}": ctrl._init_args[a] for a in args})
+    tpl, _ = runner._template_for(spec, s.build_kw, s.changes)
+    expected = {"iafc": {"c", "d", "gamma1", "gamma2", "beta"},
+                "abc": {"gamma", "eta", "robust_eps", "rho_hat0", "D_hat0"}}[controller]
+    assert set(tpl.names) == expected

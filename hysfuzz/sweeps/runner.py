@@ -13,6 +13,10 @@ by trial builds through the same construction path, once per sweep:
 * a builder keyword (or a controller argument) that the construction path accepts as a CasADi symbol (example
   1's ``a``) becomes an input of one loop: the symbolic build IS the construction path, so every quantity the
   builder derives from it is derived symbolically;
+* a controller argument that the constructor stores as it is and derives nothing from (the IAFC's ``gamma1``,
+  ``gamma2``, ``c``, ``d``, ``beta``; decided per sweep: two constructions through ``replace`` at two values
+  differ in that attribute only) becomes an input of one loop: the loop is the numeric construction with that
+  one attribute a symbol, so every other attribute is the construction path's own;
 * a name whose change leaves the serialized closed loop unchanged (``seed``, ``iafc.theta_f0[i]``, the initial
   states) only changes the run's initial state, which comes from the run's numeric build;
 * every other name gives one compiled loop per distinct value (cached on disk).
@@ -23,6 +27,7 @@ general path (:func:`hysfuzz.simulate` of the objects built with the value) agre
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import time
@@ -67,26 +72,70 @@ class _Template:
     """One compiled parametric loop: the sampled closed loop with the symbolic parameters as inputs."""
 
     def __init__(self, spec: _Spec, sym_build: list[str], sym_ctrl: list[str], fixed_build: dict,
-                 fixed_changes: dict) -> None:
+                 fixed_changes: dict, first_ctrl: dict, compile_: bool = True) -> None:
         syms = {k: ca.SX.sym(k.replace(".", "_")) for k in [*sym_build, *sym_ctrl]}
         sc = P.build(spec.source, {**fixed_build, **{k: syms[k] for k in sym_build}}, spec.controller)
-        changes = {**fixed_changes, **{k: syms[k] for k in sym_ctrl}}
         ctrl = sc.controller(spec.controller)
-        if changes:
-            ctrl = ctrl.replace(**changes)
+        try:  # arguments the constructor takes as symbols
+            ctrl = ctrl.replace(**{**fixed_changes, **{k: syms[k] for k in sym_ctrl}}) if fixed_changes or sym_ctrl \
+                else ctrl
+        except Exception:  # arguments stored verbatim (_stored_verbatim): the numeric construction, then the symbols
+            ctrl = ctrl.replace(**{**fixed_changes, **{k: first_ctrl[k] for k in sym_ctrl}})
+            ctrl = copy.copy(ctrl)
+            for k in _cached(ctrl):
+                ctrl.__dict__.pop(k)
+            for k in sym_ctrl:
+                setattr(ctrl, k, syms[k])
         if sym_build:
             sc.plant.allow_free_symbols()
         self.names = [*sym_build, *sym_ctrl]
         p = ca.vertcat(*[syms[k] for k in self.names]) if self.names else None
         self.runner = _Sampled(sc, ctrl, _settings(spec), params=p)
+        if sym_ctrl:
+            self._verify(spec, fixed_build, fixed_changes, sym_build, sym_ctrl, first_ctrl)
+        if not compile_:
+            return
         loop = self.runner.compiled()
         if loop is None:
             raise _NoFastPath("no C compiler (or compilation failed)")
         self.loop = loop
 
 
+    def _verify(self, spec: _Spec, fixed_build: dict, fixed_changes: dict, sym_build: list[str],
+                sym_ctrl: list[str], first_ctrl: dict) -> None:
+        """The parametric sample equals the construction path's at two parameter values, at random states.
+
+        Raises _Mismatch otherwise (e.g. a constructor argument the class reads through ``float()``).
+        """
+        rng = np.random.default_rng(0)
+        io = self.runner.io
+        nX = io.size1_in(0)
+        base = {**{k: first_ctrl[k] for k in sym_ctrl}}
+        for scale in (1.0, 1.37):
+            vals = {k: float(base[k]) * scale + (0.011 if scale != 1.0 else 0.0) for k in sym_ctrl}
+            bvals = {}
+            for k in sym_build:  # any value works: the builder took the symbol; use 1 + scale / 10
+                bvals[k] = 1.0 + scale / 10
+            sc = P.build(spec.source, {**fixed_build, **bvals}, spec.controller)
+            ctrl = sc.controller(spec.controller).replace(**{**fixed_changes, **vals})
+            ref = _Sampled(sc, ctrl, _settings(spec)).io
+            pv = np.array([bvals[k] if k in bvals else vals[k] for k in self.names])
+            for _ in range(4):
+                X = rng.uniform(-0.5, 0.5, nX)
+                t = float(rng.uniform(0, 5))
+                a = [np.asarray(v).ravel() for v in io(X, t, pv)]
+                b = [np.asarray(v).ravel() for v in ref(X, t, np.zeros(0))]
+                same = [np.allclose(x, y, rtol=1e-12, atol=1e-12, equal_nan=True) for x, y in zip(a, b, strict=True)]
+                if not all(same):
+                    raise _Mismatch(sym_ctrl)
+
+
 class _NoFastPath(Exception):
     pass
+
+
+class _Mismatch(Exception):
+    """A controller argument stored verbatim that is still not a valid loop input (see _Template._verify)."""
 
 
 _TEMPLATES: OrderedDict[tuple, Any] = OrderedDict()
@@ -119,6 +168,67 @@ def _io_source(spec: _Spec, build_kw: dict, changes: dict) -> str:
     return _Sampled(sc, ctrl, _settings(spec)).io.serialize()
 
 
+def _same_value(a: Any, b: Any) -> bool:
+    """Two attribute values are the same (numbers, arrays, CasADi objects by their text, else ==); unsure: False."""
+    if a is b:
+        return True
+    if isinstance(a, (ca.SX, ca.MX, ca.DM, ca.Function)) or isinstance(b, (ca.SX, ca.MX, ca.DM, ca.Function)):
+        return type(a) is type(b) and str(a) == str(b)
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        try:
+            return bool(np.array_equal(np.asarray(a), np.asarray(b)))
+        except Exception:
+            return False
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same_value(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same_value(x, y) for x, y in zip(a, b, strict=True))
+    try:
+        return bool(a == b)
+    except Exception:
+        return False
+
+
+def _cached(obj: Any) -> set[str]:
+    """Names of the functools.cached_property values of ``obj`` (built lazily from the attributes)."""
+    import functools
+
+    return {k for k in vars(obj) if isinstance(getattr(type(obj), k, None), functools.cached_property)}
+
+
+def _stored_verbatim(ctrl: Any, changes: dict, arg: str, v: float) -> bool:
+    """True if the constructor stores ``arg`` as the attribute of that name and derives nothing else from it.
+
+    Two constructions through ``replace`` at two values must differ in the attribute ``arg`` only (and in its
+    entry of the constructor arguments); every other attribute must be the same.
+    """
+    try:
+        a = ctrl.replace(**{**changes, arg: v})
+        b = ctrl.replace(**{**changes, arg: v * 1.37 + 0.011})
+    except Exception:
+        return False
+    if not isinstance(vars(a).get(arg), float) or vars(a)[arg] == vars(b).get(arg):
+        return False
+    skip = _cached(a) | _cached(b) | {arg, "_init_args"}
+    da, db = vars(a), vars(b)
+    if da.keys() != db.keys():
+        return False
+    if not _same_value({k: x for k, x in a._init_args.items() if k != arg},
+                       {k: x for k, x in b._init_args.items() if k != arg}):
+        return False
+    return all(_same_value(da[k], db[k]) for k in da if k not in skip)
+
+
+def _loop_input_ok(spec: _Spec, build_kw: dict, changes: dict, k: str) -> bool:
+    """The controller argument ``k`` as a symbol gives the construction path's sample at two values."""
+    try:
+        _Template(spec, [], [k], dict(build_kw), {x: y for x, y in changes.items() if x != k}, {k: changes[k]},
+                  compile_=False)
+    except Exception:  # _Mismatch, or the symbol reached a part that needs a number
+        return False
+    return True
+
+
 def _real(v: Any) -> bool:
     return isinstance(v, (float, np.floating))
 
@@ -146,6 +256,12 @@ def _classify(spec: _Spec, build_kw: dict, changes: dict) -> tuple[list[str], li
                     continue
                 except Exception:  # the construction path takes numbers only for k
                     pass
+                if kind == "ctrl":
+                    base = P.build(spec.source, build_kw, spec.controller).controller(spec.controller)
+                    others = {x: y for x, y in changes.items() if x != k}
+                    if _stored_verbatim(base, others, k, float(v)) and _loop_input_ok(spec, build_kw, changes, k):
+                        sym_ctrl.append(k)
+                        continue
             try:
                 if base_src is None:
                     base_src = _io_source(spec, build_kw, changes)
@@ -179,7 +295,11 @@ def _template_for(spec: _Spec, build_kw: dict, changes: dict) -> tuple[_Template
     key = (*key0, _key_json(struct_build), _key_json(struct_ctrl))
     if key not in _TEMPLATES:
         try:
-            _cache_put(key, _Template(spec, sym_build, sym_ctrl, fixed_build, fixed_changes))
+            _cache_put(key, _Template(spec, sym_build, sym_ctrl, fixed_build, fixed_changes,
+                                      {k: changes[k] for k in sym_ctrl}))
+        except _Mismatch:  # not a valid loop input after all: one loop per value of these arguments
+            _cache_put(("names", *key0), (sym_build, [], init_build, init_ctrl))
+            return _template_for(spec, build_kw, changes)
         except Exception:  # no compiler, or a symbol reached a part that needs numbers: per-run simulate()
             _cache_put(key, None)
     tpl = _TEMPLATES[key]
