@@ -7,7 +7,7 @@ parameter name does: the construction path, checked before any run), :mod:`~hysf
 :mod:`~hysfuzz.sweeps.runner` (one run: the compiled fast path or :func:`hysfuzz.simulate`),
 :mod:`~hysfuzz.sweeps.store` (the SQLite store of record: resume, concurrent writers),
 :mod:`~hysfuzz.sweeps.workers` (process pools whose workers die with their parent) and
-:mod:`~hysfuzz.sweeps.plots` (:func:`plot_sweep`).
+:mod:`~hysfuzz.sweeps.plots` (:func:`~hysfuzz.sweeps.plots.plot_sweep`).
 """
 
 from __future__ import annotations
