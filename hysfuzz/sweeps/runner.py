@@ -81,11 +81,13 @@ class _Template:
                 else ctrl
         except Exception:  # arguments stored verbatim (_stored_verbatim): the numeric construction, then the symbols
             ctrl = ctrl.replace(**{**fixed_changes, **{k: first_ctrl[k] for k in sym_ctrl}})
-            ctrl = copy.copy(ctrl)
-            for k in _cached(ctrl):
-                ctrl.__dict__.pop(k)
-            for k in sym_ctrl:
-                setattr(ctrl, k, syms[k])
+            if set(sym_ctrl) <= set(getattr(ctrl, "symbolic_parameters", ())):  # the class's own API for it
+                ctrl = ctrl.with_symbols(**{k: syms[k] for k in sym_ctrl})
+            else:  # found verbatim by _stored_verbatim; checked by _verify below
+                ctrl = copy.copy(ctrl)  # an unfrozen shallow copy
+                for k in _cached(ctrl):
+                    ctrl.__dict__.pop(k)
+                ctrl.__dict__.update({k: syms[k] for k in sym_ctrl})
         if sym_build:
             sc.plant.allow_free_symbols()
         self.names = [*sym_build, *sym_ctrl]
