@@ -12,7 +12,7 @@ import numpy as np
 
 __all__ = [
     "HysfuzzError", "ParameterError", "DesignError", "SimulationError", "OutputExistsError", "OutputError",
-    "OutputLockedError", "UserCodeError",
+    "OutputLockedError", "UserCodeError", "StoreError",
 ]
 
 
@@ -50,6 +50,8 @@ class OutputError(HysfuzzError, OSError):
 
 class OutputLockedError(OutputError):
     """Another live process is writing the same output folder (its lock file is named in the message)."""
+
+
 class UserCodeError(HysfuzzError):
     """The user's scenario file or module (``hysfuzz run my_plant.py:build``) failed to load or to build.
 
@@ -69,6 +71,10 @@ class UserCodeError(HysfuzzError):
         self.filename = filename
         self.lineno = lineno
         super().__init__(message)
+
+
+class StoreError(HysfuzzError):
+    """A sweep's store file is not one: empty, not SQLite, a foreign database, another schema, or damaged."""
 
 
 class SimulationError(HysfuzzError, RuntimeError):

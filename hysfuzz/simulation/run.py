@@ -17,7 +17,7 @@ from .loop import _Loop
 from .result import SimulationResult, _truncate
 from .sampled import _Sampled, compiled_loop_setting
 
-__all__ = ["simulate", "MODES", "clear_cache", "check_size", "signals"]
+__all__ = ["simulate", "MODES", "clear_cache", "check_size", "signals", "check_horizon"]
 
 MODES = ("continuous", "sampled")
 
@@ -50,6 +50,35 @@ def check_size(scenario: Scenario, controller: str | Controller, T: float, dt: f
     See :data:`hysfuzz._preflight.MAX_SAMPLES` and :data:`hysfuzz._preflight.MAX_RESULT_BYTES`.
     """
     return check_samples(T, dt, signals(scenario, controller))
+def check_horizon(T: Any, dt: Any) -> tuple[float, float, int]:
+    """The horizon and time-step rules of :func:`simulate` (and of every verb that runs it).
+
+    Parameters
+    ----------
+    T : float
+        Horizon (s), > 0.
+    dt : float
+        Sample time or output step (s), ``0 < dt <= T``, with T a whole number of dt steps.
+
+    Returns
+    -------
+    (T, dt, N) : (float, float, int)
+        The checked values and the number of steps N = T / dt.
+
+    Raises
+    ------
+    ParameterError
+        A rule broken, naming it.
+    """
+    T = positive("T", T)
+    dt = positive("dt", dt)
+    if dt > T:
+        raise ParameterError(f"dt must not exceed T (got dt={dt:g}, T={T:g})")
+    check_samples(T, dt)  # T/dt within the sample limit (also T=1e300 with dt=1e-300), before N is formed
+    N = int(round(T / dt))
+    if abs(N * dt - T) > 1e-9 * T:
+        raise ParameterError(f"T must be a whole number of dt steps (got T={T:g}, dt={dt:g})")
+    return T, dt, N
 
 
 def simulate(
@@ -128,15 +157,9 @@ def simulate(
     ctrl = _resolve(scenario, controller)
     if mode not in MODES:
         raise ParameterError(f"mode must be one of {MODES} (got {mode!r})")
-    T = positive("T", scenario.T if T is None else T)
-    dt = positive("dt", dt)
-    if dt > T:
-        raise ParameterError(f"dt must not exceed T (got dt={dt:g}, T={T:g})")
+    T, dt, N = check_horizon(scenario.T if T is None else T, dt)
     x0 = scenario.plant.check_state(scenario.x0 if x0 is None else x0, "x0")
     z0 = ctrl.check_state(ctrl.initial_state() if z0 is None else z0, "z0")
-    N = int(round(T / dt))
-    if abs(N * dt - T) > 1e-9 * T:
-        raise ParameterError(f"T must be a whole number of dt steps (got T={T:g}, dt={dt:g})")
     state_bound = positive("state_bound", state_bound)
     if mode == "continuous":
         tau = positive("tau", tau)
