@@ -71,7 +71,7 @@ def test_api_refuses_huge_sizes_before_any_run(no_runs):
 
     with pytest.raises(ParameterError, match="runs must be at most"):
         sweep("example1", {"plant.a": uniform(0.9, 1.1)}, runs=10**12)
-    with pytest.raises(ParameterError, match="grid's runs must be at most"):
+    with pytest.raises(ParameterError, match="grid's run count must be at most"):
         sweep("example1", {"plant.a": range(10**4), "plant.b": range(10**4)})
     with pytest.raises(ParameterError, match="T/dt"):
         sweep("example1", {"plant.a": [1.0]}, T=1e300)
@@ -81,4 +81,5 @@ def test_plot_write_fails_on_a_full_disk(tmp_path, monkeypatch):
     fail_replace(monkeypatch, errno.ENOSPC, when=lambda src, dst: str(dst).endswith(".png"))
     one_line_error([*SWEEP, "--out", str(tmp_path / "a.csv"), "--plot", str(tmp_path / "a.png")],
                    "a.png", os.strerror(errno.ENOSPC))
-    assert listing(tmp_path) == ["a.csv"]  # the table is kept (it is resumable); no plot, no temp file
+    # the export and its store are kept (resumable); no plot, no temp file
+    assert listing(tmp_path) == ["a.csv", "a.sweep.sqlite"]

@@ -139,12 +139,16 @@ def test_a_sweep_refuses_every_horizon_run_refuses_with_the_same_message(T, dt):
 def test_bad_values_grids_and_run_counts_are_refused_before_any_run(monkeypatch):
     calls = []
     monkeypatch.setattr(runner, "_one", lambda *a: calls.append(a))
+    from hysfuzz.sweeps import distributions
+
+    monkeypatch.setattr(distributions, "_memory_bytes", lambda: 8 * 1024**3)  # the same on every machine
     for params, kw, msg in [
         ({"plant.a": [1.0, float("nan")]}, {}, r"parameters\['plant.a'\] must be finite"),
         ({"x0": [[0.3, float("inf")]]}, {}, r"parameters\['x0'\] must be finite"),
         ({"plant.a": [1.0, 1.0]}, {}, "more than once"),
-        ({"plant.a": SW.uniform(0.5, 1.5)}, {"runs": 99_999_999_999}, "do not fit in memory"),
-        ({"seed": range(10**6), "plant.a": [float(i) for i in range(10**6)]}, {}, "do not fit in memory"),
+        ({"plant.a": SW.uniform(0.5, 1.5)}, {"runs": 99_999_999_999}, r"runs must be at most 1e\+07"),
+        ({"seed": range(10**6), "plant.a": [float(i) for i in range(10**6)]}, {}, r"at most 1e\+07"),
+        ({"plant.a": SW.uniform(0.5, 1.5)}, {"runs": 9_000_000}, "do not fit in memory"),  # 18 GB > 8 GiB / 2
         ({"plant.a": SW.uniform(0.5, 1.5)}, {"runs": 0}, "positive integer"),
     ]:
         with pytest.raises(ParameterError, match=msg):

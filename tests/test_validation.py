@@ -159,7 +159,7 @@ def test_hierarchy():
 def test_validation_happens_before_any_work():
     # a bad argument late in the list is reported although the run would take long: nothing is integrated
     with pytest.raises(ParameterError, match="substeps"):
-        h.simulate(SC, mode="sampled", T=1e6, substeps=-1)
+        h.simulate(SC, mode="sampled", T=1e4, substeps=-1)  # 1e7 samples: long, within the size limit
 
 
 # -- CLI: one line on stderr, exit status 2 ------------------------------------------------------------------
