@@ -256,9 +256,57 @@ def test_cli_codegen_verify_reports_a_diverging_closed_loop(compiler, tmp_path):
     # the ABC on example 3 diverges at Ts = 1e-3 (the simulator's failure); verify compares up to it and says so
     r = CliRunner().invoke(main, ["codegen", "example3", "--controller", "abc", "--out", str(tmp_path / "g"),
                                   "--verify", "--points", "50"])
-    assert r.exit_code == 0, r.output
+    # C equals Python, but the closed loop did not run to the end: not OK (#13 item 5)
+    assert r.exit_code == 1, r.output
     assert "closed loop: the sampled simulation failed at t = " in r.output and "diverged" in r.output
-    assert r.output.strip().splitlines()[-1].startswith("OK:")
+    lines = r.output.strip().splitlines()
+    assert any(line.startswith("C equals Python: OK") for line in lines)
+    assert any(line.startswith("closed loop ran to the end: NO (failed at t = ") for line in lines)
+    assert lines[-1] == "FAILED: the closed loop did not run to the end"
+
+
+def test_cli_codegen_verify_ok_says_both_on_their_own_lines(compiler, tmp_path):
+    r = CliRunner().invoke(main, ["codegen", "example1", "--controller", "abc", "--out", str(tmp_path / "g"),
+                                  "--verify", "--points", "50", "--horizon", "0.5"])
+    assert r.exit_code == 0, r.output
+    lines = r.output.strip().splitlines()
+    assert any(line.startswith("C equals Python: OK") for line in lines)
+    assert "closed loop ran to the end: yes (0.5 s)" in lines and lines[-1] == "OK"
+
+
+@pytest.mark.parametrize("name", ["casadi", "casadi_f0", "exp", "sin", "tanh", "main", "memcpy", "_Bool",
+                                  "restrict", "__x", "_Foo"])
+def test_export_refuses_reserved_names(tmp_path, name):
+    sc = hysfuzz.examples.example1()
+    with pytest.raises(ParameterError, match="name must not be"):
+        codegen.export(sc.controller("iafc"), tmp_path / "g", TS, name, scenario=sc)
+    assert not (tmp_path / "g").exists()
+
+
+def test_output_folder_follows_the_umask_and_keeps_an_existing_mode(tmp_path):
+    import os
+    import stat
+
+    sc = hysfuzz.examples.example1()
+    ctrl = sc.controller("iafc")
+    old = os.umask(0o027)
+    try:
+        codegen.export(ctrl, tmp_path / "new", TS)
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "new").stat().st_mode) == 0o750  # 0777 & ~027, not mkdtemp's 0700
+    (tmp_path / "mine").mkdir()
+    os.chmod(tmp_path / "mine", 0o711)
+    codegen.export(ctrl, tmp_path / "mine", TS)
+    assert stat.S_IMODE((tmp_path / "mine").stat().st_mode) == 0o711
+
+
+def test_cli_verify_checks_come_before_anything_is_written(tmp_path):
+    out = tmp_path / "g"
+    r = CliRunner().invoke(main, ["codegen", "example1", "--out", str(out), "--sample-time", "0.5", "--horizon",
+                                  "0.1", "--verify"])
+    assert r.exit_code == 2 and "must be at least one sample time" in r.output, r.output
+    assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("args, message", [

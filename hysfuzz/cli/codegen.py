@@ -43,6 +43,8 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
         raise click.BadParameter(f"must be a positive integer (got {points})", param_hint="--points")
     sc = _examples.get(example)
     ctrl = sc.controller(controller)
+    if do_verify:  # every check of --verify before anything is written
+        _codegen.check_verify(ctrl, sample_time, scenario=sc, n_points=points, T=horizon, precision=precision)
     res = _codegen.export(ctrl, out, sample_time, name, scenario=sc, force=force)
     rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon,
                            precision=precision) if do_verify else None

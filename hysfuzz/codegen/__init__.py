@@ -33,9 +33,9 @@ from .build import CFLAGS, PRECISIONS, CompileError, compile_library, compile_pr
 from .ctypes_wrapper import CompiledController
 from .exporter import ExportResult, export
 from .report import VerifyReport
-from .verifier import closed_loop_difference, random_points, verify
+from .verifier import check_verify, closed_loop_difference, random_points, verify
 
 __all__ = [
-    "export", "verify", "compile_library", "compile_program", "find_compiler", "closed_loop_difference",
+    "export", "verify", "check_verify", "compile_library", "compile_program", "find_compiler", "closed_loop_difference",
     "random_points", "CompiledController", "CompileError", "ExportResult", "VerifyReport", "CFLAGS", "PRECISIONS",
 ]

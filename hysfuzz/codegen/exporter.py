@@ -10,6 +10,7 @@ import json
 import os
 import re
 import shutil
+import stat
 import tempfile
 import textwrap
 from dataclasses import dataclass
@@ -33,9 +34,17 @@ __all__ = ["export", "ExportResult"]
 _C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if inline int long "
     "register restrict return short signed sizeof static struct switch typedef union unsigned void volatile "
-    "while main".split()
+    "while _Bool _Complex _Imaginary".split()
 )
-
+#: names the generated code, the C library or libm already use: an export under one of them would not link
+_RESERVED_NAMES = frozenset(
+    "main casadi exp expf exp2 expm1 log log2 log10 log1p logb pow sqrt cbrt hypot sin cos tan asin acos atan "
+    "atan2 sinh cosh tanh asinh acosh atanh fabs fmax fmin fmod floor ceil round trunc rint erf erfc tgamma "
+    "lgamma copysign nan isnan isinf isfinite signbit fma fdim ldexp frexp modf remainder abs labs div exit "
+    "abort malloc calloc realloc free memcpy memset memmove memcmp strlen strcmp strcpy printf fprintf sprintf "
+    "snprintf puts putchar fopen fclose fgets strtod atof atoi atol qsort rand srand time clock errno assert "
+    "stdin stdout stderr signal raise setjmp longjmp".split()
+)
 
 
 def _version(dist: str, fallback: str) -> str:
@@ -84,13 +93,19 @@ class ExportResult:
 
 # ------------------------------------------------------------------------------------------------------------
 def _check_name(name: str) -> str:
-    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,40}", name) \
-            or name in _C_KEYWORDS:
+    """``name`` as a C prefix, or ParameterError naming the rule it breaks (before anything is written)."""
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,40}", name):
+        raise ParameterError(f"name must be a C identifier of at most 41 characters (got {name!r})")
+    if name in _C_KEYWORDS:
+        raise ParameterError(f"name must not be a C keyword (got {name!r})")
+    if name.lower().startswith("casadi") or name in _RESERVED_NAMES:
         raise ParameterError(
-            f"name must be a C identifier of at most 41 characters that is not a C keyword (got {name!r})"
+            f"name must not be a name the generated code, libc or libm uses (casadi*, exp, sin, main...; "
+            f"got {name!r})"
         )
+    if name.startswith("__") or re.match(r"_[A-Z]", name):
+        raise ParameterError(f"name must not be a reserved C identifier (_X..., __...; got {name!r})")
     return name
-
 
 
 def _jsonable(v: Any) -> Any:
@@ -226,6 +241,7 @@ def export(
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.", suffix=".tmp"))
     try:
+        os.chmod(tmp, _new_dir_mode(out))  # mkdtemp makes 0700: the folder gets the mode mkdir would give it
         # avoid_stack: the intermediates live in the work array w (static in the wrapper), not on the stack
         opts = {"with_header": True, "casadi_int": "int", "avoid_stack": True, "verbose": False}
         cg = ca.CodeGenerator(f"{name}_casadi.c", opts)
@@ -260,6 +276,19 @@ def export(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return ExportResult(out_dir=out, name=name, files=files, sizes=sizes, manifest=manifest)
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _new_dir_mode(out: Path) -> int:
+    """The mode of the output folder: an existing (empty) folder's own mode, else 0777 minus the umask."""
+    if out.is_dir():
+        return stat.S_IMODE(out.stat().st_mode)
+    return 0o777 & ~_umask()
 
 
 def _move_into_place(tmp: Path, out: Path, files: list[str]) -> None:

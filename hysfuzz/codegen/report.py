@@ -58,6 +58,8 @@ class VerifyReport:
     closed_loop_tolerance: float = 1e-9
     compiler: str = ""
     details: dict[str, Any] = field(default_factory=dict)
+    signals: dict[str, float] = field(default_factory=dict)
+    closed_loop_signals: dict[str, float] = field(default_factory=dict)
 
     @property
     def max_abs(self) -> float:
@@ -65,11 +67,37 @@ class VerifyReport:
         return max(self.law_max_abs, self.step_u_max_abs, self.step_z_max_abs, self.step_m_max_abs)
 
     @property
+    def failed_signals(self) -> list[str]:
+        """The compared signals whose relative difference is above its tolerance (or not a number)."""
+        bad = [k for k, v in self.signals.items() if not v <= self.tolerance]
+        bad += [f"closed loop {k}" for k, v in self.closed_loop_signals.items() if not v <= self.closed_loop_tolerance]
+        if not self.signals and not self.max_rel <= self.tolerance:
+            bad.append("random points")
+        if self.closed_loop_max_rel is not None and not self.closed_loop_signals \
+                and not self.closed_loop_max_rel <= self.closed_loop_tolerance:
+            bad.append("closed loop")
+        if self.precision == "double" and self.details.get("closed_loop_s_mismatch", 0):
+            bad.append("closed loop direction s")
+        if not self.invalid_input_ok:
+            bad.append("invalid-input handling")
+        return bad
+
+    @property
+    def equal(self) -> bool:
+        """"C equals Python": every compared signal within its tolerance and invalid input handled."""
+        return not self.failed_signals
+
+    @property
+    def ran_to_end(self) -> bool | None:
+        """"The closed loop ran to the end": the sampled simulation reached the horizon (None without one)."""
+        if self.closed_loop_max_abs is None:
+            return None
+        return self.details.get("closed_loop_status") == "ok"
+
+    @property
     def ok(self) -> bool:
-        """True when every difference is within :attr:`tolerance` and invalid input is handled."""
-        cl = self.closed_loop_max_rel
-        return bool(self.max_rel <= self.tolerance and (cl is None or cl <= self.closed_loop_tolerance)
-                    and self.invalid_input_ok)
+        """True when C equals Python (:attr:`equal`) and the closed loop, if run, ran to the end."""
+        return bool(self.equal and self.ran_to_end is not False)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
@@ -83,6 +111,8 @@ class VerifyReport:
             "closed_loop_message": self.details.get("closed_loop_message"),
             "invalid_input_ok": self.invalid_input_ok, "tolerance": self.tolerance,
             "closed_loop_tolerance": self.closed_loop_tolerance, "ok": self.ok, "compiler": self.compiler,
+            "equal": self.equal, "ran_to_end": self.ran_to_end, "failed_signals": self.failed_signals,
+            "signals": dict(self.signals), "closed_loop_signals": dict(self.closed_loop_signals),
         }
 
     def lines(self) -> list[str]:
@@ -112,7 +142,18 @@ class VerifyReport:
         out.append(f"max difference: {max(self.max_abs, self.closed_loop_max_abs or 0.0):.3e}")
         cl = "" if self.closed_loop_max_rel is None else \
             f", closed loop {self.closed_loop_max_rel:.1e} relative (tolerance {self.closed_loop_tolerance:.1e})"
-        out.append(f"{'OK' if self.ok else 'FAILED'}: random points {self.max_rel:.1e} relative "
-                   f"(tolerance {self.tolerance:.1e}){cl}")
+        bad = self.failed_signals
+        out.append(f"C equals Python: {'OK' if not bad else 'FAILED'}: random points {self.max_rel:.1e} relative "
+                   f"(tolerance {self.tolerance:.1e}){cl}" + (f"; differs: {', '.join(bad)}" if bad else ""))
+        end = self.ran_to_end
+        if end is None:
+            out.append("closed loop ran to the end: not run (no scenario)")
+        elif end:
+            out.append(f"closed loop ran to the end: yes ({self.closed_loop_T:g} s)")
+        else:
+            out.append(f"closed loop ran to the end: NO (failed at t = {self.details.get('closed_loop_t_end', 0.0):g}"
+                       f" s of {self.closed_loop_T:g} s)")
+        out.append("OK" if self.ok else "FAILED: " + ("; ".join(
+            ([f"C differs from Python in {', '.join(bad)}"] if bad else [])
+            + (["the closed loop did not run to the end"] if end is False else []))))
         return out
-

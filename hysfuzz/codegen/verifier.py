@@ -21,7 +21,7 @@ from .ctypes_wrapper import CompiledController
 from .exporter import ExportResult
 from .report import VerifyReport
 
-__all__ = ["verify", "random_points", "closed_loop_difference"]
+__all__ = ["verify", "check_verify", "random_points", "closed_loop_difference"]
 
 
 def random_points(controller: Controller, n_points: int, seed: int = 0) -> dict[str, np.ndarray]:
@@ -39,6 +39,47 @@ def random_points(controller: Controller, n_points: int, seed: int = 0) -> dict[
         "m": np.column_stack([rng.uniform(-5, 5, n_points), rng.choice([-1.0, 0.0, 1.0], n_points)]),
         "s": rng.choice([-1.0, 0.0, 1.0], n_points),
     }
+
+
+def check_verify(
+    controller: Controller,
+    sample_time: float,
+    *,
+    scenario: Scenario | None = None,
+    n_points: int = 1000,
+    T: float | None = None,
+    precision: str = "double",
+    tolerance: float | None = None,
+    closed_loop_tolerance: float | None = None,
+    cc: str | None = None,
+) -> str:
+    """Every check of :func:`verify` that needs no compiled code, so that a caller can run it before exporting.
+
+    Raises ParameterError (a bad argument, a closed-loop horizon shorter than one sample) or CompileError (no
+    C compiler); returns the compiler's path.
+    """
+    _check_precision(precision)
+    if not isinstance(controller, Controller):
+        raise ParameterError(f"controller must be a Controller (got {type(controller).__name__})")
+    if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 1:
+        raise ParameterError(f"n_points must be a positive integer (got {n_points!r})")
+    Ts = positive("sample_time", sample_time)
+    if tolerance is not None:
+        positive("tolerance", tolerance)
+    if closed_loop_tolerance is not None:
+        positive("closed_loop_tolerance", closed_loop_tolerance)
+    if scenario is not None:
+        if not isinstance(scenario, Scenario):
+            raise ParameterError(f"scenario must be a Scenario or None (got {type(scenario).__name__})")
+        horizon = float(scenario.T if T is None else positive("T", T))
+        if horizon < Ts:
+            raise ParameterError(
+                f"T (the closed-loop horizon) must be at least one sample time (got T={horizon:g} s, "
+                f"sample time {Ts:g} s)"
+            )
+    elif T is not None:
+        positive("T", T)
+    return _compiler(cc)
 
 
 def verify(
@@ -86,18 +127,14 @@ def verify(
     cc : str, optional
         Compiler (default ``$CC``, ``gcc`` or ``cc``).
     """
-    _check_precision(precision)
-    if not isinstance(controller, Controller):
-        raise ParameterError(f"controller must be a Controller (got {type(controller).__name__})")
-    if not isinstance(n_points, (int, np.integer)) or n_points < 1:
-        raise ParameterError(f"n_points must be a positive integer (got {n_points!r})")
     m = exported.manifest
+    comp = check_verify(controller, float(m["sample_time"]), scenario=scenario, n_points=n_points, T=T,
+                        precision=precision, tolerance=tolerance, closed_loop_tolerance=closed_loop_tolerance, cc=cc)
     if controller.n_states != m["n_states"] or controller.n != m["n"]:
         raise ParameterError("controller does not match the exported code (different n or state size)")
     tol = (1e-12 if precision == "double" else 1e-3) if tolerance is None else positive("tolerance", tolerance)
     cl_tol = ((1e-9 if precision == "double" else 1e-3) if closed_loop_tolerance is None
               else positive("closed_loop_tolerance", closed_loop_tolerance))
-    comp = _compiler(cc)
     own = build_dir is None
     bdir = Path(tempfile.mkdtemp(prefix="hysfuzz-verify-")) if own else Path(build_dir)
     bdir.mkdir(parents=True, exist_ok=True)
@@ -180,7 +217,8 @@ def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, sc
                         step_z_max_abs=za, step_m_max_abs=ma, max_rel=max(lr, ur, zr, mr), closed_loop_max_abs=cl,
                         closed_loop_max_rel=cl_rel, closed_loop_T=cl_T,
                         invalid_input_ok=invalid_ok, tolerance=tol, closed_loop_tolerance=cl_tol, compiler=comp,
-                        details=details)
+                        details=details, signals={"law u": lr, "step u": ur, "step z_next": zr, "step m_next": mr},
+                        closed_loop_signals=details.pop("closed_loop_signals", {}))
 
 
 def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: CompiledController, Ts: float, T: float,
@@ -238,4 +276,6 @@ def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: Compi
         "closed_loop_max_abs_y": worst(d[:, 0]), "closed_loop_max_abs_u": worst(d[:, nx]),
         "closed_loop_max_abs_z": worst(d[:, nx + 2 :]), "closed_loop_max_rel": worst(rel),
         "closed_loop_s_mismatch": s_mismatch,
+        "closed_loop_signals": {"x": worst(rel[:, :nx]), "u": worst(rel[:, nx]), "w": worst(rel[:, nx + 1]),
+                                "z": worst(rel[:, nx + 2 :])},
     }
