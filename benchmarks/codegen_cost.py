@@ -44,18 +44,20 @@ def main() -> None:
         for cname, ctrl in sc.controllers.items():
             with tempfile.TemporaryDirectory() as d:
                 d = Path(d)
-                res = codegen.export(ctrl, d / "gen", a.sample_time, scenario=sc)
+                exports = {prec: codegen.export(ctrl, d / f"gen_{prec}", a.sample_time, scenario=sc, precision=prec)
+                           for prec in ("double", "float")}
+                res = exports["float"]
                 ns = {}
                 for prec in ("double", "float"):
-                    prog = codegen.compile_program(res, d / f"demo_{prec}", precision=prec)
+                    prog = codegen.compile_program(exports[prec], d / f"demo_{prec}")
                     out = subprocess.run([str(prog), "--bench", str(a.calls)], capture_output=True, text=True,
                                          check=True).stdout
                     ns[prec] = float(re.search(r"([0-9.]+) ns per call", out).group(1))
-                rep = codegen.verify(ctrl, res, scenario=sc, precision="float", n_points=1000)
-                st, bd, bf = res.sizes["step"], res.sizes["bytes_double_32bit"], res.sizes["bytes_float_32bit"]
+                rep = codegen.verify(ctrl, res, scenario=sc, n_points=1000)
+                st, inst = res.sizes["step"], res.sizes["instance"]
                 print(f"| {ex} | {cname} | {ctrl.n_states} | {st['sz_w']} | {st['sz_iw']} | "
-                      f"{st['sz_arg']}/{st['sz_res']} | {bd['static']} + {bd['state']} | "
-                      f"{bf['static']} + {bf['state']} | {ns['double']:.0f} | {ns['float']:.0f} | {rep.max_rel:.1e} | "
+                      f"{st['sz_arg']}/{st['sz_res']} | {inst['reals']} reals | "
+                      f"{inst['pointers']} pointers | {ns['double']:.0f} | {ns['float']:.0f} | {rep.max_rel:.1e} | "
                       f"{rep.details['closed_loop_max_abs_y']:.1e} | {rep.closed_loop_max_rel:.1e} | "
                       f"{rep.details['closed_loop_t_end']:g} s"
                       f"{' (diverged)' if rep.details['closed_loop_status'] == 'failed' else ''} | "

@@ -43,7 +43,7 @@ def built(compiler, tmp_path_factory):
         d = tmp_path_factory.mktemp(f"{ex}_{cname}")
         res = codegen.export(ctrl, d / "gen", TS, scenario=sc)
         lib = codegen.compile_library(res, d / "lib.so", cc=compiler)
-        out[(ex, cname)] = (sc, ctrl, res, codegen.CompiledController(lib, res.name, ctrl.n, ctrl.n_states))
+        out[(ex, cname)] = (sc, ctrl, res, codegen.CompiledController(lib, res.name, res.manifest))
     return out
 
 
@@ -146,9 +146,10 @@ def test_non_finite_result_is_rejected(built):
 
 
 def test_single_precision_build(built, compiler, tmp_path):
-    sc, ctrl, res, _ = built[PAIRS[0]]
-    lib = codegen.compile_library(res, tmp_path / "libf.so", precision="float", cc=compiler)
-    cf = codegen.CompiledController(lib, res.name, ctrl.n, ctrl.n_states, precision="float")
+    sc, ctrl, _, _ = built[PAIRS[0]]
+    res = codegen.export(ctrl, tmp_path / "gen", TS, scenario=sc, precision="float")
+    lib = codegen.compile_library(res, tmp_path / "libf.so", cc=compiler)
+    cf = codegen.CompiledController(lib, res.name, res.manifest)
     rep = _compare(ctrl, res, cf, None, 200, 0, None, "float", 1e-3, compiler)
     eps32 = float(np.finfo(np.float32).eps)
     # really single precision (not bit-equal to double), and within a few thousand float ulps relative
@@ -166,11 +167,13 @@ def test_generated_files_say_what_made_them(built):
     m = json.loads((res.out_dir / "manifest.json").read_text())
     assert m["scenario"] == sc.name and m["controller"] == ctrl.name and m["sample_time"] == TS
     assert m["initial_state"] == ctrl.initial_state().tolist()
-    assert m["sizes"]["step"]["sz_w"] == ctrl.step_function(TS).sz_w()
+    hdr = (res.out_dir / f"{res.name}_casadi.h").read_text()
+    assert f"#define {res.name}_cs_step_SZ_W {m['sizes']['step']['sz_w']}" in hdr
     assert m["initial_memory"] == [sc.u0, 0.0] and m["direction_band"] == ctrl.direction_band
     assert "direction" in m["sign_rule"] and "u_prev" not in m["sign_rule"]
     h = (res.out_dir / f"{res.name}.h").read_text()
     assert f"{res.name}_real m[2];" in h and "[v_ext, s_prev]" in h
+    assert res.name == f"{sc.name}_{ctrl.name}"  # the default name says example and controller (#14 item 8)
     assert set(res.files) == {p.name for p in res.out_dir.iterdir()}
 
 
@@ -249,7 +252,7 @@ def test_cli_codegen_verify(compiler, tmp_path):
     v = data["verify"]
     assert v["ok"] and v["max_abs"] <= 1e-12 and v["closed_loop_max_abs"] <= 1e-9 and v["closed_loop_T"] == 5.0
     assert v["step_m_max_abs"] <= 1e-12 and v["closed_loop_status"] == "ok"
-    assert (out / "Makefile").exists() and (out / "iafc.h").exists()
+    assert (out / "Makefile").exists() and (out / "example1_iafc.h").exists()
 
 
 def test_cli_codegen_verify_reports_a_diverging_closed_loop(compiler, tmp_path):
@@ -334,18 +337,23 @@ def test_templates_are_package_data_and_render_the_fixed_lines():
     shipped = {p.name for p in resources.files("hysfuzz.codegen").joinpath("templates").iterdir()}
     assert {"wrapper.c", "wrapper.h", "main.c", "Makefile", "README.md"} <= shipped
     m = {"n": 2, "n_states": 3, "direction_band": 0.1, "sample_time": 0.001}
+    from hysfuzz.codegen.parameters import Field
+
+    kw = dict(real="double", np=1, wr={"sz_arg": 5, "sz_res": 3, "sz_iw": 1, "sz_w": 9},
+              fields=[Field("Ts", 1, "positive", "sample time")])
     h = render.render("wrapper.h", banner="/* b */\n", name="ctl", N="CTL", n=2, nz=3, m=m, plant=False,
-                      cflags=" ".join(codegen.CFLAGS), blocks=[("theta_f", 0, 1), ("theta_g", 2, 2)])
+                      cflags=" ".join(codegen.CFLAGS), blocks=[("theta_f", 0, 1), ("theta_g", 2, 2)], **kw)
     lines = h.splitlines()
     assert lines[:3] == ["/* b */", "#ifndef CTL_H", "#define CTL_H"]
     assert " *   z[0..1]: theta_f" in lines and " *   z[2..2]: theta_g" in lines
-    assert "#define CTL_TS 0.001  /* sample time (s) the step was generated for */" in lines
-    assert "int ctl_step(ctl_state* st, const ctl_real x[CTL_N], const ctl_real r[CTL_N + 1], ctl_real* u);" in lines
+    assert "#define CTL_TS 0.001  /* designed sample time (s), the default params.Ts */" in lines
+    assert "int ctl_step(ctl_t* c, const ctl_real x[CTL_N], const ctl_real r[CTL_N + 1], ctl_real dt," in lines
+    assert "  ctl_real Ts;  /* sample time */" in lines and "#define CTL_P_Ts 0  /* Ts: positive */" in lines
     assert h.endswith("#endif /* CTL_H */\n")
-    mk = render.render("Makefile", name="ctl", plant=True, cflags="-O2")
+    mk = render.render("Makefile", name="ctl", plant=True, cflags="-O2", real="double")
     assert "\t$(CC) $(CFLAGS) -o $@ main.c $(SRC) ctl_plant.c -lm" in mk.splitlines()
-    assert "ctl_plant.c" not in render.render("Makefile", name="ctl", plant=False, cflags="-O2")
+    assert "ctl_plant.c" not in render.render("Makefile", name="ctl", plant=False, cflags="-O2", real="double")
     with pytest.raises(Exception, match="'N' is undefined"):
-        render.render("wrapper.h", banner="", name="ctl", n=2, nz=3, m=m, plant=False, cflags="", blocks=[])
+        render.render("wrapper.h", banner="", name="ctl", n=2, nz=3, m=m, plant=False, cflags="", blocks=[], **kw)
     assert render.c_array([1, 0.5, 2, 3, 4]) == "1.0, 0.5, 2.0, 3.0,\n    4.0"
     assert render.c_comment("a */ b /* c") == "a * / b / * c"

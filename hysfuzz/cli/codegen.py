@@ -16,12 +16,13 @@ from .base import main
 @click.option("--sample-time", "sample_time", type=float, default=1e-3, show_default=True,
               help="Sample time Ts (s) the step function is generated for.")
 @click.option("--out", "out", type=click.Path(file_okay=False), required=True, help="Output directory.")
-@click.option("--name", "name", default=None, help="C prefix of the API and files (default: the controller name).")
+@click.option("--name", "name", default=None,
+              help="C prefix of the API and files (default: EXAMPLE_CONTROLLER, e.g. example1_iafc).")
 @click.option("--force", is_flag=True, help="Write into an output directory that has files in it.")
 @click.option("--verify", "do_verify", is_flag=True,
               help="Compile the code and compare it with the CasADi Functions and the sampled simulation.")
 @click.option("--precision", type=click.Choice(["double", "float"]), default="double", show_default=True,
-              help="C type to compile with for --verify (-Dcasadi_real=float).")
+              help="C type of every real in the exported code (float: float literals and float libm).")
 @click.option("--points", type=int, default=1000, show_default=True, help="Random points for --verify.")
 @click.option("--horizon", type=float, default=None,
               help="Closed-loop horizon (s) of --verify (default: the example's T).")
@@ -45,18 +46,17 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
     ctrl = sc.controller(controller)
     if do_verify:  # every check of --verify before anything is written
         _codegen.check_verify(ctrl, sample_time, scenario=sc, n_points=points, T=horizon, precision=precision)
-    res = _codegen.export(ctrl, out, sample_time, name, scenario=sc, force=force)
-    rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon,
-                           precision=precision) if do_verify else None
+    res = _codegen.export(ctrl, out, sample_time, name, scenario=sc, force=force, precision=precision)
+    rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon) if do_verify else None
     if as_json:
         click.echo(json.dumps({"out": str(res.out_dir), "files": res.files, "sizes": res.sizes,
                                "verify": rep.to_dict() if rep else None}))
     else:
         click.echo(f"wrote {len(res.files)} files to {res.out_dir}: {', '.join(res.files)}")
         st = res.sizes["step"]
-        b = res.sizes["bytes_double_32bit"]
         click.echo(f"step work arrays: sz_w={st['sz_w']} reals, sz_iw={st['sz_iw']}, sz_arg={st['sz_arg']}, "
-                   f"sz_res={st['sz_res']}; memory {b['static']} B static + {b['state']} B state (double)")
+                   f"sz_res={st['sz_res']}, all in the instance {res.name}_t; {res.sizes['n_params']} runtime "
+                   f"parameters ({res.manifest['precision']})")
         click.echo(f"build: cd {res.out_dir} && make")
         if rep is not None:
             for line in rep.lines():

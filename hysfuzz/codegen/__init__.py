@@ -2,17 +2,20 @@ r"""Export a controller as C code (CasADi's code generator plus a small wrapper)
 
 :func:`export` writes, for any :class:`~hysfuzz.controllers.Controller`:
 
-- ``<name>_casadi.c/.h``: CasADi-generated C of two functions,
+- ``<name>_casadi.c/.h``: CasADi-generated C of two functions, both taking the runtime parameters ``p``
+  (:mod:`~hysfuzz.codegen.parameters`: gains, band, Ts... packed from ``<name>_params_t``),
 
-  * ``<name>_cs_law``: ``(x, z, r, s) -> u``, the control law (:attr:`Controller.law_function`);
-  * ``<name>_cs_step``: ``(z, x, r, m) -> (z_next, u, m_next)``, one sample of the sampled controller
+  * ``<name>_cs_law``: ``(x, z, r, s, p) -> u``, the control law (:attr:`Controller.law_function`);
+  * ``<name>_cs_step``: ``(z, x, r, m, p) -> (z_next, u, m_next)``, one sample of the sampled controller
     (:meth:`Controller.step_function`): the uncompensated command ``v = law(x, z, r, 0)``, the direction
     ``s`` of the dead-band detector :meth:`Controller.direction` on v with its memory ``m = [v_ext, s_prev]``,
     ``u = law(x, z, r, s)`` and the adaptive laws integrated over the sample by **explicit Euler**,
-    :math:`z_{k+1} = z_k + T_s\,\dot z(x_k, z_k, r_k, s_k)`, exactly the simulator's ``sampled`` mode;
+    :math:`z_{k+1} = z_k + h\,\dot z(x_k, z_k, r_k, s_k)` with h the elapsed time dt (or Ts), exactly the
+    simulator's ``sampled`` mode;
 
-- ``<name>.c/.h``: a readable wrapper with a plain API for embedded use (fixed-size arrays, static work
-  arrays, no heap): ``<name>_init``, ``<name>_step``, ``<name>_law``;
+- ``<name>.c/.h``: a readable wrapper with a plain API for embedded use (fixed-size arrays, no heap, no
+  writable static data): an instance ``<name>_t`` owns state, direction memory, parameters and work arrays;
+  ``<name>_init``, ``<name>_set_params``, ``<name>_step``, ``<name>_law``;
 - ``main.c``: an example program (closed loop against the scenario's plant when a scenario is given, a
   recorded trajectory read from a file, or a timing loop), ``Makefile``, ``README.md`` (the gcc line),
   ``manifest.json`` (scenario, parameters, versions, work-array sizes);
@@ -23,12 +26,14 @@ r"""Export a controller as C code (CasADi's code generator plus a small wrapper)
 compares it with the CasADi Functions at random points and, with a scenario, in the closed loop of the
 sampled simulation. See ``docs/codegen.md`` for the integration on a microcontroller.
 
-The package: :mod:`~hysfuzz.codegen.exporter` (:func:`export`), :mod:`~hysfuzz.codegen.render` (the templates in
-``templates/``), :mod:`~hysfuzz.codegen.build` (compiler and flags), :mod:`~hysfuzz.codegen.ctypes_wrapper`
-(:class:`CompiledController`), :mod:`~hysfuzz.codegen.verifier` (:func:`verify`) and
-:mod:`~hysfuzz.codegen.report` (:class:`VerifyReport`).
+The package: :mod:`~hysfuzz.codegen.exporter` (:func:`export`), :mod:`~hysfuzz.codegen.parameters` (the runtime
+parameters), :mod:`~hysfuzz.codegen.postprocess` (the one place CasADi's output is rewritten),
+:mod:`~hysfuzz.codegen.render` (the templates in ``templates/``), :mod:`~hysfuzz.codegen.build` (compiler and
+flags), :mod:`~hysfuzz.codegen.ctypes_wrapper` (:class:`CompiledController`), :mod:`~hysfuzz.codegen.verifier`
+(:func:`verify`) and :mod:`~hysfuzz.codegen.report` (:class:`VerifyReport`).
 """
 
+from . import parameters, postprocess
 from .build import CFLAGS, PRECISIONS, CompileError, compile_library, compile_program, find_compiler
 from .ctypes_wrapper import CompiledController
 from .exporter import ExportResult, export
@@ -36,6 +41,7 @@ from .report import VerifyReport
 from .verifier import check_verify, closed_loop_difference, random_points, verify
 
 __all__ = [
-    "export", "verify", "check_verify", "compile_library", "compile_program", "find_compiler", "closed_loop_difference",
-    "random_points", "CompiledController", "CompileError", "ExportResult", "VerifyReport", "CFLAGS", "PRECISIONS",
+    "export", "verify", "check_verify", "compile_library", "compile_program", "find_compiler",
+    "closed_loop_difference", "random_points", "CompiledController", "parameters", "postprocess", "CompileError",
+    "ExportResult", "VerifyReport", "CFLAGS", "PRECISIONS",
 ]

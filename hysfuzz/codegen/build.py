@@ -15,10 +15,11 @@ if TYPE_CHECKING:
 
 __all__ = ["CFLAGS", "PRECISIONS", "CompileError", "find_compiler", "compile_library", "compile_program"]
 
-CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-O2")
+CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wshadow", "-Wdouble-promotion",
+          "-O2")
 """The flags the generated code must compile cleanly with."""
 PRECISIONS = ("double", "float")
-"""Floating-point types the exported code can be compiled for (``-Dcasadi_real=float``)."""
+"""Floating-point types of an export (``export(..., precision=...)``); the flags are the same for both."""
 
 
 class CompileError(HysfuzzError):
@@ -60,33 +61,38 @@ def _compiler(cc: str | None) -> str:
     return comp
 
 
-def _flags(precision: str) -> list[str]:
-    return [*CFLAGS, "-Dcasadi_real=float"] if _check_precision(precision) == "float" else list(CFLAGS)
+def _flags(exported: ExportResult, precision: str | None) -> list[str]:
+    have = exported.manifest.get("precision", "double")
+    if precision is not None and _check_precision(precision) != have:
+        raise ParameterError(f"precision must be the export's ({have!r}; got {precision!r}): export again with "
+                             f"precision={precision!r} (CLI: --precision {precision})")
+    return list(CFLAGS)
 
 
-def _lib_args(exported: ExportResult, target: Path, precision: str, comp: str) -> list[str]:
-    return [comp, *_flags(precision), "-fPIC", "-shared", "-o", str(target), *map(str, exported.sources), "-lm"]
+def _lib_args(exported: ExportResult, target: Path, precision: str | None, comp: str) -> list[str]:
+    return [comp, *_flags(exported, precision), "-fPIC", "-shared", "-o", str(target), *map(str, exported.sources),
+            "-lm"]
 
 
-def _program_args(exported: ExportResult, target: Path, precision: str, comp: str) -> list[str]:
+def _program_args(exported: ExportResult, target: Path, precision: str | None, comp: str) -> list[str]:
     srcs = [exported.out_dir / "main.c", *exported.sources]
     if exported.has_plant:
         srcs.append(exported.out_dir / f"{exported.name}_plant.c")
-    return [comp, *_flags(precision), "-o", str(target), *map(str, srcs), "-lm"]
+    return [comp, *_flags(exported, precision), "-o", str(target), *map(str, srcs), "-lm"]
 
 
-def compile_library(exported: ExportResult, target: str | os.PathLike, *, precision: str = "double",
+def compile_library(exported: ExportResult, target: str | os.PathLike, *, precision: str | None = None,
                     cc: str | None = None) -> Path:
     """Compile the controller's C sources into a shared library with :data:`CFLAGS` (``-fPIC -shared``).
 
-    ``precision="float"`` adds ``-Dcasadi_real=float``. Raises :class:`CompileError` with the compiler's output.
+    ``precision``, if given, must be the export's. Raises :class:`CompileError` with the compiler's output.
     """
     target = Path(target)
     _wait_cc(_start_cc(_lib_args(exported, target, precision, _compiler(cc))))
     return target
 
 
-def compile_program(exported: ExportResult, target: str | os.PathLike, *, precision: str = "double",
+def compile_program(exported: ExportResult, target: str | os.PathLike, *, precision: str | None = None,
                     cc: str | None = None) -> Path:
     """Compile the example program ``main.c`` with :data:`CFLAGS` (the gcc line of the generated README)."""
     target = Path(target)

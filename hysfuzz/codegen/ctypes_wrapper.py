@@ -1,4 +1,4 @@
-"""The compiled wrapper of an exported controller, loaded with :mod:`ctypes`."""
+"""The compiled wrapper of an exported controller, loaded with :mod:`ctypes` (the tests' and verify's view of C)."""
 
 from __future__ import annotations
 
@@ -12,31 +12,54 @@ __all__ = ["CompiledController"]
 
 
 class CompiledController:
-    """The compiled wrapper loaded with ctypes.
+    """One ``<name>_t`` instance of the compiled wrapper, loaded with ctypes.
 
-    ``init()``, ``step(x, r)``, ``law(x, r, s)``, and the state: ``z`` (controller state), ``m`` (direction
-    memory ``[v_ext, s_prev]``), ``u_prev`` (the held command), ``state.n_steps``, ``state.n_rejected``.
+    ``init()``, ``set_params(values)``, ``step(x, r, dt=0)``, ``law(x, r, s)``, and the instance's fields: ``z``
+    (controller state), ``m`` (direction memory ``[v_ext, s_prev]``), ``u_prev`` (the held command),
+    ``state.n_steps``, ``state.n_rejected``, ``state.status``... The layout of ``<name>_t`` is rebuilt from the
+    manifest and checked against the library's ``<name>_sizeof()``.
     """
 
-    def __init__(self, library: str | os.PathLike, name: str, n: int, nz: int, precision: str = "double") -> None:
-        self.n, self.nz, self.name = n, nz, name
+    def __init__(self, library: str | os.PathLike, name: str, manifest: dict[str, Any],
+                 precision: str | None = None) -> None:
+        self.name, self.manifest = name, manifest
+        self.n, self.nz = int(manifest["n"]), int(manifest["n_states"])
+        precision = precision or manifest.get("precision", "double")
         real = ctypes.c_double if precision == "double" else ctypes.c_float
         self._real = real
         self.dtype = np.float64 if precision == "double" else np.float32
+        self.fields = [(f["name"], int(f["size"]), bool(f["vector"])) for f in manifest["runtime_parameters"]]
+        wr, npar = manifest["sizes"]["wrapper"], int(manifest["sizes"]["n_params"])
+
+        class Params(ctypes.Structure):
+            _fields_ = [(nm, real * size if vec else real) for nm, size, vec in self.fields]
 
         class State(ctypes.Structure):
-            _fields_ = [("z", real * nz), ("m", real * 2), ("u_prev", real), ("n_steps", ctypes.c_ulong),
-                        ("n_rejected", ctypes.c_ulong)]
+            _fields_ = [("z", real * self.nz), ("m", real * 2), ("u_prev", real), ("n_steps", ctypes.c_uint64),
+                        ("n_rejected", ctypes.c_uint64), ("n_off_rate", ctypes.c_uint64), ("status", ctypes.c_uint),
+                        ("dt_tol", real), ("params", Params), ("p", real * npar),
+                        ("arg", ctypes.c_void_p * wr["sz_arg"]), ("res", ctypes.c_void_p * wr["sz_res"]),
+                        ("iw", ctypes.c_int * wr["sz_iw"]), ("w", real * wr["sz_w"]), ("z_next", real * self.nz),
+                        ("m_next", real * 2)]
 
+        self.Params = Params
         self._lib = ctypes.CDLL(str(library))
+        size = getattr(self._lib, f"{name}_sizeof")
+        size.restype = ctypes.c_ulong
+        if int(size()) != ctypes.sizeof(State):
+            raise RuntimeError(f"{name}_t has {int(size())} bytes in {library} but {ctypes.sizeof(State)} in its "
+                               f"manifest's layout ({precision}): not the library of this export")
         self.state = State()
         P = ctypes.POINTER(real)
+        S = ctypes.POINTER(State)
         self._init = getattr(self._lib, f"{name}_init")
-        self._init.argtypes, self._init.restype = [ctypes.POINTER(State)], None
+        self._init.argtypes, self._init.restype = [S], None
+        self._set = getattr(self._lib, f"{name}_set_params")
+        self._set.argtypes, self._set.restype = [S, ctypes.POINTER(Params)], ctypes.c_int
         self._step = getattr(self._lib, f"{name}_step")
-        self._step.argtypes, self._step.restype = [ctypes.POINTER(State), P, P, P], ctypes.c_int
+        self._step.argtypes, self._step.restype = [S, P, P, real, P], ctypes.c_int
         self._law = getattr(self._lib, f"{name}_law")
-        self._law.argtypes, self._law.restype = [ctypes.POINTER(State), P, P, real, P], ctypes.c_int
+        self._law.argtypes, self._law.restype = [S, P, P, real, P], ctypes.c_int
         self._work = getattr(self._lib, f"{name}_work_bytes")
         self._work.argtypes, self._work.restype = [], ctypes.c_ulong
         self._u = real()
@@ -47,8 +70,26 @@ class CompiledController:
         return (self._real * size)(*a[:size])
 
     def init(self) -> None:
-        """``<name>_init``: initial parameters and input."""
+        """``<name>_init``: the design's parameters, z(0), m(0), u0."""
         self._init(ctypes.byref(self.state))
+
+    def params(self) -> dict[str, np.ndarray]:
+        """The parameters in use (``c->params``), by field."""
+        ps = self.state.params
+        return {nm: np.array(getattr(ps, nm)[:] if vec else [getattr(ps, nm)], dtype=float)
+                for nm, _, vec in self.fields}
+
+    def set_params(self, values: dict[str, Any]) -> int:
+        """``<name>_set_params`` with the given fields (the others from the parameters in use); its return code."""
+        cur = self.params()
+        cur.update({k: np.asarray(v, dtype=float).reshape(-1) for k, v in values.items()})
+        p = self.Params()
+        for nm, size, vec in self.fields:
+            if vec:
+                getattr(p, nm)[:] = [float(x) for x in cur[nm][:size]]
+            else:
+                setattr(p, nm, float(cur[nm][0]))
+        return int(self._set(ctypes.byref(self.state), ctypes.byref(p)))
 
     @property
     def z(self) -> np.ndarray:
@@ -79,9 +120,13 @@ class CompiledController:
     def work_bytes(self) -> int:
         return int(self._work())
 
-    def step(self, x: Any, r: Any) -> tuple[int, float]:
-        """``<name>_step``: (return code, u); the state advances on success."""
-        rc = self._step(ctypes.byref(self.state), self._arr(x, self.n), self._arr(r, self.n + 1),
+    @property
+    def instance_bytes(self) -> int:
+        return ctypes.sizeof(self.state)
+
+    def step(self, x: Any, r: Any, dt: float = 0.0) -> tuple[int, float]:
+        """``<name>_step``: (return code, u); the state advances on success. ``dt = 0``: params.Ts."""
+        rc = self._step(ctypes.byref(self.state), self._arr(x, self.n), self._arr(r, self.n + 1), float(dt),
                         ctypes.byref(self._u))
         return int(rc), float(self._u.value)
 
@@ -91,4 +136,3 @@ class CompiledController:
         rc = self._law(ctypes.byref(self.state), self._arr(x, self.n), self._arr(r, self.n + 1), float(s),
                        ctypes.byref(self._u))
         return int(rc), float(self._u.value)
-

@@ -26,7 +26,9 @@ from ..controllers.base import Controller
 from ..errors import OutputExistsError, ParameterError
 from ..scenario import Scenario
 from ..simulation import sampled_plant_step
-from .build import CFLAGS
+from . import parameters
+from .build import CFLAGS, _check_precision
+from .postprocess import fix_casadi_source
 from .render import c_comment, render
 
 __all__ = ["export", "ExportResult"]
@@ -138,6 +140,7 @@ def export(
     scenario: Scenario | None = None,
     substeps: int = 4,
     force: bool = False,
+    precision: str = "double",
 ) -> ExportResult:
     """Generate C code of ``controller``'s law and sampled step, a wrapper, an example program and a Makefile.
 
@@ -151,7 +154,8 @@ def export(
     sample_time : float
         Ts > 0 (s), the period the step function is called with (the Euler step of the adaptive laws).
     name : str, optional
-        C prefix of the API and the file names (default the controller's name, e.g. ``iafc``).
+        C prefix of the API and the file names (default ``<scenario>_<controller>``, e.g. ``example1_iafc``, or
+        the controller's name without a scenario).
     scenario : Scenario, optional
         The scenario the controller belongs to: named in the generated files, and its plant (RK4 with
         ``substeps`` steps per sample, hysteresis exact) and reference are exported for ``main.c``'s closed-loop
@@ -161,6 +165,9 @@ def export(
         RK4 steps of the plant per sample in the exported demo plant.
     force : bool
         Write into a non-empty ``out_dir``.
+    precision : {"double", "float"}
+        The C type of every real (``<name>_real``): float writes float literals and calls float libm
+        (``expf``...), see :mod:`hysfuzz.codegen.postprocess`.
 
     Returns
     -------
@@ -176,7 +183,11 @@ def export(
     if not isinstance(controller, Controller):
         raise ParameterError(f"controller must be a Controller (got {type(controller).__name__})")
     Ts = positive("sample_time", sample_time)
-    name = _check_name(controller.name if name is None else name)
+    real = _check_precision(precision)
+    if name is None:
+        name = controller.name if scenario is None or not isinstance(scenario, Scenario) else \
+            re.sub(r"\W", "_", f"{scenario.name}_{controller.name}")
+    name = _check_name(name)
     if scenario is not None:
         if not isinstance(scenario, Scenario):
             raise ParameterError(f"scenario must be a Scenario or None (got {type(scenario).__name__})")
@@ -198,24 +209,24 @@ def export(
     m0 = np.asarray(controller.initial_memory(u0), dtype=float)
     n, nz = controller.n, controller.n_states
     x, z, r, s = (ca.SX.sym("x", n), ca.SX.sym("z", nz), ca.SX.sym("r", n + 1), ca.SX.sym("s"))
-    law = ca.Function(f"{name}_cs_law", [x, z, r, s], [controller.law_function(x, z, r, s)],
-                      ["x", "z", "r", "s"], ["u"])
-    step0 = controller.step_function(Ts)
+    flds = parameters.fields(controller)
+    defaults = parameters.values(controller, Ts)
+    p = ca.SX.sym("p", int(sum(f.size for f in flds)))
+    pc = parameters.parametric(controller, p)  # the controller's own law, its numbers made symbols
+    law = ca.Function(f"{name}_cs_law", [x, z, r, s, p], [ca.densify(pc.law(x, z, r, s))],
+                      ["x", "z", "r", "s", "p"], ["u"])
     mem = ca.SX.sym("m", 2)
-    z_next, u, m_next = step0(z, x, r, mem)
-    step = ca.Function(f"{name}_cs_step", [z, x, r, mem], [z_next, u, m_next], ["z", "x", "r", "m"],
+    z_next, u, m_next = (ca.densify(e) for e in pc.step_expressions(z, x, r, mem, p[0]))
+    step = ca.Function(f"{name}_cs_step", [z, x, r, mem, p], [z_next, u, m_next], ["z", "x", "r", "m", "p"],
                        ["z_next", "u", "m_next"])
     sizes: dict[str, Any] = {"law": _work_sizes(law), "step": _work_sizes(step)}
     wr = {k: max(1, sizes["law"][k], sizes["step"][k]) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
     sizes["wrapper"] = wr
-    # bytes: state struct (z, m[2], u_prev, two counters) and static arrays (work + z_next and m_next buffers)
-    def _bytes(real: int, ptr: int = 4, cint: int = 4, ulong: int = 4) -> dict[str, int]:
-        static = wr["sz_w"] * real + wr["sz_iw"] * cint + (wr["sz_arg"] + wr["sz_res"]) * ptr + (nz + 2) * real
-        state = (nz + 3) * real + 2 * ulong
-        return {"static": static, "state": state, "total": static + state}
-    sizes["bytes_double_32bit"] = _bytes(8)
-    sizes["bytes_float_32bit"] = _bytes(4)
-    sizes["bytes_double_64bit"] = _bytes(8, ptr=8, cint=4, ulong=8)
+    npar = int(p.numel())
+    sizes["n_params"] = npar
+    # what <name>_t holds (reals, pointers, ints, 64-bit counters); the measured sizeof is in the verify report
+    sizes["instance"] = {"reals": 2 * nz + 2 + 2 + 2 + 2 * npar + wr["sz_w"], "pointers": wr["sz_arg"] + wr["sz_res"],
+                         "ints": wr["sz_iw"] + 1, "uint64": 3}
 
     hv, cv = _version("hysfuzz", "0.1.0"), ca.__version__
     manifest: dict[str, Any] = {
@@ -233,7 +244,9 @@ def export(
         "demo_plant": None if scenario is None else {"substeps": int(substeps), "x0": scenario.x0.tolist(),
                                                      "h0": scenario.initial_hysteresis_state().tolist(),
                                                      "T": scenario.T},
-        "sizes": sizes,
+        "sizes": sizes, "precision": real,
+        "runtime_parameters": [{"name": f.name, "size": f.size, "vector": f.vector, "rule": f.rule, "doc": f.doc,
+                                "default": defaults[f.name].tolist()} for f in flds],
     }
     banner = _banner(manifest)
 
@@ -243,13 +256,14 @@ def export(
     try:
         os.chmod(tmp, _new_dir_mode(out))  # mkdtemp makes 0700: the folder gets the mode mkdir would give it
         # avoid_stack: the intermediates live in the work array w (static in the wrapper), not on the stack
-        opts = {"with_header": True, "casadi_int": "int", "avoid_stack": True, "verbose": False}
+        opts = {"with_header": True, "casadi_int": "int", "casadi_real": real, "avoid_stack": True,
+                "verbose": False}
         cg = ca.CodeGenerator(f"{name}_casadi.c", opts)
         cg.add(law)
         cg.add(step)
         cg.generate(str(tmp) + os.sep)
-        _prepend(tmp / f"{name}_casadi.c", banner)
-        _prepend(tmp / f"{name}_casadi.h", banner)
+        _prepend(tmp / f"{name}_casadi.c", banner, real)
+        _prepend(tmp / f"{name}_casadi.h", banner, real)
         files = [f"{name}_casadi.c", f"{name}_casadi.h"]
         if scenario is not None:
             plant = sampled_plant_step(scenario, Ts, int(substeps))
@@ -262,12 +276,12 @@ def export(
             cgp.add(pf)
             cgp.add(rf)
             cgp.generate(str(tmp) + os.sep)
-            _prepend(tmp / f"{name}_plant.c", banner)
-            _prepend(tmp / f"{name}_plant.h", banner)
+            _prepend(tmp / f"{name}_plant.c", banner, real)
+            _prepend(tmp / f"{name}_plant.h", banner, real)
             files += [f"{name}_plant.c", f"{name}_plant.h"]
             sizes["plant"] = {"plant_sample": _work_sizes(pf), "reference": _work_sizes(rf),
                               "nh": scenario.plant.hysteresis.n_states}
-        texts = _texts(name, manifest, banner, z0, u0, m0, scenario)
+        texts = _texts(name, manifest, banner, z0, u0, m0, scenario, flds, defaults)
         for fn, text in texts.items():
             (tmp / fn).write_text(text)
         files += list(texts)
@@ -302,18 +316,11 @@ def _move_into_place(tmp: Path, out: Path, files: list[str]) -> None:
     shutil.rmtree(tmp, ignore_errors=True)
 
 
-_SIG = re.compile(
-    r"^(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
-    r"casadi_real\* w, int mem\) \{\n)", re.M)
-_RELEASE = re.compile(r"^(CASADI_SYMBOL_EXPORT void \w+_release\(int mem\) \{\n)", re.M)
-
-
-def _prepend(path: Path, banner: str) -> None:
-    """Add the banner; in .c files mark the arguments CasADi may leave unused (clean under -Wextra -Werror)."""
+def _prepend(path: Path, banner: str, precision: str) -> None:
+    """Add the banner; .c files go through :func:`~hysfuzz.codegen.postprocess.fix_casadi_source`."""
     text = path.read_text()
     if path.suffix == ".c":
-        text = _SIG.sub(r"\1  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n", text)
-        text = _RELEASE.sub(r"\1  (void)mem;\n", text)
+        text = fix_casadi_source(text, precision)
     path.write_text(banner + text)
 
 
@@ -337,7 +344,8 @@ def _banner(m: dict[str, Any]) -> str:
 
 
 def _texts(name: str, m: dict[str, Any], banner: str, z0: np.ndarray, u0: float, m0: np.ndarray,
-           scenario: Scenario | None) -> dict[str, str]:
+           scenario: Scenario | None, flds: list[parameters.Field], defaults: dict[str, np.ndarray]
+           ) -> dict[str, str]:
     """The wrapper, the example program, Makefile, README (templates) and manifest.json, by file name."""
     plant = scenario is not None
     blocks, i = [], 0
@@ -345,14 +353,15 @@ def _texts(name: str, m: dict[str, Any], banner: str, z0: np.ndarray, u0: float,
         blocks.append((blk, i, i + size - 1))
         i += size
     common = {"banner": banner, "name": name, "N": name.upper(), "n": m["n"], "nz": m["n_states"], "m": m,
-              "plant": plant, "cflags": " ".join(CFLAGS)}
+              "plant": plant, "cflags": " ".join(CFLAGS), "real": m["precision"], "fields": flds,
+              "np": m["sizes"]["n_params"], "wr": m["sizes"]["wrapper"]}
     demo = {} if not plant else {
         "scenario_name": scenario.name, "T": scenario.T, "nh": scenario.plant.hysteresis.n_states,
         "x0": scenario.x0, "h0": scenario.initial_hysteresis_state(),
     }
     return {
         f"{name}.h": render("wrapper.h", **common, blocks=blocks),
-        f"{name}.c": render("wrapper.c", **common, wr=m["sizes"]["wrapper"], z0=z0, u0=u0, m0=m0),
+        f"{name}.c": render("wrapper.c", **common, z0=z0, u0=u0, m0=m0, defaults=defaults),
         "main.c": render("main.c", **common, **demo),
         "Makefile": render("Makefile", **common),
         "README.md": render("README.md", **common, sz=m["sizes"]),

@@ -14,7 +14,7 @@ from typing import Any
 import jinja2
 import numpy as np
 
-__all__ = ["render", "c_array", "c_comment"]
+__all__ = ["render", "c_array", "c_real", "c_real_array", "c_comment"]
 
 
 def c_comment(text: str) -> str:
@@ -30,13 +30,36 @@ def c_array(values: Any, per_line: int = 4) -> str:
     return ",\n    ".join(rows)
 
 
+def c_real(value: Any, real: str = "double") -> str:
+    """One real as a C literal of type ``real``: ``%.17g`` for double, the float's ``%.9g`` with ``F`` for float
+    (both round-trip), so that no double constant appears in a float build."""
+    v = float(value)
+    if real == "float":
+        s = f"{float(np.float32(v)):.9g}"
+        suffix = "F"
+    else:
+        s, suffix = f"{v:.17g}", ""
+    if not any(ch in s for ch in ".eninf"):
+        s += ".0"
+    return s + suffix
+
+
+def c_real_array(values: Any, real: str = "double", per_line: int = 4) -> str:
+    """The reals of ``values`` as a C initializer list of :func:`c_real` literals."""
+    items = [c_real(v, real) for v in np.asarray(values, dtype=float).ravel()]
+    rows = [", ".join(items[i : i + per_line]) for i in range(0, len(items), per_line)]
+    return ",\n    ".join(rows)
+
+
 @cache
 def _environment() -> jinja2.Environment:
     env = jinja2.Environment(
         loader=jinja2.FunctionLoader(_load), autoescape=False, keep_trailing_newline=True, trim_blocks=True,
         undefined=jinja2.StrictUndefined,
     )
-    env.filters.update(fmt=format, c_array=c_array, comment=c_comment)
+    env.filters.update(fmt=format, c_array=c_array, comment=c_comment,
+                       c_real=jinja2.pass_context(lambda ctx, v: c_real(v, ctx.get("real", "double"))),
+                       c_real_array=jinja2.pass_context(lambda ctx, v: c_real_array(v, ctx.get("real", "double"))))
     return env
 
 

@@ -16,6 +16,7 @@ from ..controllers.base import Controller
 from ..errors import HysfuzzError, ParameterError
 from ..scenario import Scenario
 from ..simulation import sampled_plant_step, simulate
+from . import parameters
 from .build import CompileError, _check_precision, _compiler, _lib_args, _program_args, _start_cc, _wait_cc
 from .ctypes_wrapper import CompiledController
 from .exporter import ExportResult
@@ -90,9 +91,10 @@ def verify(
     n_points: int = 1000,
     seed: int = 0,
     T: float | None = None,
-    precision: str = "double",
+    precision: str | None = None,
     tolerance: float | None = None,
     closed_loop_tolerance: float | None = None,
+    n_param_sets: int = 8,
     build_dir: str | os.PathLike | None = None,
     cc: str | None = None,
 ) -> VerifyReport:
@@ -115,8 +117,12 @@ def verify(
         Seed of the random points.
     T : float, optional
         Closed-loop horizon (s), default ``scenario.T``.
-    precision : {"double", "float"}
-        Compile with ``casadi_real`` = this type.
+    precision : {"double", "float"}, optional
+        The export's precision (the default); another one is refused (export again).
+    n_param_sets : int
+        Parameter sets the random points are spread over: the design's and random ones
+        (:func:`hysfuzz.codegen.parameters.random_controllers`), each loaded with ``<name>_set_params`` and
+        compared with the Python controller built with the same values.
     tolerance : float, optional
         Bound on the relative difference at the random points for :attr:`VerifyReport.ok`; default 1e-12
         (double) or 1e-3 (float).
@@ -128,6 +134,12 @@ def verify(
         Compiler (default ``$CC``, ``gcc`` or ``cc``).
     """
     m = exported.manifest
+    if precision is None:
+        precision = m.get("precision", "double")
+    elif _check_precision(precision) != m.get("precision", "double"):
+        raise ParameterError(f"precision must be the export's ({m.get('precision', 'double')!r}; got {precision!r})")
+    if isinstance(n_param_sets, bool) or not isinstance(n_param_sets, (int, np.integer)) or n_param_sets < 1:
+        raise ParameterError(f"n_param_sets must be a positive integer (got {n_param_sets!r})")
     comp = check_verify(controller, float(m["sample_time"]), scenario=scenario, n_points=n_points, T=T,
                         precision=precision, tolerance=tolerance, closed_loop_tolerance=closed_loop_tolerance, cc=cc)
     if controller.n_states != m["n_states"] or controller.n != m["n"]:
@@ -148,9 +160,9 @@ def verify(
         info = subprocess.run([str(prog), "--info"], capture_output=True, text=True, timeout=60)
         if info.returncode != 0:
             raise CompileError(f"the example program failed: {info.stderr.strip()}")
-        cc_ctrl = CompiledController(lib, exported.name, controller.n, controller.n_states, precision)
+        cc_ctrl = CompiledController(lib, exported.name, m, precision)
         rep = _compare(controller, exported, cc_ctrl, scenario, int(n_points), seed, T, precision, tol, comp,
-                       cl_tol)
+                       cl_tol, int(n_param_sets))
         rep.details["program_info"] = info.stdout.strip()
         return rep
     finally:
@@ -160,29 +172,41 @@ def verify(
 
 def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, scenario: Scenario | None,
              n_points: int, seed: int, T: float | None, precision: str, tol: float, comp: str,
-             cl_tol: float = 1e-9) -> VerifyReport:
+             cl_tol: float = 1e-9, n_param_sets: int = 8) -> VerifyReport:
     Ts = float(exported.manifest["sample_time"])
     pts = random_points(ctrl, n_points, seed)
     # inputs rounded to the C type first, so that only the evaluation differs
     cast = {k: v.astype(c.dtype).astype(float) for k, v in pts.items()}
-    law_ref = np.asarray(ctrl.law_function.map(n_points)(cast["x"].T, cast["z"].T, cast["r"].T,
-                                                         cast["s"].reshape(1, -1))).ravel()
-    zn_ref, u_ref, mn_ref = ctrl.step_function(Ts).map(n_points)(cast["z"].T, cast["x"].T, cast["r"].T,
-                                                                  cast["m"].T)
-    zn_ref, u_ref, mn_ref = np.asarray(zn_ref).T, np.asarray(u_ref).ravel(), np.asarray(mn_ref).T
-    law_c = np.empty(n_points)
-    u_c = np.empty(n_points)
-    zn_c = np.empty((n_points, ctrl.n_states))
-    mn_c = np.empty((n_points, 2))
-    for i in range(n_points):
-        c.z = cast["z"][i]
-        rc, law_c[i] = c.law(cast["x"][i], cast["r"][i], cast["s"][i])
-        if rc not in (0, 3):
-            raise HysfuzzError(f"{exported.name}_law returned {rc} at a finite random point")
-        c.m = cast["m"][i]
-        rc, u_c[i] = c.step(cast["x"][i], cast["r"][i])
-        zn_c[i] = c.z if rc == 0 else np.nan
-        mn_c[i] = c.m if rc == 0 else np.nan
+    # parameter sets: the design's, then random ones built with replace(...) (parameters.random_controllers);
+    # point i uses set i % K, loaded into the C instance with <name>_set_params
+    sets = parameters.random_controllers(ctrl, Ts, min(n_points, n_param_sets), seed)
+    law_ref = np.empty(n_points)
+    u_ref = np.empty(n_points)
+    zn_ref = np.empty((n_points, ctrl.n_states))
+    mn_ref = np.empty((n_points, 2))
+    law_c, u_c = np.empty(n_points), np.empty(n_points)
+    zn_c, mn_c = np.empty((n_points, ctrl.n_states)), np.empty((n_points, 2))
+    for k, (ck, Tk) in enumerate(sets):
+        idx = np.arange(k, n_points, len(sets))
+        cnt = idx.size
+        law_ref[idx] = np.asarray(ck.law_function.map(cnt)(cast["x"][idx].T, cast["z"][idx].T, cast["r"][idx].T,
+                                                            cast["s"][idx].reshape(1, -1))).ravel()
+        zr, ur, mr = ck.step_function(Tk).map(cnt)(cast["z"][idx].T, cast["x"][idx].T, cast["r"][idx].T,
+                                                   cast["m"][idx].T)
+        zn_ref[idx], u_ref[idx], mn_ref[idx] = np.asarray(zr).T, np.asarray(ur).ravel(), np.asarray(mr).T
+        rc = c.set_params(parameters.values(ck, Tk))
+        if rc != 0:
+            raise HysfuzzError(f"{exported.name}_set_params refused the parameter set {k} (code {rc})")
+        for i in idx:
+            c.z = cast["z"][i]
+            rc, law_c[i] = c.law(cast["x"][i], cast["r"][i], cast["s"][i])
+            if rc not in (0, 3):
+                raise HysfuzzError(f"{exported.name}_law returned {rc} at a finite random point")
+            c.m = cast["m"][i]
+            rc, u_c[i] = c.step(cast["x"][i], cast["r"][i])
+            zn_c[i] = c.z if rc == 0 else np.nan
+            mn_c[i] = c.m if rc == 0 else np.nan
+    c.init()
     fin = (np.isfinite(law_ref) & np.isfinite(u_ref) & np.all(np.isfinite(zn_ref), axis=1)
            & np.all(np.isfinite(mn_ref), axis=1))
 

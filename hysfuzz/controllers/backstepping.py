@@ -209,8 +209,12 @@ class AdaptiveBackstepping(Controller):
         return cls(plant.n, phi, c, **kw)
 
     # -- the recursion, once on symbols --------------------------------------------------------------------
-    def _build_core(self) -> ca.Function:
-        """CasADi Function ``(x, r, theta_hat, D_hat) -> (z, abar_n, theta_hat^T phi)`` of the recursion."""
+    def _build_core(self, params: SX | None = None) -> ca.Function:
+        """CasADi Function ``(x, r, theta_hat, D_hat) -> (z, abar_n, theta_hat^T phi)`` of the recursion.
+
+        ``params``: the symbols the gains are made of when they are symbols (the C export's runtime
+        parameters), an extra last input.
+        """
         n = self._n
         x = self._xs
         r = SX.sym("r", n + 1)
@@ -242,8 +246,9 @@ class AdaptiveBackstepping(Controller):
         if n > 1:
             abar = abar - zs[n - 2]
         return ca.Function(
-            "abc_core", [x, r, th, Dh], [ca.vertcat(*zs), abar, th_phi, self._phi_expr],
-            ["x", "r", "theta_hat", "D_hat"], ["z", "abar", "theta_phi", "phi"],
+            "abc_core", [x, r, th, Dh] + ([] if params is None else [params]),
+            [ca.vertcat(*zs), abar, th_phi, self._phi_expr],
+            ["x", "r", "theta_hat", "D_hat"] + ([] if params is None else ["p"]), ["z", "abar", "theta_phi", "phi"],
         )
 
     def _pieces(self, x: Any, z: Any, r: Any) -> dict[str, Any]:
@@ -285,9 +290,8 @@ class AdaptiveBackstepping(Controller):
         r"""The adaptive laws :math:`[\Gamma\varphi z_n;\ -\gamma\bar\alpha_n z_n;\ \eta|z_n|]`."""
         q = self._pieces(x, z, r)
         zn = q["z"][self._n - 1]
-        return ca.vertcat(
-            ca.DM(self.Gamma) * q["phi"] * zn, -self.gamma * q["abar"] * zn, self.eta * ca.fabs(zn)
-        )
+        G = self.Gamma if isinstance(self.Gamma, SX) else ca.DM(self.Gamma)  # a symbol in the C export
+        return ca.vertcat(G * q["phi"] * zn, -self.gamma * q["abar"] * zn, self.eta * ca.fabs(zn))
 
     def diagnostics(self, x: SX, z: SX, r: SX, s: SX) -> dict[str, SX]:
         """The errors z_1..z_n, abar_n and theta_hat^T phi."""

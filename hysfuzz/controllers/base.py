@@ -171,7 +171,7 @@ class Controller(ABC):
         -------
         (s, m_next)
         """
-        band = float(self.direction_band)
+        band = self.direction_band  # a float, or a CasADi symbol in the exported C (runtime parameter)
         v_ext, s_prev = m[0], m[1]
         flip_down = v < v_ext - band
         flip_up = v > v_ext + band

@@ -96,6 +96,11 @@ class Modification:
             raise ParameterError(f"toward must be 'zero' or 'initial' (got {self.toward!r})")
 
 
+def _column(v: Any) -> Any:
+    """A constant vector as a CasADi DM; a CasADi symbol (the C export's runtime parameters) as it is."""
+    return v if isinstance(v, (ca.SX, ca.MX)) else ca.DM(v)
+
+
 class IAFC(Controller):
     r"""Indirect adaptive fuzzy controller, paper (20)-(21), (26)-(28).
 
@@ -279,14 +284,14 @@ class IAFC(Controller):
         return {
             "xi": xi, "eta": eta, "theta_f": th["theta_f"], "theta_g": th["theta_g"], "e": e,
             "f_hat": ca.dot(th["theta_f"], xi), "g_hat": ca.dot(th["theta_g"], eta),
-            "p": ca.dot(e, ca.DM(self._Pb)),  # e^T P b
+            "p": ca.dot(e, _column(self._Pb)),  # e^T P b
         }
 
     def u_iafc(self, x: SX, z: SX, r: SX, s: SX) -> SX:
         """The feedback part (20) alone (units of u)."""
         q = self._pieces(x, z, r)
         n = self.n
-        kte = ca.dot(ca.DM(self._Kfb), q["e"])
+        kte = ca.dot(_column(self._Kfb), q["e"])
         return (-q["f_hat"] + r[n] + kte) / (self.c * q["g_hat"]) + s * self.d / self.c
 
     def law(self, x: SX, z: SX, r: SX, s: SX) -> SX:

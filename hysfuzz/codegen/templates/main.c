@@ -32,7 +32,7 @@ static void usage(const char* prog) {
 static int run_demo(double T) {
   static const double x0[{{ N }}_N] = { {{ x0|c_array }} };
   static const double h0[{{ nh }}] = { {{ h0|c_array }} };
-  {{ name }}_state st;
+  {{ name }}_t st;
   {{ name }}_real x[{{ N }}_N], r[{{ N }}_N + 1], u;
   casadi_real xd[{{ N }}_N], hd[{{ nh }}], xn[{{ N }}_N], hn[{{ nh }}], w, t, up, ud;
   const casadi_real* arg[{{ name }}_plant_sample_SZ_ARG + {{ name }}_reference_SZ_ARG];
@@ -44,19 +44,19 @@ static int run_demo(double T) {
   int i, rc;
   if (every < 1) every = 1;
   {{ name }}_init(&st);
-  for (i = 0; i < {{ N }}_N; ++i) xd[i] = x0[i];
-  for (i = 0; i < {{ nh }}; ++i) hd[i] = h0[i];
+  for (i = 0; i < {{ N }}_N; ++i) xd[i] = (casadi_real)x0[i];
+  for (i = 0; i < {{ nh }}; ++i) hd[i] = (casadi_real)h0[i];
   printf("t,y,y_m,u\n");
   for (k = 0; k <= steps; ++k) {
-    t = k * {{ N }}_TS;
+    t = (casadi_real)((double)k * {{ N }}_TS);
     arg[0] = &t; res[0] = rd;
     {{ name }}_reference(arg, res, iw, wk, 0);
     for (i = 0; i < {{ N }}_N; ++i) x[i] = ({{ name }}_real)xd[i];
     for (i = 0; i <= {{ N }}_N; ++i) r[i] = ({{ name }}_real)rd[i];
     up = st.u_prev;
-    rc = {{ name }}_step(&st, x, r, &u);
+    rc = {{ name }}_step(&st, x, r, 0, &u);
     if (rc != {{ N }}_OK) fprintf(stderr, "step %ld: error %d, u held\n", k, rc);
-    if (k % every == 0) printf("%.6f,%.9g,%.9g,%.9g\n", t, xd[0], rd[0], (double)u);
+    if (k % every == 0) printf("%.6f,%.9g,%.9g,%.9g\n", (double)t, (double)xd[0], (double)rd[0], (double)u);
     if (k == steps) break;
     ud = u;
     arg[0] = xd; arg[1] = hd; arg[2] = &up; arg[3] = &ud; arg[4] = &t;
@@ -65,14 +65,14 @@ static int run_demo(double T) {
     for (i = 0; i < {{ N }}_N; ++i) xd[i] = xn[i];
     for (i = 0; i < {{ nh }}; ++i) hd[i] = hn[i];
   }
-  fprintf(stderr, "%lu steps, %lu rejected\n", st.n_steps, st.n_rejected);
+  fprintf(stderr, "%lu steps, %lu rejected\n", (unsigned long)st.n_steps, (unsigned long)st.n_rejected);
   return 0;
 }
 {% endif %}
 
 static int run_recorded(const char* path) {
   FILE* fh = strcmp(path, "-") == 0 ? stdin : fopen(path, "r");
-  {{ name }}_state st;
+  {{ name }}_t st;
   {{ name }}_real x[{{ N }}_N], r[{{ N }}_N + 1], u;
   double v[2 * {{ N }}_N + 1];
   char line[4096];
@@ -95,17 +95,17 @@ static int run_recorded(const char* path) {
     if (i < 2 * {{ N }}_N + 1) continue; /* header or short line */
     for (i = 0; i < {{ N }}_N; ++i) x[i] = ({{ name }}_real)v[i];
     for (i = 0; i <= {{ N }}_N; ++i) r[i] = ({{ name }}_real)v[{{ N }}_N + i];
-    rc = {{ name }}_step(&st, x, r, &u);
+    rc = {{ name }}_step(&st, x, r, 0, &u);
     printf("%.17g%s\n", (double)u, rc == {{ N }}_OK ? "" : " held");
     ++row;
   }
   if (fh != stdin) fclose(fh);
-  fprintf(stderr, "%ld rows, %lu rejected\n", row, st.n_rejected);
+  fprintf(stderr, "%ld rows, %lu rejected\n", row, (unsigned long)st.n_rejected);
   return 0;
 }
 
 static int run_bench(long calls) {
-  {{ name }}_state st;
+  {{ name }}_t st;
   {{ name }}_real x[{{ N }}_N], r[{{ N }}_N + 1], u = 0;
   double acc = 0.0, secs;
   long k;
@@ -118,7 +118,7 @@ static int run_bench(long calls) {
     double ph = 1e-3 * (double)(k % 6283);
     for (i = 0; i <= {{ N }}_N; ++i) r[i] = ({{ name }}_real)(0.5 * sin(ph + 1.5707963267948966 * i));
     for (i = 0; i < {{ N }}_N; ++i) x[i] = r[i] + ({{ name }}_real)0.01;
-    if ({{ name }}_step(&st, x, r, &u) != {{ N }}_OK) ++rejected;
+    if ({{ name }}_step(&st, x, r, 0, &u) != {{ N }}_OK) ++rejected;
     acc += (double)u;
     if (k % 1000 == 999) {  /* keep the parameters near their start: the inputs are not a closed loop */
       {{ name }}_real up = st.u_prev, m0 = st.m[0], m1 = st.m[1];
@@ -137,8 +137,8 @@ static int run_bench(long calls) {
 
 int main(int argc, char** argv) {
   if (argc >= 2 && strcmp(argv[1], "--info") == 0) {
-    printf("n = %d, n_z = %d, Ts = %g s, sizeof(real) = %d, state %d bytes, static work %lu bytes\n",
-           {{ N }}_N, {{ N }}_NZ, {{ N }}_TS, (int)sizeof({{ name }}_real), (int)sizeof({{ name }}_state), {{ name }}_work_bytes());
+    printf("n = %d, n_z = %d, n_p = %d, Ts = %g s, sizeof(real) = %d, instance %lu bytes, work %lu bytes\n",
+           {{ N }}_N, {{ N }}_NZ, {{ N }}_NP, {{ N }}_TS, (int)sizeof({{ name }}_real), {{ name }}_sizeof(), {{ name }}_work_bytes());
     return 0;
   }
   if (argc >= 3 && strcmp(argv[1], "--bench") == 0) return run_bench(atol(argv[2]));

@@ -1,10 +1,13 @@
 {{ banner }}#ifndef {{ N }}_H
 #define {{ N }}_H
 
-/* Plain C99 API of the exported controller: fixed-size arrays, no heap.
+/* Plain C99 API of the exported controller: fixed-size arrays, no heap, no writable static data.
  *
- * Call {{ name }}_init() once, then {{ name }}_step() every {{ N }}_TS seconds with the measured state x and the
- * reference r = [y_m, y_m', ..., y_m^(n)]; apply the returned u until the next call.
+ * Every controller is one {{ name }}_t instance that owns its state, direction memory, parameters and work
+ * arrays, so any number of instances run independently (different tasks or interrupt priorities). Call
+ * {{ name }}_init(&c) once, optionally {{ name }}_set_params(&c, &p), then {{ name }}_step() every sample with the
+ * measured state x, the reference r = [y_m, y_m', ..., y_m^(n)] and the time dt since the previous call
+ * (0: the designed Ts); apply the returned u until the next call.
  *
  * Controller state (adaptive parameters), {{ nz }} values:
 {% for blk, first, last in blocks %}
@@ -12,57 +15,97 @@
 {% endfor %}
  *
  * Direction memory m = [v_ext, s_prev], 2 values: sgn(du/dt) is estimated by a dead-band detector (band
- * {{ m['direction_band']|fmt('g') }}) on the uncompensated command v = law(x, z, r, 0); v_ext is the running extreme of v in
- * the current direction s_prev (+1, -1, or 0 before v has moved); see hysfuzz/controllers/base.py.
- *
- * Not reentrant: the work arrays are static, so call the functions of one controller from one context.
- * Precision: casadi_real (double unless compiled with -Dcasadi_real=float).
+ * params.band, default {{ m['direction_band']|fmt('g') }}) on the uncompensated command v = law(x, z, r, 0); v_ext is the
+ * running extreme of v in the current direction s_prev (+1, -1, or 0 before v has moved).
+ * Precision: {{ real }} ({{ name }}_real).
  */
 
-#ifndef casadi_real
-#define casadi_real double
-#endif
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-typedef casadi_real {{ name }}_real;
+typedef {{ real }} {{ name }}_real;
 
 #define {{ N }}_N {{ n }}          /* plant order: x has {{ N }}_N values, r has {{ N }}_N + 1 */
 #define {{ N }}_NZ {{ nz }}        /* controller state size */
-#define {{ N }}_TS {{ m['sample_time']|fmt('.17g') }}  /* sample time (s) the step was generated for */
+#define {{ N }}_NP {{ np }}        /* runtime parameters, packed */
+#define {{ N }}_TS {{ m['sample_time']|fmt('.17g') }}  /* designed sample time (s), the default params.Ts */
+#define {{ N }}_SZ_ARG {{ wr['sz_arg'] }}   /* work arrays of the generated functions */
+#define {{ N }}_SZ_RES {{ wr['sz_res'] }}
+#define {{ N }}_SZ_IW {{ wr['sz_iw'] }}
+#define {{ N }}_SZ_W {{ wr['sz_w'] }}
 
 /* return codes of {{ name }}_step and {{ name }}_law */
 #define {{ N }}_OK 0
 #define {{ N }}_ERR_NULL 1      /* a NULL pointer argument: nothing done */
-#define {{ N }}_ERR_INPUT 2     /* x or r not finite (NaN/inf): u and z held */
+#define {{ N }}_ERR_INPUT 2     /* x, r or dt not finite (or dt < 0): u and z held */
 #define {{ N }}_ERR_OUTPUT 3    /* u or z_next not finite: u and z held */
 #define {{ N }}_ERR_EVAL 4      /* the generated function reported an error: u and z held */
+/* {{ name }}_set_params returns {{ N }}_OK or {{ N }}_ERR_PARAM + the index of the first bad field below */
+#define {{ N }}_ERR_PARAM 100
+{% for f in fields %}
+#define {{ N }}_P_{{ f.name }} {{ loop.index0 }}  /* {{ f.name }}: {{ f.rule }} */
+{% endfor %}
+
+/* status bits of the last {{ name }}_step (c->status) */
+#define {{ N }}_STATUS_RATE 1u  /* the call interval dt was off the designed Ts by more than c->dt_tol (relative) */
+
+/* Runtime parameters (units of the design; see the manifest and hysfuzz's docs/codegen.md). */
+typedef struct {
+{% for f in fields %}
+  {{ name }}_real {{ f.name }}{% if f.vector %}[{{ f.size }}]{% endif %};  /* {{ f.doc|comment }} */
+{% endfor %}
+} {{ name }}_params_t;
+
+/* The design's parameters (what {{ name }}_init sets). */
+extern const {{ name }}_params_t {{ name }}_params_default;
 
 typedef struct {
   {{ name }}_real z[{{ N }}_NZ];   /* controller state z */
   {{ name }}_real m[2];        /* direction memory [v_ext, s_prev] */
   {{ name }}_real u_prev;      /* last command returned (held on a rejected step) */
-  unsigned long n_steps;   /* successful steps */
-  unsigned long n_rejected; /* steps that returned an error and held u, z and m */
-} {{ name }}_state;
+  uint64_t n_steps;      /* successful steps */
+  uint64_t n_rejected;   /* steps that returned an error and held u, z and m */
+  uint64_t n_off_rate;   /* steps whose dt was off Ts (STATUS_RATE) */
+  unsigned int status;   /* status bits of the last step */
+  {{ name }}_real dt_tol;      /* relative tolerance of dt against params.Ts (default 0.5) */
+  {{ name }}_params_t params;  /* the parameters in use (change them with {{ name }}_set_params) */
+  {{ name }}_real p[{{ N }}_NP];   /* the same, packed for the generated code */
+  /* work arrays of the generated code (no static data) */
+  const {{ name }}_real* arg[{{ N }}_SZ_ARG];
+  {{ name }}_real* res[{{ N }}_SZ_RES];
+  int iw[{{ N }}_SZ_IW];
+  {{ name }}_real w[{{ N }}_SZ_W];
+  {{ name }}_real z_next[{{ N }}_NZ];
+  {{ name }}_real m_next[2];
+} {{ name }}_t;
 
-/* Set z to the scenario's initial parameters, m to [u0, 0] (at rest, no direction yet) and u_prev to the
- * scenario's initial input u0; counters to 0. */
-void {{ name }}_init({{ name }}_state* st);
+/* Parameters from {{ name }}_params_default, z = z(0) of the scenario, m = [u0, 0] (at rest, no direction yet),
+ * u_prev = u0, counters and status 0, dt_tol 0.5. */
+void {{ name }}_init({{ name }}_t* c);
 
-/* One sample: from (z, x, r, m) compute u, advance z by one explicit-Euler step of Ts and update m.
- * On success st->z, st->m and st->u_prev are updated, *u is the new command and {{ N }}_OK is returned.
- * On invalid input or a non-finite result, *u = st->u_prev (the held command), z and m are unchanged and an
+/* Check p (every value finite, Ts > 0, the sign rules of the fields above, k Hurwitz) and use it from the next
+ * step on; z, m and u_prev are kept. Returns {{ N }}_OK, {{ N }}_ERR_NULL, or {{ N }}_ERR_PARAM + the field's index
+ * ({{ N }}_P_...), and then leaves the parameters unchanged. */
+int {{ name }}_set_params({{ name }}_t* c, const {{ name }}_params_t* p);
+
+/* One sample: from (z, x, r, m) compute u, advance z by one explicit-Euler step of dt (dt = 0: params.Ts) and
+ * update m. On success c->z, c->m and c->u_prev are updated, *u is the new command and {{ N }}_OK is returned;
+ * c->status has {{ N }}_STATUS_RATE set when dt is off params.Ts by more than c->dt_tol (relative).
+ * On invalid input or a non-finite result, *u = c->u_prev (the held command), z and m are unchanged and an
  * error code is returned. */
-int {{ name }}_step({{ name }}_state* st, const {{ name }}_real x[{{ N }}_N], const {{ name }}_real r[{{ N }}_N + 1], {{ name }}_real* u);
+int {{ name }}_step({{ name }}_t* c, const {{ name }}_real x[{{ N }}_N], const {{ name }}_real r[{{ N }}_N + 1], {{ name }}_real dt,
+               {{ name }}_real* u);
 
-/* The control law alone, u = law(x, z, r, s) for a given sgn(du/dt) s in {-1, 0, 1}; st is not changed. */
-int {{ name }}_law(const {{ name }}_state* st, const {{ name }}_real x[{{ N }}_N], const {{ name }}_real r[{{ N }}_N + 1],
-               {{ name }}_real s, {{ name }}_real* u);
+/* The control law alone, u = law(x, z, r, s) for a given sgn(du/dt) s in {-1, 0, 1}; only the work arrays of
+ * c are written. */
+int {{ name }}_law({{ name }}_t* c, const {{ name }}_real x[{{ N }}_N], const {{ name }}_real r[{{ N }}_N + 1], {{ name }}_real s,
+               {{ name }}_real* u);
 
-/* Bytes of the static work arrays of this module (excluding {{ name }}_state). */
+/* sizeof({{ name }}_t), and the bytes of its work arrays */
+unsigned long {{ name }}_sizeof(void);
 unsigned long {{ name }}_work_bytes(void);
 
 #ifdef __cplusplus
