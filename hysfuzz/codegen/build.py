@@ -13,7 +13,8 @@ from ..errors import HysfuzzError, ParameterError
 if TYPE_CHECKING:
     from .exporter import ExportResult
 
-__all__ = ["CFLAGS", "PRECISIONS", "CompileError", "find_compiler", "compile_library", "compile_program"]
+__all__ = ["CFLAGS", "PRECISIONS", "CompileError", "find_compiler", "compile_library", "compile_program",
+           "compile_both"]
 
 CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wshadow", "-Wdouble-promotion",
           "-O2")
@@ -99,3 +100,28 @@ def compile_program(exported: ExportResult, target: str | os.PathLike, *, precis
     _wait_cc(_start_cc(_program_args(exported, target, precision, _compiler(cc))))
     return target
 
+
+
+def compile_both(exported: ExportResult, build_dir: str | os.PathLike, *, cc: str | None = None,
+                 extra_flags: tuple[str, ...] = ()) -> tuple[Path, Path]:
+    """The shared library and the example program, each source compiled once (in parallel) with :data:`CFLAGS`.
+
+    Returns ``(library, program)`` in ``build_dir``; ``extra_flags`` are added to every compilation (e.g.
+    ``-fstack-usage``).
+    """
+    comp = _compiler(cc)
+    bdir = Path(build_dir)
+    flags = [*_flags(exported, None), *extra_flags]
+    srcs = [*exported.sources, exported.out_dir / "main.c"]
+    if exported.has_plant:
+        srcs.append(exported.out_dir / f"{exported.name}_plant.c")
+    objs = [bdir / (src.stem + ".o") for src in srcs]
+    jobs = [_start_cc([comp, *flags, "-fPIC", "-c", "-o", str(o), str(src)]) for src, o in zip(srcs, objs, strict=True)]
+    for job in jobs:
+        _wait_cc(job)
+    lib, prog = bdir / f"lib{exported.name}.so", bdir / f"{exported.name}_demo"
+    jobs = [_start_cc([comp, "-shared", "-o", str(lib), *map(str, objs[:2]), "-lm"]),
+            _start_cc([comp, "-o", str(prog), *map(str, objs), "-lm"])]
+    for job in jobs:
+        _wait_cc(job)
+    return lib, prog

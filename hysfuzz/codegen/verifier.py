@@ -17,7 +17,7 @@ from ..errors import HysfuzzError, ParameterError
 from ..scenario import Scenario
 from ..simulation import sampled_plant_step, simulate
 from . import parameters
-from .build import CompileError, _check_precision, _compiler, _lib_args, _program_args, _start_cc, _wait_cc
+from .build import CompileError, _check_precision, _compiler, compile_both
 from .ctypes_wrapper import CompiledController
 from .exporter import ExportResult
 from .report import VerifyReport
@@ -151,12 +151,7 @@ def verify(
     bdir = Path(tempfile.mkdtemp(prefix="hysfuzz-verify-")) if own else Path(build_dir)
     bdir.mkdir(parents=True, exist_ok=True)
     try:
-        lib_path, prog_path = bdir / f"lib{exported.name}_{precision}.so", bdir / f"{exported.name}_demo_{precision}"
-        jobs = [_start_cc(_lib_args(exported, lib_path, precision, comp)),
-                _start_cc(_program_args(exported, prog_path, precision, comp))]  # both compile at once
-        for job in jobs:
-            _wait_cc(job)
-        lib, prog = lib_path, prog_path
+        lib, prog = compile_both(exported, bdir, cc=comp)  # each source once, in parallel
         info = subprocess.run([str(prog), "--info"], capture_output=True, text=True, timeout=60)
         if info.returncode != 0:
             raise CompileError(f"the example program failed: {info.stderr.strip()}")
@@ -194,7 +189,8 @@ def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, sc
         zr, ur, mr = ck.step_function(Tk).map(cnt)(cast["z"][idx].T, cast["x"][idx].T, cast["r"][idx].T,
                                                    cast["m"][idx].T)
         zn_ref[idx], u_ref[idx], mn_ref[idx] = np.asarray(zr).T, np.asarray(ur).ravel(), np.asarray(mr).T
-        rc = c.set_params(parameters.values(ck, Tk))
+        c.init()  # set 0: the parameters <name>_init sets (params_default), compared below too
+        rc = 0 if k == 0 else c.set_params(parameters.values(ck, Tk))
         if rc != 0:
             raise HysfuzzError(f"{exported.name}_set_params refused the parameter set {k} (code {rc})")
         for i in idx:
@@ -207,6 +203,9 @@ def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, sc
             zn_c[i] = c.z if rc == 0 else np.nan
             mn_c[i] = c.m if rc == 0 else np.nan
     c.init()
+    want = parameters.pack(ctrl, parameters.values(ctrl, Ts))
+    got = np.concatenate(list(c.params().values()))
+    pr = float(np.max(np.abs(got - want) / np.maximum(1.0, np.abs(want))))
     fin = (np.isfinite(law_ref) & np.isfinite(u_ref) & np.all(np.isfinite(zn_ref), axis=1)
            & np.all(np.isfinite(mn_ref), axis=1))
 
@@ -241,7 +240,8 @@ def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, sc
                         step_z_max_abs=za, step_m_max_abs=ma, max_rel=max(lr, ur, zr, mr), closed_loop_max_abs=cl,
                         closed_loop_max_rel=cl_rel, closed_loop_T=cl_T,
                         invalid_input_ok=invalid_ok, tolerance=tol, closed_loop_tolerance=cl_tol, compiler=comp,
-                        details=details, signals={"law u": lr, "step u": ur, "step z_next": zr, "step m_next": mr},
+                        details=details, signals={"law u": lr, "step u": ur, "step z_next": zr, "step m_next": mr,
+                                 "default parameters": pr},
                         closed_loop_signals=details.pop("closed_loop_signals", {}))
 
 
