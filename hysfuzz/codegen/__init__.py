@@ -34,14 +34,25 @@ flags), :mod:`~hysfuzz.codegen.ctypes_wrapper` (:class:`CompiledController`), :m
 """
 
 from . import parameters, postprocess
-from .build import CFLAGS, PRECISIONS, CompileError, compile_library, compile_program, find_compiler
+from .build import (
+                    CFLAGS,
+                    CORTEX_M4F,
+                    PRECISIONS,
+                    CompileError,
+                    compile_both,
+                    compile_library,
+                    compile_program,
+                    find_compiler,
+                    find_compilers,
+)
 from .ctypes_wrapper import CompiledController
 from .exporter import ExportResult, export
 from .report import VerifyReport
 from .verifier import check_verify, closed_loop_difference, random_points, verify
 
 __all__ = [
-    "export", "verify", "check_verify", "compile_library", "compile_program", "find_compiler",
+    "export", "verify", "check_verify", "compile_library", "compile_program", "compile_both", "find_compiler",
+    "find_compilers", "CORTEX_M4F",
     "closed_loop_difference", "random_points", "CompiledController", "parameters", "postprocess", "CompileError",
     "ExportResult", "VerifyReport", "CFLAGS", "PRECISIONS",
 ]

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -13,14 +15,19 @@ from ..errors import HysfuzzError, ParameterError
 if TYPE_CHECKING:
     from .exporter import ExportResult
 
-__all__ = ["CFLAGS", "PRECISIONS", "CompileError", "find_compiler", "compile_library", "compile_program",
-           "compile_both"]
+__all__ = ["CFLAGS", "PRECISIONS", "CORTEX_M4F", "CompileError", "find_compiler", "find_compilers",
+           "compile_library", "compile_program", "compile_both"]
 
 CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wshadow", "-Wdouble-promotion",
           "-O2")
 """The flags the generated code must compile cleanly with."""
 PRECISIONS = ("double", "float")
 """Floating-point types of an export (``export(..., precision=...)``); the flags are the same for both."""
+
+
+CORTEX_M4F = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard")
+"""Flags of a Cortex-M4F with its single-precision FPU (arm-none-eabi-gcc; clang adds
+``--target=thumbv7em-none-eabihf``)."""
 
 
 class CompileError(HysfuzzError):
@@ -36,6 +43,21 @@ def find_compiler(cc: str | None = None) -> str | None:
             if path:
                 return path
     return None
+
+
+def find_compilers() -> dict[str, list[str]]:
+    """The host compilers to check the exported code with: ``gcc`` and ``clang`` when installed; clang also from
+    the ``ziglang`` wheel (``python -m ziglang cc``) when no clang is installed. Keys "gcc", "clang"."""
+    out: dict[str, list[str]] = {}
+    gcc = shutil.which("gcc")
+    if gcc:
+        out["gcc"] = [gcc]
+    clang = shutil.which("clang")
+    if clang:
+        out["clang"] = [clang]
+    elif importlib.util.find_spec("ziglang") is not None:
+        out["clang"] = [sys.executable, "-m", "ziglang", "cc"]
+    return out
 
 
 def _start_cc(args: list[str]) -> tuple[list[str], subprocess.Popen]:

@@ -138,10 +138,16 @@ class VerifyReport:
                        f"(relative {self.closed_loop_max_rel:.3e}; y {d.get('closed_loop_max_abs_y', 0.0):.3e}, "
                        f"u {d.get('closed_loop_max_abs_u', 0.0):.3e}, z {d.get('closed_loop_max_abs_z', 0.0):.3e}); "
                        f"samples with another direction s: {d.get('closed_loop_s_mismatch', 0)}")
+        if d_mse := self.details.get("closed_loop_mse_c"):
+            out.append(f"tracking MSE of the closed loop: C ({self.precision}) {d_mse:.6e}, Python (double) "
+                       f"{self.details['closed_loop_mse_python']:.6e}, relative difference "
+                       f"{self.details['closed_loop_mse_rel']:.1e}")
         out.append(f"invalid measurement (NaN) held u, z and m: {'yes' if self.invalid_input_ok else 'NO'}")
         out.append(f"max difference: {max(self.max_abs, self.closed_loop_max_abs or 0.0):.3e}")
-        cl = "" if self.closed_loop_max_rel is None else \
-            f", closed loop {self.closed_loop_max_rel:.1e} relative (tolerance {self.closed_loop_tolerance:.1e})"
+        judged = self.closed_loop_signals or ({} if self.closed_loop_max_rel is None else
+                                              {"x, u, w, z": self.closed_loop_max_rel})
+        cl = "" if not judged else (f", closed loop {max(judged.values()):.1e} relative ({', '.join(judged)}; "
+                                    f"tolerance {self.closed_loop_tolerance:.1e})")
         bad = self.failed_signals
         out.append(f"C equals Python: {'OK' if not bad else 'FAILED'}: random points {self.max_rel:.1e} relative "
                    f"(tolerance {self.tolerance:.1e}){cl}" + (f"; differs: {', '.join(bad)}" if bad else ""))
