@@ -26,9 +26,12 @@ from .base import main
 @click.option("--points", type=int, default=1000, show_default=True, help="Random points for --verify.")
 @click.option("--horizon", type=float, default=None,
               help="Closed-loop horizon (s) of --verify (default: the example's T).")
+@click.option("--target", "target", type=click.Choice(["cortex-m4f"]), default=None,
+              help="With --verify: also run the closed loop on an emulated Cortex-M4F (QEMU mps2-an386).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def codegen(example: str, controller: str, sample_time: float, out: str, name: str | None, force: bool,
-            do_verify: bool, precision: str, points: int, horizon: float | None, as_json: bool) -> None:
+            do_verify: bool, precision: str, points: int, horizon: float | None, target: str | None,
+            as_json: bool) -> None:
     """Export a controller of EXAMPLE as C code (CasADi code generator plus a plain C wrapper).
 
     Example: hysfuzz codegen example1 --controller iafc --out gen/ --verify
@@ -44,10 +47,18 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
         raise click.BadParameter(f"must be a positive integer (got {points})", param_hint="--points")
     sc = _examples.get(example)
     ctrl = sc.controller(controller)
+    if target is not None and not do_verify:
+        raise click.BadParameter("needs --verify", param_hint="--target")
     if do_verify:  # every check of --verify before anything is written
-        _codegen.check_verify(ctrl, sample_time, scenario=sc, n_points=points, T=horizon, precision=precision)
-    res = _codegen.export(ctrl, out, sample_time, name, scenario=sc, force=force, precision=precision)
-    rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon) if do_verify else None
+        _codegen.check_verify(ctrl, sample_time, scenario=sc, n_points=points, T=horizon, precision=precision,
+                              target=target)
+    import shlex
+    import sys
+
+    cmd = "hysfuzz " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["codegen"] else None
+    res = _codegen.export(ctrl, out, sample_time, name, scenario=sc, force=force, precision=precision,
+                          invocation=cmd)
+    rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon, target=target) if do_verify else None
     if as_json:
         click.echo(json.dumps({"out": str(res.out_dir), "files": res.files, "sizes": res.sizes,
                                "verify": rep.to_dict() if rep else None}))

@@ -29,6 +29,7 @@ from ..simulation import sampled_plant_step
 from . import parameters
 from .build import CFLAGS, _check_precision
 from .postprocess import fix_casadi_source
+from .provenance import provenance
 from .render import c_comment, render
 
 __all__ = ["export", "ExportResult"]
@@ -141,6 +142,7 @@ def export(
     substeps: int = 4,
     force: bool = False,
     precision: str = "double",
+    invocation: str | None = None,
 ) -> ExportResult:
     """Generate C code of ``controller``'s law and sampled step, a wrapper, an example program and a Makefile.
 
@@ -168,6 +170,9 @@ def export(
     precision : {"double", "float"}
         The C type of every real (``<name>_real``): float writes float literals and calls float libm
         (``expf``...), see :mod:`hysfuzz.codegen.postprocess`.
+    invocation : str, optional
+        The command line or call recorded in the provenance (the CLI passes its command line); default this
+        call, ``hysfuzz.codegen.export(...)``.
 
     Returns
     -------
@@ -228,6 +233,13 @@ def export(
     sizes["instance"] = {"reals": 2 * nz + 2 + 2 + 2 + 2 * npar + wr["sz_w"], "pointers": wr["sz_arg"] + wr["sz_res"],
                          "ints": wr["sz_iw"] + 1, "uint64": 3}
 
+    if invocation is None:
+        invocation = (f"hysfuzz.codegen.export(<{type(controller).__name__} {controller.name!r}>, {str(out)!r}, "
+                      f"sample_time={Ts!r}, name={name!r}, scenario="
+                      f"{'<Scenario ' + repr(scenario.name) + '>' if scenario is not None else None}, "
+                      f"substeps={int(substeps)}, precision={real!r})")
+    elif not isinstance(invocation, str):
+        raise ParameterError(f"invocation must be a string (got {type(invocation).__name__})")
     hv, cv = _version("hysfuzz", "0.1.0"), ca.__version__
     manifest: dict[str, Any] = {
         "generator": f"hysfuzz {hv} (CasADi {cv})",
@@ -248,7 +260,6 @@ def export(
         "runtime_parameters": [{"name": f.name, "size": f.size, "vector": f.vector, "rule": f.rule, "doc": f.doc,
                                 "default": defaults[f.name].tolist()} for f in flds],
     }
-    banner = _banner(manifest)
 
     parent = out.parent if str(out.parent) else Path(".")
     parent.mkdir(parents=True, exist_ok=True)
@@ -262,8 +273,6 @@ def export(
         cg.add(law)
         cg.add(step)
         cg.generate(str(tmp) + os.sep)
-        _prepend(tmp / f"{name}_casadi.c", banner, real)
-        _prepend(tmp / f"{name}_casadi.h", banner, real)
         files = [f"{name}_casadi.c", f"{name}_casadi.h"]
         if scenario is not None:
             plant = sampled_plant_step(scenario, Ts, int(substeps))
@@ -276,11 +285,14 @@ def export(
             cgp.add(pf)
             cgp.add(rf)
             cgp.generate(str(tmp) + os.sep)
-            _prepend(tmp / f"{name}_plant.c", banner, real)
-            _prepend(tmp / f"{name}_plant.h", banner, real)
             files += [f"{name}_plant.c", f"{name}_plant.h"]
             sizes["plant"] = {"plant_sample": _work_sizes(pf), "reference": _work_sizes(rf),
                               "nh": scenario.plant.hysteresis.n_states}
+        plant_code = (tmp / f"{name}_plant.c").read_text() if scenario is not None else ""
+        manifest["provenance"] = provenance(invocation, scenario, plant_code.replace(name, "<name>"))
+        banner = _banner(manifest)
+        for fn in files:
+            _prepend(tmp / fn, banner, real)
         texts = _texts(name, manifest, banner, z0, u0, m0, scenario, flds, defaults)
         for fn, text in texts.items():
             (tmp / fn).write_text(text)
@@ -337,6 +349,15 @@ def _banner(m: dict[str, Any]) -> str:
         f"Sample time Ts = {m['sample_time']:.17g} s; {m['integration']}; {m['sign_rule']}",
         "Parameters: " + json.dumps(m["parameters"], separators=(", ", ": ")),
     ]
+    pv = m.get("provenance") or {}
+    if pv:
+        lines += [
+            f"Built by hysfuzz {pv['hysfuzz_version']} (git {pv['git_commit'] or 'n/a: not a checkout'}) with Python "
+            f"{pv['python_version']}, numpy {pv['numpy_version']}, CasADi {pv['casadi_version']}; "
+            f"{m['precision']} precision",
+            f"Call: {pv['invocation']}",
+            f"Scenario specification SHA-256: {pv['scenario_sha256'] or 'n/a (no scenario)'}",
+        ]
     wrapped = [w for line in lines for w in textwrap.wrap(c_comment(line), 110, subsequent_indent="    ",
                                                         break_long_words=False, break_on_hyphens=False)]
     body = "\n".join(" * " + w for w in wrapped)

@@ -80,6 +80,9 @@ class VerifyReport:
             bad.append("closed loop direction s")
         if not self.invalid_input_ok:
             bad.append("invalid-input handling")
+        p = self.details.get("pil")
+        if p is not None and not (p["samples"] == p["host_samples"] and p["max_rel_y"] <= self.closed_loop_tolerance):
+            bad.append("target y")
         return bad
 
     @property
@@ -142,6 +145,23 @@ class VerifyReport:
             out.append(f"tracking MSE of the closed loop: C ({self.precision}) {d_mse:.6e}, Python (double) "
                        f"{self.details['closed_loop_mse_python']:.6e}, relative difference "
                        f"{self.details['closed_loop_mse_rel']:.1e}")
+        if me := self.details.get("measured"):
+            ob, st = me.get("host_object_bytes") or {}, me.get("host_stack_step_bytes")
+            ns = me.get("ns_per_step")
+            out.append(f"measured on this host: code {ob.get('text', 'n/a')} B text (data {ob.get('data', 'n/a')}, "
+                       f"bss {ob.get('bss', 'n/a')}), stack of one step {st if st is not None else 'n/a'} B, instance "
+                       f"{me['instance_bytes']} B (work arrays {me['work_bytes']} B), "
+                       f"{f'{ns:.0f}' if ns is not None else 'n/a'} ns per step")
+        if p := self.details.get("pil"):
+            same = "bit for bit" if p["bit_equal"] else (
+                f"to {p['max_rel_y']:.1e} relative in y (max |u| difference {p['max_abs_u']:.1e}; first difference "
+                f"at sample {p['first_difference']}: the libm of the target and of the host differ in last bits)")
+            cb = p.get("code_bytes") or {}
+            ips = p.get("instructions_per_step")
+            out.append(f"target {p['target']}: {p['samples']} samples, the host {self.precision} build's trajectory "
+                       f"{same}; code {cb.get('text', 'n/a')} B text (data {cb.get('data', 'n/a')}, bss "
+                       f"{cb.get('bss', 'n/a')}), stack of one step {p.get('stack_step_bytes') or 'n/a'} B, "
+                       f"{f'{ips:.0f}' if ips else 'n/a'} instructions per step")
         out.append(f"invalid measurement (NaN) held u, z and m: {'yes' if self.invalid_input_ok else 'NO'}")
         out.append(f"max difference: {max(self.max_abs, self.closed_loop_max_abs or 0.0):.3e}")
         judged = self.closed_loop_signals or ({} if self.closed_loop_max_rel is None else

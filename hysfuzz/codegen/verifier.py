@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -16,10 +17,11 @@ from ..controllers.base import Controller
 from ..errors import HysfuzzError, ParameterError
 from ..scenario import Scenario
 from ..simulation import sampled_plant_step, simulate
-from . import parameters
+from . import parameters, pil
 from .build import CompileError, _check_precision, _compiler, compile_both
 from .ctypes_wrapper import CompiledController
 from .exporter import ExportResult
+from .measure import measure
 from .report import VerifyReport
 
 __all__ = ["verify", "check_verify", "random_points", "closed_loop_difference"]
@@ -53,6 +55,7 @@ def check_verify(
     tolerance: float | None = None,
     closed_loop_tolerance: float | None = None,
     cc: str | None = None,
+    target: str | None = None,
 ) -> str:
     """Every check of :func:`verify` that needs no compiled code, so that a caller can run it before exporting.
 
@@ -80,6 +83,12 @@ def check_verify(
             )
     elif T is not None:
         positive("T", T)
+    if pil.check_target(target) is not None:
+        if scenario is None:
+            raise ParameterError("target needs a scenario: the plant runs on the target in the closed loop")
+        why = pil.pil_missing()
+        if why:
+            raise CompileError(f"target {target!r} (processor-in-the-loop) needs the ARM toolchain and QEMU: {why}")
     return _compiler(cc)
 
 
@@ -95,6 +104,7 @@ def verify(
     tolerance: float | None = None,
     closed_loop_tolerance: float | None = None,
     n_param_sets: int = 8,
+    target: str | None = None,
     build_dir: str | os.PathLike | None = None,
     cc: str | None = None,
 ) -> VerifyReport:
@@ -128,6 +138,10 @@ def verify(
         (double) or 1e-3 (float).
     closed_loop_tolerance : float, optional
         Bound on the relative closed-loop difference; default 1e-9 (double) or 1e-3 (float).
+    target : {"cortex-m4f"}, optional
+        Also run the closed loop on the emulated target (:mod:`hysfuzz.codegen.pil`) and compare its
+        trajectory with the same driver built for the host (``details["pil"]``; its output y is bounded by
+        ``closed_loop_tolerance``).
     build_dir : path, optional
         Where to compile (default a temporary directory, removed afterwards).
     cc : str, optional
@@ -141,7 +155,8 @@ def verify(
     if isinstance(n_param_sets, bool) or not isinstance(n_param_sets, (int, np.integer)) or n_param_sets < 1:
         raise ParameterError(f"n_param_sets must be a positive integer (got {n_param_sets!r})")
     comp = check_verify(controller, float(m["sample_time"]), scenario=scenario, n_points=n_points, T=T,
-                        precision=precision, tolerance=tolerance, closed_loop_tolerance=closed_loop_tolerance, cc=cc)
+                        precision=precision, tolerance=tolerance, closed_loop_tolerance=closed_loop_tolerance, cc=cc,
+                        target=target)
     if controller.n_states != m["n_states"] or controller.n != m["n"]:
         raise ParameterError("controller does not match the exported code (different n or state size)")
     tol = (1e-12 if precision == "double" else 1e-3) if tolerance is None else positive("tolerance", tolerance)
@@ -151,7 +166,7 @@ def verify(
     bdir = Path(tempfile.mkdtemp(prefix="hysfuzz-verify-")) if own else Path(build_dir)
     bdir.mkdir(parents=True, exist_ok=True)
     try:
-        lib, prog = compile_both(exported, bdir, cc=comp)  # each source once, in parallel
+        lib, prog = compile_both(exported, bdir, cc=comp, extra_flags=("-fstack-usage",))  # each source once
         info = subprocess.run([str(prog), "--info"], capture_output=True, text=True, timeout=60)
         if info.returncode != 0:
             raise CompileError(f"the example program failed: {info.stderr.strip()}")
@@ -159,10 +174,27 @@ def verify(
         rep = _compare(controller, exported, cc_ctrl, scenario, int(n_points), seed, T, precision, tol, comp,
                        cl_tol, int(n_param_sets))
         rep.details["program_info"] = info.stdout.strip()
+        rep.details["measured"] = measure(exported.name, bdir, prog, cc_ctrl.instance_bytes, cc_ctrl.work_bytes)
+        rep.details["measured"]["compiler"] = comp
+        if target is not None:
+            assert scenario is not None
+            rep.details["measured"]["pil"] = rep.details["pil"] = pil.run_pil(
+                exported, scenario, bdir, float(scenario.T if T is None else T), cc=comp)
+        _record(exported, rep.details["measured"])
         return rep
     finally:
         if own:
             shutil.rmtree(bdir, ignore_errors=True)
+
+
+def _record(exported: ExportResult, measured: dict[str, Any]) -> None:
+    """Put the measured figures into the export's manifest (``"measured"``), replacing manifest.json atomically."""
+    exported.manifest["measured"] = measured
+    path = exported.out_dir / "manifest.json"
+    if path.exists():
+        tmp = path.with_name(".manifest.json.tmp")
+        tmp.write_text(json.dumps(exported.manifest, indent=2) + "\n")
+        os.replace(tmp, path)
 
 
 def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, scenario: Scenario | None,

@@ -1,0 +1,119 @@
+"""Processor-in-the-loop on an emulated Cortex-M4F (#14 item 10): the closed loop on QEMU's mps2-an386.
+
+:func:`run_pil` renders the driver (``templates/pil_driver.c``: the closed loop with the exported plant, one
+line per sample), a minimal start-up (vector table, .data/.bss, FPU enable, newlib semihosting via rdimon) and a
+linker script for mps2-an386; cross-compiles them with ``arm-none-eabi-gcc`` (:data:`~hysfuzz.codegen.CORTEX_M4F`),
+runs ``qemu-system-arm -M mps2-an386 -semihosting -icount shift=0``, builds the same driver for the host, and
+compares the two trajectories. Instructions per step come from the SysTick ticks of the steps, calibrated by a
+loop of known length (2 instructions per iteration) under ``-icount`` (one instruction per virtual ns).
+
+Needs the Debian packages gcc-arm-none-eabi, libnewlib-arm-none-eabi and qemu-system-arm.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import HysfuzzError, ParameterError
+from .build import CFLAGS, CORTEX_M4F, _compiler
+from .measure import object_sizes, stack_frames, step_stack
+from .render import render
+
+__all__ = ["TARGETS", "PIL_PACKAGES", "pil_missing", "write_pil", "run_pil"]
+
+TARGETS = ("cortex-m4f",)
+PIL_PACKAGES = "gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm"
+PIL_FILES = ("pil_driver.c", "pil_startup.c", "pil_mps2_an386.ld")
+
+
+def pil_missing() -> str | None:
+    """None when the cross compiler, newlib and QEMU are installed, else a sentence naming what is missing."""
+    missing = [t for t in ("arm-none-eabi-gcc", "qemu-system-arm") if shutil.which(t) is None]
+    if missing:
+        return f"{' and '.join(missing)} not found (install the Debian packages {PIL_PACKAGES})"
+    return None
+
+
+def check_target(target: str | None) -> str | None:
+    if target is not None and target not in TARGETS:
+        raise ParameterError(f"target must be one of {TARGETS} or None (got {target!r})")
+    return target
+
+
+def write_pil(exported: Any, scenario: Any, folder: Path, T: float) -> list[str]:
+    """Render the PIL driver, start-up and linker script for ``exported`` into ``folder``; the file names."""
+    m = exported.manifest
+    ctx = {"banner": "", "name": exported.name, "N": exported.name.upper(), "real": m["precision"],
+           "cflags": " ".join(CFLAGS), "x0": scenario.x0, "h0": scenario.initial_hysteresis_state(),
+           "nh": scenario.plant.hysteresis.n_states, "steps": int(round(T / float(m["sample_time"])))}
+    for fn in PIL_FILES:
+        (folder / fn).write_text(render(fn, **ctx))
+    return list(PIL_FILES)
+
+
+def _run(args: list[str], timeout: float = 600) -> str:
+    out = subprocess.run(args, capture_output=True, text=True, timeout=timeout)
+    if out.returncode != 0:
+        raise HysfuzzError(f"{' '.join(args[:3])} ... failed ({out.returncode}):\n{out.stdout[-2000:]}"
+                           f"{out.stderr[-2000:]}")
+    return out.stdout
+
+
+def _trajectory(text: str) -> np.ndarray:
+    rows = [line.split() for line in text.splitlines() if line[:1].isdigit()]
+    return np.array(rows, dtype=float).reshape(-1, 3)
+
+
+def run_pil(exported: Any, scenario: Any, build_dir: Path, T: float, cc: str | None = None) -> dict[str, Any]:
+    """Build and run the closed loop on the emulated Cortex-M4F and on the host; the comparison and figures."""
+    why = pil_missing()
+    if why:
+        raise HysfuzzError(f"processor-in-the-loop needs the ARM toolchain and QEMU: {why}")
+    if not exported.has_plant:
+        raise ParameterError("processor-in-the-loop needs an export with a scenario (its plant runs on the target)")
+    bdir = Path(build_dir) / "pil"
+    bdir.mkdir(parents=True, exist_ok=True)
+    write_pil(exported, scenario, bdir, T)
+    name, out = exported.name, exported.out_dir
+    ctrl_src = [out / f"{name}.c", out / f"{name}_casadi.c"]
+    srcs = [bdir / "pil_driver.c", *ctrl_src, out / f"{name}_plant.c"]
+    inc = [f"-I{out}"]
+    objs = []
+    for src in [*srcs, bdir / "pil_startup.c"]:
+        obj = bdir / (src.stem + ".arm.o")
+        _run(["arm-none-eabi-gcc", *CFLAGS, *CORTEX_M4F, "-fstack-usage", "-DHYSFUZZ_PIL_TARGET", *inc, "-c",
+              "-o", str(obj), str(src)])
+        objs.append(obj)
+    elf = bdir / f"{name}_pil.elf"
+    _run(["arm-none-eabi-gcc", *CORTEX_M4F, "--specs=rdimon.specs", "-nostartfiles", "-T",
+          str(bdir / "pil_mps2_an386.ld"), "-o", str(elf), *map(str, objs), "-lm"])
+    target = _run(["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
+                   "-semihosting-config", "enable=on,target=native", "-icount", "shift=0", "-kernel", str(elf)])
+    host_prog = bdir / f"{name}_pil_host"
+    _run([_compiler(cc), *CFLAGS, *inc, "-o", str(host_prog), *map(str, srcs), "-lm"])
+    host = _run([str(host_prog)])
+    a, b = _trajectory(target), _trajectory(host)
+    tick = [line.split() for line in target.splitlines() if line.startswith("ticks ")]
+    ipstep = None
+    if tick:
+        step_ticks, cal_ticks, cal_instr, steps = (float(v) for v in tick[0][1:])
+        if cal_ticks > 0:
+            ipstep = step_ticks * (cal_instr / cal_ticks) / steps
+    same = a.shape == b.shape and a.size > 0
+    diff = np.nonzero(np.any(a != b, axis=1))[0] if same else np.array([0])
+    rel_y = float(np.max(np.abs(a[:, 1] - b[:, 1]) / np.maximum(1.0, np.abs(b[:, 1])))) if same else float("inf")
+    return {
+        "target": "cortex-m4f (qemu-system-arm -M mps2-an386)", "samples": int(a.shape[0]),
+        "host_samples": int(b.shape[0]), "bit_equal": bool(same and diff.size == 0),
+        "first_difference": int(diff[0]) if diff.size else None, "max_rel_y": rel_y,
+        "max_abs_y": float(np.max(np.abs(a[:, 1] - b[:, 1]))) if same else None,
+        "max_abs_u": float(np.max(np.abs(a[:, 2] - b[:, 2]))) if same else None,
+        "code_bytes": object_sizes([bdir / f"{name}.arm.o", bdir / f"{name}_casadi.arm.o"], "arm-none-eabi-size"),
+        "instructions_per_step": ipstep,
+        "stack_step_bytes": step_stack(stack_frames([bdir / f"{name}.arm.su", bdir / f"{name}_casadi.arm.su"]), name),
+    }

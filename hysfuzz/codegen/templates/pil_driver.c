@@ -1,0 +1,93 @@
+{{ banner }}/* Processor-in-the-loop driver of {{ name }}: the closed loop with the exported plant, one line per sample
+ * ("k y u", %.9g: float round-trips), the same source on the host and on the target. On the target
+ * (HYSFUZZ_PIL_TARGET) it also counts the SysTick ticks of the controller's steps and of a calibration loop
+ * of known length, and prints "ticks <step ticks> <calibration ticks> <calibration instructions> <steps>".
+ *
+ * Host:   cc {{ cflags }} -o pil pil_driver.c {{ name }}.c {{ name }}_casadi.c {{ name }}_plant.c -lm
+ * Target: see hysfuzz's docs/codegen.md (arm-none-eabi-gcc, pil_startup.c, pil_mps2_an386.ld).
+ */
+#include <stdio.h>
+
+#include "{{ name }}_casadi.h"
+#include "{{ name }}.h"
+#include "{{ name }}_plant.h"
+
+#ifdef HYSFUZZ_PIL_TARGET
+#include <stdint.h>
+#define SYST_CSR (*(volatile uint32_t*)0xE000E010u)
+#define SYST_RVR (*(volatile uint32_t*)0xE000E014u)
+#define SYST_CVR (*(volatile uint32_t*)0xE000E018u)
+volatile uint32_t hysfuzz_systick_wraps;
+void SysTick_Handler(void) { hysfuzz_systick_wraps++; }
+static uint64_t ticks(void) {  /* SysTick counts down from 2^24 - 1; the handler counts the wraps */
+  uint32_t w, v;
+  do {
+    w = hysfuzz_systick_wraps;
+    v = SYST_CVR;
+  } while (w != hysfuzz_systick_wraps);
+  return ((uint64_t)w << 24) + (0xFFFFFFu - v);
+}
+static void calibrate(uint32_t n) {  /* 2 instructions per iteration: subs, bne */
+  __asm__ volatile("1: subs %0, %0, #1\n bne 1b" : "+r"(n) : : "cc");
+}
+#endif
+
+int main(void) {
+  static const casadi_real x0[{{ N }}_N] = { {{ x0|c_real_array }} };
+  static const casadi_real h0[{{ nh }}] = { {{ h0|c_real_array }} };
+  static {{ name }}_t ctl;
+  {{ name }}_real x[{{ N }}_N], r[{{ N }}_N + 1], u = 0;
+  casadi_real xd[{{ N }}_N], hd[{{ nh }}], xn[{{ N }}_N], hn[{{ nh }}], w, t, up, ud, rd[{{ N }}_N + 1];
+  const casadi_real* arg[{{ name }}_plant_sample_SZ_ARG + {{ name }}_reference_SZ_ARG];
+  casadi_real* res[{{ name }}_plant_sample_SZ_RES + {{ name }}_reference_SZ_RES];
+  casadi_int iw[{{ name }}_plant_sample_SZ_IW + {{ name }}_reference_SZ_IW + 1];
+  casadi_real wk[{{ name }}_plant_sample_SZ_W + {{ name }}_reference_SZ_W + 1];
+  long k, steps = {{ steps }};
+  int i;
+#ifdef HYSFUZZ_PIL_TARGET
+  uint64_t t0, step_ticks = 0, c0, cal;
+  SYST_RVR = 0xFFFFFFu;
+  SYST_CVR = 0u;
+  SYST_CSR = 7u;  /* processor clock, interrupt on wrap, enable */
+#endif
+  {{ name }}_init(&ctl);
+  for (i = 0; i < {{ N }}_N; ++i) xd[i] = x0[i];
+  for (i = 0; i < {{ nh }}; ++i) hd[i] = h0[i];
+  for (k = 0; k <= steps; ++k) {
+    t = (casadi_real)((double)k * {{ N }}_TS);
+    arg[0] = &t;
+    res[0] = rd;
+    {{ name }}_reference(arg, res, iw, wk, 0);
+    for (i = 0; i < {{ N }}_N; ++i) x[i] = xd[i];
+    for (i = 0; i <= {{ N }}_N; ++i) r[i] = rd[i];
+    up = ctl.u_prev;
+#ifdef HYSFUZZ_PIL_TARGET
+    t0 = ticks();
+#endif
+    if ({{ name }}_step(&ctl, x, r, 0, &u) != {{ N }}_OK) printf("step %ld rejected\n", k);
+#ifdef HYSFUZZ_PIL_TARGET
+    step_ticks += ticks() - t0;
+#endif
+    printf("%ld %.9g %.9g\n", k, (double)xd[0], (double)u);
+    if (k == steps) break;
+    ud = u;
+    arg[0] = xd;
+    arg[1] = hd;
+    arg[2] = &up;
+    arg[3] = &ud;
+    arg[4] = &t;
+    res[0] = xn;
+    res[1] = hn;
+    res[2] = &w;
+    {{ name }}_plant_sample(arg, res, iw, wk, 0);
+    for (i = 0; i < {{ N }}_N; ++i) xd[i] = xn[i];
+    for (i = 0; i < {{ nh }}; ++i) hd[i] = hn[i];
+  }
+#ifdef HYSFUZZ_PIL_TARGET
+  c0 = ticks();
+  calibrate(1000000u);
+  cal = ticks() - c0;
+  printf("ticks %lu %lu %lu %ld\n", (unsigned long)step_ticks, (unsigned long)cal, 2000000ul, steps + 1);
+#endif
+  return 0;
+}
