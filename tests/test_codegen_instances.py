@@ -195,3 +195,66 @@ def test_objects_have_no_writable_static_data_and_only_prefixed_globals(compiler
         assert undefined & libm_float and not undefined & libm_double, undefined
     else:
         assert undefined & libm_double and not undefined & libm_float, undefined
+
+
+_CLIENT = r"""
+/* An independent client of the exported example-1 controller: its own plant (paper (31)), RK4 with four steps
+ * per sample and the hysteresis (2) by its exact monotone-step update; only the exported header is used. */
+#include <math.h>
+#include <stdio.h>
+#include "{name}.h"
+
+static void rhs(const double x[2], double w, double dx[2]) {{
+  dx[0] = x[1];
+  dx[1] = (1.0 - exp(-x[1])) / (1.0 + exp(-x[1])) + (2.0 + sin(x[0] * x[1])) * w;
+}}
+
+int main(void) {{
+  const double Ts = 1e-3, alpha = 1.0, B = 0.345, c = 3.1635, T = {T};
+  const long N = (long)(T / Ts + 0.5);
+  double x[2] = {{0.3, 0.0}}, w = 0.0, u_prev = 0.0, sum = 0.0;
+  long k;
+  int j, i;
+  {name}_t ctl;
+  {name}_init(&ctl);
+  for (k = 0; k <= N; ++k) {{
+    double t = (double)k * Ts, r[3], u, e, du, s, hh, h = Ts / 4, k1[2], k2[2], k3[2], k4[2], xt[2];
+    r[0] = 0.5 * sin(2.3 * t);
+    r[1] = 0.5 * 2.3 * cos(2.3 * t);
+    r[2] = -0.5 * 2.3 * 2.3 * sin(2.3 * t);
+    e = r[0] - x[0];
+    sum += e * e;
+    if ({name}_step(&ctl, x, r, 0.0, &u) != 0) return 3;
+    du = u - u_prev;  /* (2) over the monotone step u_prev -> u */
+    s = (du > 0) - (du < 0);
+    hh = s * (B - c) / alpha;
+    w = c * u + hh + (w - c * u_prev - hh) * exp(-alpha * fabs(du));
+    u_prev = u;
+    for (j = 0; j < 4; ++j) {{
+      rhs(x, w, k1);
+      for (i = 0; i < 2; ++i) xt[i] = x[i] + h / 2 * k1[i];
+      rhs(xt, w, k2);
+      for (i = 0; i < 2; ++i) xt[i] = x[i] + h / 2 * k2[i];
+      rhs(xt, w, k3);
+      for (i = 0; i < 2; ++i) xt[i] = x[i] + h * k3[i];
+      rhs(xt, w, k4);
+      for (i = 0; i < 2; ++i) x[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+    }}
+  }}
+  printf("%.17g\n", sum / (double)(N + 1));
+  return 0;
+}}
+"""
+
+
+def test_independent_client_with_its_own_plant_reproduces_the_sampled_mse(libs, compiler, tmp_path):
+    sc, ctrl, res, _ = libs[("example1", "iafc")]
+    T = 5.0
+    (tmp_path / "client.c").write_text(_CLIENT.format(name=res.name, T=T))
+    prog = tmp_path / "client"
+    subprocess.run([compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{res.out_dir}", "-o", str(prog),
+                    str(tmp_path / "client.c"), *map(str, res.sources), "-lm"], check=True, capture_output=True)
+    mse_c = float(subprocess.run([str(prog)], capture_output=True, text=True, check=True).stdout)
+    mse_py = hysfuzz.simulate(sc, ctrl, mode="sampled", T=T, dt=TS).mse()
+    assert sc.u0 == 0.0 and mse_py > 1e-5
+    assert abs(mse_c - mse_py) <= 1e-9 * mse_py, (mse_c, mse_py)
