@@ -1,67 +1,95 @@
-"""Cost of the exported step function (docs/codegen.md): time per call over 10^6 calls in C, work arrays, memory,
-and the single-precision error, for every controller of every example.
+"""The measured figures of docs/codegen.md: every controller of every example, exported in double and in float,
+verified (random points, the 20-s closed loop), measured (code size, stack, instance memory, time per step on the
+host; with the ARM toolchain and QEMU also code size, stack and instructions per step on an emulated Cortex-M4F),
+and written as the table between the markers of docs/codegen.md (``--write``). tests/test_codegen_figures.py
+fails when the table's exporter figures (n_z, n_p, sz_w, instance bytes) and a fresh export disagree.
 
-Run: PYTHONPATH=. python benchmarks/codegen_cost.py [--calls 1000000]
+Run: PYTHONPATH=. python benchmarks/codegen_cost.py [--write docs/codegen.md] [--no-target]
 """
 
 from __future__ import annotations
 
 import argparse
 import platform
-import re
 import subprocess
 import tempfile
 from pathlib import Path
 
 import hysfuzz
 from hysfuzz import codegen
+from hysfuzz.codegen import pil
 
 try:
     from _machine import cpu_model  # run as `python benchmarks/codegen_cost.py`: this folder is on sys.path
 except ImportError:  # imported from elsewhere
     from benchmarks._machine import cpu_model
 
+BEGIN, END = "<!-- BEGIN codegen-figures (benchmarks/codegen_cost.py) -->", "<!-- END codegen-figures -->"
+HEADER = ("| example | controller | precision | n_z | n_p | sz_w | instance (x86-64) | host code | host stack | "
+          "host time | M4F code | M4F stack | M4F instructions | tracking MSE, C | tracking MSE, Python | verify |")
+
 
 def machine() -> str:
-    cpu = cpu_model()
     cc = codegen.find_compiler()
     ver = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout.splitlines()[0] if cc else "none"
-    return f"{cpu}, {platform.system()} {platform.machine()}, {ver}"
+    arm = "n/a"
+    if pil.pil_missing() is None:
+        arm = subprocess.run(["arm-none-eabi-gcc", "--version"], capture_output=True, text=True).stdout.splitlines()[0]
+        arm += "; " + subprocess.run(["qemu-system-arm", "--version"], capture_output=True,
+                                     text=True).stdout.splitlines()[0]
+    return f"{cpu_model()}, {platform.system()} {platform.machine()}, {ver}; target: {arm}"
+
+
+def _b(v: object) -> str:
+    return "n/a" if v is None else f"{v} B"
+
+
+def rows(sample_time: float = 1e-3, target: bool = True) -> list[str]:
+    out = []
+    for ex, fn in hysfuzz.examples.EXAMPLES.items():
+        sc = fn()
+        for cname, ctrl in sc.controllers.items():
+            for prec in codegen.PRECISIONS:
+                with tempfile.TemporaryDirectory() as d:
+                    res = codegen.export(ctrl, Path(d) / "gen", sample_time, scenario=sc, precision=prec)
+                    use_target = target and prec == "float" and pil.pil_missing() is None
+                    rep = codegen.verify(ctrl, res, scenario=sc, n_points=1000,
+                                         target="cortex-m4f" if use_target else None)
+                me, det = rep.details["measured"], rep.details
+                p = det.get("pil") or {}
+                ips = p.get("instructions_per_step")
+                ok = "OK" if rep.ok else ("FAILED (" + ", ".join(rep.failed_signals or ["did not run to the end"])
+                                          + ")")
+                out.append(
+                    f"| {ex} | {cname} | {prec} | {ctrl.n_states} | {res.sizes['n_params']} | "
+                    f"{res.sizes['step']['sz_w']} | {me['instance_bytes']} B | {_b(me['host_object_bytes']['text'])} | "
+                    f"{_b(me['host_stack_step_bytes'])} | {me['ns_per_step']:.0f} ns | "
+                    f"{_b((p.get('code_bytes') or {}).get('text'))} | {_b(p.get('stack_step_bytes'))} | "
+                    f"{'n/a' if ips is None else f'{ips:.0f}'} | {det['closed_loop_mse_c']:.6e} | "
+                    f"{det['closed_loop_mse_python']:.6e} | {ok} |")
+    return out
+
+
+def table(sample_time: float = 1e-3, target: bool = True) -> str:
+    body = "\n".join([HEADER, HEADER_RULE, *rows(sample_time, target)])
+    return f"{BEGIN}\nMeasured on {machine()}, Ts = {sample_time:g} s:\n\n{body}\n{END}"
+
+
+HEADER_RULE = "|" + "---|" * (HEADER.count("|") - 1)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--calls", type=int, default=1_000_000)
     ap.add_argument("--sample-time", type=float, default=1e-3)
+    ap.add_argument("--write", default=None, help="replace the table between the markers of this page")
+    ap.add_argument("--no-target", action="store_true", help="skip the emulated Cortex-M4F")
     a = ap.parse_args()
-    print(f"machine: {machine()}")
-    print("| example | controller | n_z | sz_w (step) | sz_iw | sz_arg/sz_res | static + state bytes (double) | "
-          "(float) | ns/call double | ns/call float | float max rel (random) | float closed-loop max abs y | "
-          "float closed-loop max rel (x, u, w, z) | float closed loop over | float verify |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for ex, fn in hysfuzz.examples.EXAMPLES.items():
-        sc = fn()
-        for cname, ctrl in sc.controllers.items():
-            with tempfile.TemporaryDirectory() as d:
-                d = Path(d)
-                exports = {prec: codegen.export(ctrl, d / f"gen_{prec}", a.sample_time, scenario=sc, precision=prec)
-                           for prec in ("double", "float")}
-                res = exports["float"]
-                ns = {}
-                for prec in ("double", "float"):
-                    prog = codegen.compile_program(exports[prec], d / f"demo_{prec}")
-                    out = subprocess.run([str(prog), "--bench", str(a.calls)], capture_output=True, text=True,
-                                         check=True).stdout
-                    ns[prec] = float(re.search(r"([0-9.]+) ns per call", out).group(1))
-                rep = codegen.verify(ctrl, res, scenario=sc, n_points=1000)
-                st, inst = res.sizes["step"], res.sizes["instance"]
-                print(f"| {ex} | {cname} | {ctrl.n_states} | {st['sz_w']} | {st['sz_iw']} | "
-                      f"{st['sz_arg']}/{st['sz_res']} | {inst['reals']} reals | "
-                      f"{inst['pointers']} pointers | {ns['double']:.0f} | {ns['float']:.0f} | {rep.max_rel:.1e} | "
-                      f"{rep.details['closed_loop_max_abs_y']:.1e} | {rep.closed_loop_max_rel:.1e} | "
-                      f"{rep.details['closed_loop_t_end']:g} s"
-                      f"{' (diverged)' if rep.details['closed_loop_status'] == 'failed' else ''} | "
-                      f"{'ok' if rep.ok else 'FAILED'} |")
+    text = table(a.sample_time, not a.no_target)
+    if a.write:
+        page = Path(a.write).read_text()
+        i, j = page.index(BEGIN), page.index(END) + len(END)
+        Path(a.write).write_text(page[:i] + text + page[j:])
+    print(text)
 
 
 if __name__ == "__main__":

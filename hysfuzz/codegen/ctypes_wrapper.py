@@ -8,7 +8,32 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CompiledController"]
+__all__ = ["CompiledController", "instance_struct"]
+
+
+def instance_struct(manifest: dict[str, Any], precision: str | None = None) -> tuple[type, type]:
+    """ctypes types ``(<name>_t, <name>_params_t)`` of an export, rebuilt from its manifest (the header's layout).
+
+    ``ctypes.sizeof`` of the first is the instance's size on this machine's ABI (what ``<name>_sizeof()`` says).
+    """
+    precision = precision or manifest.get("precision", "double")
+    real = ctypes.c_double if precision == "double" else ctypes.c_float
+    nz = int(manifest["n_states"])
+    fields = [(f["name"], int(f["size"]), bool(f["vector"])) for f in manifest["runtime_parameters"]]
+    wr, npar = manifest["sizes"]["wrapper"], int(manifest["sizes"]["n_params"])
+
+    class Params(ctypes.Structure):
+        _fields_ = [(nm, real * size if vec else real) for nm, size, vec in fields]
+
+    class State(ctypes.Structure):
+        _fields_ = [("z", real * nz), ("m", real * 2), ("u_prev", real), ("n_steps", ctypes.c_uint64),
+                    ("n_rejected", ctypes.c_uint64), ("n_off_rate", ctypes.c_uint64), ("status", ctypes.c_uint),
+                    ("dt_tol", real), ("params", Params), ("p", real * npar),
+                    ("arg", ctypes.c_void_p * wr["sz_arg"]), ("res", ctypes.c_void_p * wr["sz_res"]),
+                    ("iw", ctypes.c_int * wr["sz_iw"]), ("w", real * wr["sz_w"]), ("z_next", real * nz),
+                    ("m_next", real * 2)]
+
+    return State, Params
 
 
 class CompiledController:
@@ -29,19 +54,7 @@ class CompiledController:
         self._real = real
         self.dtype = np.float64 if precision == "double" else np.float32
         self.fields = [(f["name"], int(f["size"]), bool(f["vector"])) for f in manifest["runtime_parameters"]]
-        wr, npar = manifest["sizes"]["wrapper"], int(manifest["sizes"]["n_params"])
-
-        class Params(ctypes.Structure):
-            _fields_ = [(nm, real * size if vec else real) for nm, size, vec in self.fields]
-
-        class State(ctypes.Structure):
-            _fields_ = [("z", real * self.nz), ("m", real * 2), ("u_prev", real), ("n_steps", ctypes.c_uint64),
-                        ("n_rejected", ctypes.c_uint64), ("n_off_rate", ctypes.c_uint64), ("status", ctypes.c_uint),
-                        ("dt_tol", real), ("params", Params), ("p", real * npar),
-                        ("arg", ctypes.c_void_p * wr["sz_arg"]), ("res", ctypes.c_void_p * wr["sz_res"]),
-                        ("iw", ctypes.c_int * wr["sz_iw"]), ("w", real * wr["sz_w"]), ("z_next", real * self.nz),
-                        ("m_next", real * 2)]
-
+        State, Params = instance_struct(manifest, precision)
         self.Params = Params
         self._lib = ctypes.CDLL(str(library))
         size = getattr(self._lib, f"{name}_sizeof")
