@@ -26,24 +26,23 @@ r"""Export a controller as C code (CasADi's code generator plus a small wrapper)
 compares it with the CasADi Functions at random points and, with a scenario, in the closed loop of the
 sampled simulation. See ``docs/codegen.md`` for the integration on a microcontroller.
 
-The package: :mod:`~hysfuzz.codegen.exporter` (:func:`export`), :mod:`~hysfuzz.codegen.parameters` (the runtime
-parameters), :mod:`~hysfuzz.codegen.postprocess` (the one place CasADi's output is rewritten),
-:mod:`~hysfuzz.codegen.render` (the templates in ``templates/``), :mod:`~hysfuzz.codegen.build` (compiler and
-flags), :mod:`~hysfuzz.codegen.ctypes_wrapper` (:class:`CompiledController`), :mod:`~hysfuzz.codegen.verifier`
-(:func:`verify`) and :mod:`~hysfuzz.codegen.report` (:class:`VerifyReport`).
+The package: ``exporter`` (:func:`export`), ``parameters`` (the runtime parameters), ``postprocess`` (the one
+place CasADi's output is rewritten), ``render`` (the templates in ``templates/``), ``build`` (compiler and
+flags), ``ctypes_wrapper`` (:class:`CompiledController`), ``verifier`` (:func:`verify`), ``measure`` (size, stack,
+time), ``pil`` (processor-in-the-loop), ``provenance`` and ``report`` (:class:`VerifyReport`).
 """
 
 from . import parameters, postprocess
 from .build import (
-                    CFLAGS,
-                    CORTEX_M4F,
-                    PRECISIONS,
-                    CompileError,
-                    compile_both,
-                    compile_library,
-                    compile_program,
-                    find_compiler,
-                    find_compilers,
+    CFLAGS,
+    CORTEX_M4F,
+    PRECISIONS,
+    CompileError,
+    compile_both,
+    compile_library,
+    compile_program,
+    find_compiler,
+    find_compilers,
 )
 from .ctypes_wrapper import CompiledController
 from .exporter import ExportResult, export
