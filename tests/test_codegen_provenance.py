@@ -35,6 +35,7 @@ def test_manifest_and_banner_say_where_the_code_comes_from(tmp_path):
         assert pv["git_commit"].split("+")[0] == head.strip()
     banner = (res.out_dir / f"{res.name}.c").read_text().split("*/")[0]
     assert f"Scenario specification SHA-256: {pv['scenario_sha256']}" in banner and "Call: hysfuzz.codegen" in banner
+    assert pv["scenario_sha256"] == sc.key and pv["controller_sha256"] == sc.controller("abc").key  # value keys
     # the hash is the scenario's: the same under another name, another one for another x0
     other = codegen.export(sc.controller("abc"), tmp_path / "b", TS, "ctl", scenario=sc)
     assert other.manifest["provenance"]["scenario_sha256"] == pv["scenario_sha256"]

@@ -289,7 +289,7 @@ def export(
             sizes["plant"] = {"plant_sample": _work_sizes(pf), "reference": _work_sizes(rf),
                               "nh": scenario.plant.hysteresis.n_states}
         plant_code = (tmp / f"{name}_plant.c").read_text() if scenario is not None else ""
-        manifest["provenance"] = provenance(invocation, scenario, plant_code.replace(name, "<name>"))
+        manifest["provenance"] = provenance(invocation, scenario, plant_code.replace(name, "<name>"), controller)
         banner = _banner(manifest)
         for fn in files:
             _prepend(tmp / fn, banner, real)

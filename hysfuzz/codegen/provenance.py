@@ -47,16 +47,14 @@ def git_commit() -> str | None:
 def scenario_hash(scenario: Any, plant_code: str = "") -> str | None:
     """SHA-256 of the scenario's specification.
 
-    The scenario's own key when it has one (``scenario.key``); else the hash of its name, description, x0, u0,
-    horizon, the representation of plant, hysteresis and reference, and the exported C of its plant and
-    reference (``plant_code``), which fixes the dynamics to the last bit.
+    The scenario's value key when it has one (``scenario.key``, hysfuzz's frozen design objects); else the hash
+    of its name, description, x0, u0, horizon, the representation of plant, hysteresis and reference, and the
+    exported C of its plant and reference (``plant_code``), which fixes the dynamics to the last bit.
     """
     if scenario is None:
         return None
-    key = getattr(scenario, "key", None)
-    if callable(key):
-        key = key()
-    if isinstance(key, str) and key:
+    key = _key(scenario)
+    if key:
         return key
     spec = {"name": scenario.name, "description": scenario.description, "x0": np.asarray(scenario.x0).tolist(),
             "u0": float(scenario.u0), "T": float(scenario.T), "plant": repr(scenario.plant),
@@ -65,11 +63,20 @@ def scenario_hash(scenario: Any, plant_code: str = "") -> str | None:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def provenance(invocation: str, scenario: Any = None, plant_code: str = "") -> dict[str, Any]:
-    """The provenance record of an export."""
+def _key(obj: Any) -> str | None:
+    try:
+        k = getattr(obj, "key", None)
+    except Exception:  # a thawed copy has no key
+        return None
+    return k if isinstance(k, str) else None
+
+
+def provenance(invocation: str, scenario: Any = None, plant_code: str = "", controller: Any = None
+               ) -> dict[str, Any]:
+    """The provenance record of an export (the controller's value key too, when it has one)."""
     return {
         "hysfuzz_version": _version("hysfuzz", "0.1.0"), "git_commit": git_commit(),
         "python_version": platform.python_version(), "numpy_version": np.__version__,
         "casadi_version": ca.__version__, "invocation": invocation,
-        "scenario_sha256": scenario_hash(scenario, plant_code),
+        "scenario_sha256": scenario_hash(scenario, plant_code), "controller_sha256": _key(controller),
     }
