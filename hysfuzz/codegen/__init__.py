@@ -3,7 +3,7 @@ r"""Export a controller as C code (CasADi's code generator plus a small wrapper)
 :func:`export` writes, for any :class:`~hysfuzz.controllers.Controller`:
 
 - ``<name>_casadi.c/.h``: CasADi-generated C of two functions, both taking the runtime parameters ``p``
-  (:mod:`~hysfuzz.codegen.parameters`: gains, band, Ts... packed from ``<name>_params_t``),
+  (``hysfuzz.codegen.parameters``: gains, band, Ts... packed from ``<name>_params_t``),
 
   * ``<name>_cs_law``: ``(x, z, r, s, p) -> u``, the control law (:attr:`Controller.law_function`);
   * ``<name>_cs_step``: ``(z, x, r, m, p) -> (z_next, u, m_next)``, one sample of the sampled controller

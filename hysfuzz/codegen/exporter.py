@@ -169,7 +169,7 @@ def export(
         Write into a non-empty ``out_dir``.
     precision : {"double", "float"}
         The C type of every real (``<name>_real``): float writes float literals and calls float libm
-        (``expf``...), see :mod:`hysfuzz.codegen.postprocess`.
+        (``expf``...), see ``hysfuzz.codegen.postprocess``.
     invocation : str, optional
         The command line or call recorded in the provenance (the CLI passes its command line); default this
         call, ``hysfuzz.codegen.export(...)``.

@@ -131,7 +131,7 @@ def verify(
         The export's precision (the default); another one is refused (export again).
     n_param_sets : int
         Parameter sets the random points are spread over: the design's and random ones
-        (:func:`hysfuzz.codegen.parameters.random_controllers`), each loaded with ``<name>_set_params`` and
+        (``hysfuzz.codegen.parameters.random_controllers``), each loaded with ``<name>_set_params`` and
         compared with the Python controller built with the same values.
     tolerance : float, optional
         Bound on the relative difference at the random points for :attr:`VerifyReport.ok`; default 1e-12
@@ -139,7 +139,7 @@ def verify(
     closed_loop_tolerance : float, optional
         Bound on the relative closed-loop difference; default 1e-9 (double) or 1e-3 (float).
     target : {"cortex-m4f"}, optional
-        Also run the closed loop on the emulated target (:mod:`hysfuzz.codegen.pil`) and compare its
+        Also run the closed loop on the emulated target (``hysfuzz.codegen.pil``) and compare its
         trajectory with the same driver built for the host (``details["pil"]``; its output y is bounded by
         ``closed_loop_tolerance``).
     build_dir : path, optional

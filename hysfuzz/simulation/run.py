@@ -198,7 +198,7 @@ def clear_cache() -> None:
 def _runner(cls: type[_Loop], scenario: Scenario, ctrl: Controller, settings: dict[str, Any]) -> _Loop:
     """The runner of (scenario's plant and reference, controller, settings), built once and reused.
 
-    The key is the *value* of the plant, reference and controller (their :attr:`key`, a hash of the constructor
+    The key is the *value* of the plant, reference and controller (their ``key``, a hash of the constructor
     arguments; the objects are frozen, so a key cannot go stale) and the settings that shape the Functions. Two
     objects built alike share a runner; any changed parameter gives another. An object without a value key (a
     private symbolic copy) is not cached.
