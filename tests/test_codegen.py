@@ -246,7 +246,7 @@ def test_export_failure_leaves_nothing(tmp_path, monkeypatch):
 def test_cli_codegen_verify(compiler, tmp_path):
     out = tmp_path / "gen"
     r = CliRunner().invoke(main, ["codegen", "example1", "--controller", "iafc", "--out", str(out), "--verify",
-                                  "--points", "100", "--horizon", "5", "--json"])
+                                  "--points", "100", "--T", "5", "--json"])
     assert r.exit_code == 0, r.output
     data = json.loads(r.output)
     v = data["verify"]
@@ -270,7 +270,7 @@ def test_cli_codegen_verify_reports_a_diverging_closed_loop(compiler, tmp_path):
 
 def test_cli_codegen_verify_ok_says_both_on_their_own_lines(compiler, tmp_path):
     r = CliRunner().invoke(main, ["codegen", "example1", "--controller", "abc", "--out", str(tmp_path / "g"),
-                                  "--verify", "--points", "50", "--horizon", "0.5"])
+                                  "--verify", "--points", "50", "--T", "0.5"])
     assert r.exit_code == 0, r.output
     lines = r.output.strip().splitlines()
     assert any(line.startswith("C equals Python: OK") for line in lines)
@@ -306,17 +306,18 @@ def test_output_folder_follows_the_umask_and_keeps_an_existing_mode(tmp_path):
 
 def test_cli_verify_checks_come_before_anything_is_written(tmp_path):
     out = tmp_path / "g"
-    r = CliRunner().invoke(main, ["codegen", "example1", "--out", str(out), "--sample-time", "0.5", "--horizon",
+    r = CliRunner().invoke(main, ["codegen", "example1", "--out", str(out), "--dt", "0.5", "--T",
                                   "0.1", "--verify"])
-    assert r.exit_code == 2 and "must be at least one sample time" in r.output, r.output
+    assert r.exit_code == 2 and "--T must be at least one --dt for --verify (got --T 0.1, --dt 0.5)" in r.output, \
+        r.output
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("args, message", [
     (["example9", "--out", "{d}/g"], "example must be one of"),
     (["example1", "--controller", "nope", "--out", "{d}/g"], "controller must be one of"),
-    (["example1", "--sample-time", "0", "--out", "{d}/g"], "sample-time must be positive"),
-    (["example1", "--sample-time", "-1e-3", "--out", "{d}/g"], "sample-time must be positive"),
+    (["example1", "--dt", "0", "--out", "{d}/g"], "--dt must be positive"),
+    (["example1", "--dt", "-1e-3", "--out", "{d}/g"], "--dt must be positive"),
     (["example1", "--out", "{d}/full"], "has files in it"),
 ])
 def test_cli_codegen_errors(tmp_path, args, message):

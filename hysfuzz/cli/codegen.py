@@ -2,20 +2,18 @@
 
 from __future__ import annotations
 
-import json
-
 import click
 
-from .base import main
+from .base import echo_json, main
 
 
 @main.command()
 @click.argument("example")
 @click.option("--controller", "controller", default="iafc", show_default=True,
               help="Controller of the example to export (iafc, abc).")
-@click.option("--sample-time", "sample_time", type=float, default=1e-3, show_default=True,
+@click.option("--dt", "sample_time", type=float, default=1e-3, show_default=True,
               help="Sample time Ts (s) the step function is generated for.")
-@click.option("--out", "out", type=click.Path(file_okay=False), required=True, help="Output directory.")
+@click.option("--out", "out", type=click.Path(), required=True, help="Output directory.")
 @click.option("--name", "name", default=None,
               help="C prefix of the API and files (default: EXAMPLE_CONTROLLER, e.g. example1_iafc).")
 @click.option("--force", is_flag=True, help="Write into an output directory that has files in it.")
@@ -24,8 +22,8 @@ from .base import main
 @click.option("--precision", type=click.Choice(["double", "float"]), default="double", show_default=True,
               help="C type of every real in the exported code (float: float literals and float libm).")
 @click.option("--points", type=int, default=1000, show_default=True, help="Random points for --verify.")
-@click.option("--horizon", type=float, default=None,
-              help="Closed-loop horizon (s) of --verify (default: the example's T).")
+@click.option("--T", "horizon", type=float, default=None,
+              help="Closed-loop horizon (s) of --verify [default: the example's, 20].")
 @click.option("--target", "target", type=click.Choice(["cortex-m4f"]), default=None,
               help="With --verify: also run the closed loop on an emulated Cortex-M4F (QEMU mps2-an386).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
@@ -38,17 +36,24 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
     """
     from .. import codegen as _codegen
     from .. import examples as _examples
+    from .._preflight import check_folder
     from .._validate import positive
 
-    positive("sample-time", sample_time)
+    positive("--dt", sample_time)
     if horizon is not None:
-        positive("horizon", horizon)
+        positive("--T", horizon)
+    check_folder(out, name="--out")  # before any work (the export's own checks: hysfuzz.codegen)
     if points < 1:
         raise click.BadParameter(f"must be a positive integer (got {points})", param_hint="--points")
     sc = _examples.get(example)
     ctrl = sc.controller(controller)
     if target is not None and not do_verify:
         raise click.BadParameter("needs --verify", param_hint="--target")
+    T_cl = sc.T if horizon is None else horizon
+    if do_verify and T_cl < sample_time:
+        from ..errors import ParameterError
+
+        raise ParameterError(f"--T must be at least one --dt for --verify (got --T {T_cl:g}, --dt {sample_time:g})")
     if do_verify:  # every check of --verify before anything is written
         _codegen.check_verify(ctrl, sample_time, scenario=sc, n_points=points, T=horizon, precision=precision,
                               target=target)
@@ -60,8 +65,8 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
                           invocation=cmd)
     rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon, target=target) if do_verify else None
     if as_json:
-        click.echo(json.dumps({"out": str(res.out_dir), "files": res.files, "sizes": res.sizes,
-                               "verify": rep.to_dict() if rep else None}))
+        echo_json({"out": str(res.out_dir), "files": res.files, "sizes": res.sizes,
+                   "verify": rep.to_dict() if rep else None})
     else:
         click.echo(f"wrote {len(res.files)} files to {res.out_dir}: {', '.join(res.files)}")
         st = res.sizes["step"]

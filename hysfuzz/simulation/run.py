@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .._preflight import check_samples
 from .._validate import nonnegative, positive, positive_integer
 from ..controllers.base import Controller
 from ..errors import ParameterError, SimulationError
@@ -16,7 +17,7 @@ from .loop import _Loop
 from .result import SimulationResult, _truncate
 from .sampled import _Sampled, compiled_loop_setting
 
-__all__ = ["simulate", "MODES", "clear_cache"]
+__all__ = ["simulate", "MODES", "clear_cache", "check_size", "signals"]
 
 MODES = ("continuous", "sampled")
 
@@ -34,6 +35,21 @@ def _resolve(scenario: Scenario, controller: str | Controller) -> Controller:
     if not isinstance(controller, str):
         raise ParameterError(f"controller must be a name or a Controller (got {controller!r})")
     return scenario.controller(controller)
+
+
+def signals(scenario: Scenario, controller: str | Controller) -> int:
+    """Columns a result stores per sample (states, hysteresis, input, controller state, outputs): for size checks."""
+    ctrl = _resolve(scenario, controller)
+    n_h = len(scenario.initial_hysteresis_state())
+    return int(scenario.plant.n + n_h + 1 + np.size(ctrl.initial_state()) + 8)
+
+
+def check_size(scenario: Scenario, controller: str | Controller, T: float, dt: float) -> int:
+    """Samples of one run of ``controller`` on ``scenario``; ParameterError above the documented limits.
+
+    See :data:`hysfuzz._preflight.MAX_SAMPLES` and :data:`hysfuzz._preflight.MAX_RESULT_BYTES`.
+    """
+    return check_samples(T, dt, signals(scenario, controller))
 
 
 def simulate(
@@ -134,11 +150,13 @@ def simulate(
             positive("max_step", max_step)
         settings = dict(dt=dt, tau=tau, tau_s=tau_s, sign_eps=sign_eps, rtol=rtol, atol=atol,
                         max_num_steps=max_num_steps, max_step=max_step, chunk=chunk)
-        runner = _runner(_Continuous, scenario, ctrl, settings)
+        cls: type[_Loop] = _Continuous
     else:
         substeps = positive_integer("substeps", substeps)
         settings = dict(dt=dt, substeps=substeps)
-        runner = _runner(_Sampled, scenario, ctrl, settings)
+        cls = _Sampled
+    check_samples(T, dt, signals(scenario, ctrl))  # before any allocation: T=1e300 or dt=1e-300 is refused here
+    runner = _runner(cls, scenario, ctrl, settings)
     settings = dict(settings)
     settings["T"] = T
     t_grid = dt * np.arange(N + 1)  # after every check: nothing is allocated for a bad call
