@@ -14,18 +14,22 @@ from .base import SCENARIO_METAVAR, echo_json, load_scenario_arg, main
 @click.option("--dt", "sample_time", type=float, default=1e-3, show_default=True,
               help="Sample time Ts (s) the step function is generated for.")
 @click.option("--out", "out", type=click.Path(), required=True, help="Output directory.")
-@click.option("--name", "name", default=None, help="C prefix of the API and files (default: the controller name).")
+@click.option("--name", "name", default=None,
+              help="C prefix of the API and files (default: EXAMPLE_CONTROLLER, e.g. example1_iafc).")
 @click.option("--force", is_flag=True, help="Write into an output directory that has files in it.")
 @click.option("--verify", "do_verify", is_flag=True,
               help="Compile the code and compare it with the CasADi Functions and the sampled simulation.")
 @click.option("--precision", type=click.Choice(["double", "float"]), default="double", show_default=True,
-              help="C type to compile with for --verify (-Dcasadi_real=float).")
+              help="C type of every real in the exported code (float: float literals and float libm).")
 @click.option("--points", type=int, default=1000, show_default=True, help="Random points for --verify.")
 @click.option("--T", "horizon", type=float, default=None,
               help="Closed-loop horizon (s) of --verify [default: the example's, 20].")
+@click.option("--target", "target", type=click.Choice(["cortex-m4f"]), default=None,
+              help="With --verify: also run the closed loop on an emulated Cortex-M4F (QEMU mps2-an386).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def codegen(example: str, controller: str, sample_time: float, out: str, name: str | None, force: bool,
-            do_verify: bool, precision: str, points: int, horizon: float | None, as_json: bool) -> None:
+            do_verify: bool, precision: str, points: int, horizon: float | None, target: str | None,
+            as_json: bool) -> None:
     """Export a controller of EXAMPLE as C code (CasADi code generator plus a plain C wrapper).
 
     EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION.
@@ -44,18 +48,32 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
         raise click.BadParameter(f"must be a positive integer (got {points})", param_hint="--points")
     sc = load_scenario_arg(example)
     ctrl = sc.controller(controller)
-    res = _codegen.export(ctrl, out, sample_time, name, scenario=sc, force=force)
-    rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon,
-                           precision=precision) if do_verify else None
+    if target is not None and not do_verify:
+        raise click.BadParameter("needs --verify", param_hint="--target")
+    T_cl = sc.T if horizon is None else horizon
+    if do_verify and T_cl < sample_time:
+        from ..errors import ParameterError
+
+        raise ParameterError(f"--T must be at least one --dt for --verify (got --T {T_cl:g}, --dt {sample_time:g})")
+    if do_verify:  # every check of --verify before anything is written
+        _codegen.check_verify(ctrl, sample_time, scenario=sc, n_points=points, T=horizon, precision=precision,
+                              target=target)
+    import shlex
+    import sys
+
+    cmd = "hysfuzz " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["codegen"] else None
+    res = _codegen.export(ctrl, out, sample_time, name, scenario=sc, force=force, precision=precision,
+                          invocation=cmd)
+    rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon, target=target) if do_verify else None
     if as_json:
         echo_json({"out": str(res.out_dir), "files": res.files, "sizes": res.sizes,
                    "verify": rep.to_dict() if rep else None})
     else:
         click.echo(f"wrote {len(res.files)} files to {res.out_dir}: {', '.join(res.files)}")
         st = res.sizes["step"]
-        b = res.sizes["bytes_double_32bit"]
         click.echo(f"step work arrays: sz_w={st['sz_w']} reals, sz_iw={st['sz_iw']}, sz_arg={st['sz_arg']}, "
-                   f"sz_res={st['sz_res']}; memory {b['static']} B static + {b['state']} B state (double)")
+                   f"sz_res={st['sz_res']}, all in the instance {res.name}_t; {res.sizes['n_params']} runtime "
+                   f"parameters ({res.manifest['precision']})")
         click.echo(f"build: cd {res.out_dir} && make")
         if rep is not None:
             for line in rep.lines():

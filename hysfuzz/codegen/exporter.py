@@ -10,6 +10,7 @@ import json
 import os
 import re
 import shutil
+import stat
 import tempfile
 import textwrap
 from dataclasses import dataclass
@@ -25,7 +26,10 @@ from ..controllers.base import Controller
 from ..errors import OutputExistsError, ParameterError
 from ..scenario import Scenario
 from ..simulation import sampled_plant_step
-from .build import CFLAGS
+from . import parameters
+from .build import CFLAGS, _check_precision
+from .postprocess import fix_casadi_source
+from .provenance import provenance
 from .render import c_comment, render
 
 __all__ = ["export", "ExportResult"]
@@ -33,9 +37,17 @@ __all__ = ["export", "ExportResult"]
 _C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if inline int long "
     "register restrict return short signed sizeof static struct switch typedef union unsigned void volatile "
-    "while main".split()
+    "while _Bool _Complex _Imaginary".split()
 )
-
+#: names the generated code, the C library or libm already use: an export under one of them would not link
+_RESERVED_NAMES = frozenset(
+    "main casadi exp expf exp2 expm1 log log2 log10 log1p logb pow sqrt cbrt hypot sin cos tan asin acos atan "
+    "atan2 sinh cosh tanh asinh acosh atanh fabs fmax fmin fmod floor ceil round trunc rint erf erfc tgamma "
+    "lgamma copysign nan isnan isinf isfinite signbit fma fdim ldexp frexp modf remainder abs labs div exit "
+    "abort malloc calloc realloc free memcpy memset memmove memcmp strlen strcmp strcpy printf fprintf sprintf "
+    "snprintf puts putchar fopen fclose fgets strtod atof atoi atol qsort rand srand time clock errno assert "
+    "stdin stdout stderr signal raise setjmp longjmp".split()
+)
 
 
 def _version(dist: str, fallback: str) -> str:
@@ -84,13 +96,19 @@ class ExportResult:
 
 # ------------------------------------------------------------------------------------------------------------
 def _check_name(name: str) -> str:
-    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,40}", name) \
-            or name in _C_KEYWORDS:
+    """``name`` as a C prefix, or ParameterError naming the rule it breaks (before anything is written)."""
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,40}", name):
+        raise ParameterError(f"name must be a C identifier of at most 41 characters (got {name!r})")
+    if name in _C_KEYWORDS:
+        raise ParameterError(f"name must not be a C keyword (got {name!r})")
+    if name.lower().startswith("casadi") or name in _RESERVED_NAMES:
         raise ParameterError(
-            f"name must be a C identifier of at most 41 characters that is not a C keyword (got {name!r})"
+            f"name must not be a name the generated code, libc or libm uses (casadi*, exp, sin, main...; "
+            f"got {name!r})"
         )
+    if name.startswith("__") or re.match(r"_[A-Z]", name):
+        raise ParameterError(f"name must not be a reserved C identifier (_X..., __...; got {name!r})")
     return name
-
 
 
 def _jsonable(v: Any) -> Any:
@@ -123,6 +141,8 @@ def export(
     scenario: Scenario | None = None,
     substeps: int = 4,
     force: bool = False,
+    precision: str = "double",
+    invocation: str | None = None,
 ) -> ExportResult:
     """Generate C code of ``controller``'s law and sampled step, a wrapper, an example program and a Makefile.
 
@@ -136,7 +156,8 @@ def export(
     sample_time : float
         Ts > 0 (s), the period the step function is called with (the Euler step of the adaptive laws).
     name : str, optional
-        C prefix of the API and the file names (default the controller's name, e.g. ``iafc``).
+        C prefix of the API and the file names (default ``<scenario>_<controller>``, e.g. ``example1_iafc``, or
+        the controller's name without a scenario).
     scenario : Scenario, optional
         The scenario the controller belongs to: named in the generated files, and its plant (RK4 with
         ``substeps`` steps per sample, hysteresis exact) and reference are exported for ``main.c``'s closed-loop
@@ -146,6 +167,12 @@ def export(
         RK4 steps of the plant per sample in the exported demo plant.
     force : bool
         Write into a non-empty ``out_dir``.
+    precision : {"double", "float"}
+        The C type of every real (``<name>_real``): float writes float literals and calls float libm
+        (``expf``...), see ``hysfuzz.codegen.postprocess``.
+    invocation : str, optional
+        The command line or call recorded in the provenance (the CLI passes its command line); default this
+        call, ``hysfuzz.codegen.export(...)``.
 
     Returns
     -------
@@ -161,7 +188,11 @@ def export(
     if not isinstance(controller, Controller):
         raise ParameterError(f"controller must be a Controller (got {type(controller).__name__})")
     Ts = positive("sample_time", sample_time)
-    name = _check_name(controller.name if name is None else name)
+    real = _check_precision(precision)
+    if name is None:
+        name = controller.name if scenario is None or not isinstance(scenario, Scenario) else \
+            re.sub(r"\W", "_", f"{scenario.name}_{controller.name}")
+    name = _check_name(name)
     if scenario is not None:
         if not isinstance(scenario, Scenario):
             raise ParameterError(f"scenario must be a Scenario or None (got {type(scenario).__name__})")
@@ -183,25 +214,32 @@ def export(
     m0 = np.asarray(controller.initial_memory(u0), dtype=float)
     n, nz = controller.n, controller.n_states
     x, z, r, s = (ca.SX.sym("x", n), ca.SX.sym("z", nz), ca.SX.sym("r", n + 1), ca.SX.sym("s"))
-    law = ca.Function(f"{name}_cs_law", [x, z, r, s], [controller.law_function(x, z, r, s)],
-                      ["x", "z", "r", "s"], ["u"])
-    step0 = controller.step_function(Ts)
+    flds = parameters.fields(controller)
+    defaults = parameters.values(controller, Ts)
+    p = ca.SX.sym("p", int(sum(f.size for f in flds)))
+    pc = parameters.parametric(controller, p)  # the controller's own law, its numbers made symbols
+    law = ca.Function(f"{name}_cs_law", [x, z, r, s, p], [ca.densify(pc.law(x, z, r, s))],
+                      ["x", "z", "r", "s", "p"], ["u"])
     mem = ca.SX.sym("m", 2)
-    z_next, u, m_next = step0(z, x, r, mem)
-    step = ca.Function(f"{name}_cs_step", [z, x, r, mem], [z_next, u, m_next], ["z", "x", "r", "m"],
+    z_next, u, m_next = (ca.densify(e) for e in pc.step_expressions(z, x, r, mem, p[0]))
+    step = ca.Function(f"{name}_cs_step", [z, x, r, mem, p], [z_next, u, m_next], ["z", "x", "r", "m", "p"],
                        ["z_next", "u", "m_next"])
     sizes: dict[str, Any] = {"law": _work_sizes(law), "step": _work_sizes(step)}
     wr = {k: max(1, sizes["law"][k], sizes["step"][k]) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
     sizes["wrapper"] = wr
-    # bytes: state struct (z, m[2], u_prev, two counters) and static arrays (work + z_next and m_next buffers)
-    def _bytes(real: int, ptr: int = 4, cint: int = 4, ulong: int = 4) -> dict[str, int]:
-        static = wr["sz_w"] * real + wr["sz_iw"] * cint + (wr["sz_arg"] + wr["sz_res"]) * ptr + (nz + 2) * real
-        state = (nz + 3) * real + 2 * ulong
-        return {"static": static, "state": state, "total": static + state}
-    sizes["bytes_double_32bit"] = _bytes(8)
-    sizes["bytes_float_32bit"] = _bytes(4)
-    sizes["bytes_double_64bit"] = _bytes(8, ptr=8, cint=4, ulong=8)
+    npar = int(p.numel())
+    sizes["n_params"] = npar
+    # what <name>_t holds (reals, pointers, ints, 64-bit counters); the measured sizeof is in the verify report
+    sizes["instance"] = {"reals": 2 * nz + 2 + 2 + 2 + 2 * npar + wr["sz_w"], "pointers": wr["sz_arg"] + wr["sz_res"],
+                         "ints": wr["sz_iw"] + 1, "uint64": 3}
 
+    if invocation is None:
+        invocation = (f"hysfuzz.codegen.export(<{type(controller).__name__} {controller.name!r}>, {str(out)!r}, "
+                      f"sample_time={Ts!r}, name={name!r}, scenario="
+                      f"{'<Scenario ' + repr(scenario.name) + '>' if scenario is not None else None}, "
+                      f"substeps={int(substeps)}, precision={real!r})")
+    elif not isinstance(invocation, str):
+        raise ParameterError(f"invocation must be a string (got {type(invocation).__name__})")
     hv, cv = _version("hysfuzz", "0.1.0"), ca.__version__
     manifest: dict[str, Any] = {
         "generator": f"hysfuzz {hv} (CasADi {cv})",
@@ -218,22 +256,23 @@ def export(
         "demo_plant": None if scenario is None else {"substeps": int(substeps), "x0": scenario.x0.tolist(),
                                                      "h0": scenario.initial_hysteresis_state().tolist(),
                                                      "T": scenario.T},
-        "sizes": sizes,
+        "sizes": sizes, "precision": real,
+        "runtime_parameters": [{"name": f.name, "size": f.size, "vector": f.vector, "rule": f.rule, "doc": f.doc,
+                                "default": defaults[f.name].tolist()} for f in flds],
     }
-    banner = _banner(manifest)
 
     parent = out.parent if str(out.parent) else Path(".")
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.", suffix=".tmp"))
     try:
+        os.chmod(tmp, _new_dir_mode(out))  # mkdtemp makes 0700: the folder gets the mode mkdir would give it
         # avoid_stack: the intermediates live in the work array w (static in the wrapper), not on the stack
-        opts = {"with_header": True, "casadi_int": "int", "avoid_stack": True, "verbose": False}
+        opts = {"with_header": True, "casadi_int": "int", "casadi_real": real, "avoid_stack": True,
+                "verbose": False}
         cg = ca.CodeGenerator(f"{name}_casadi.c", opts)
         cg.add(law)
         cg.add(step)
         cg.generate(str(tmp) + os.sep)
-        _prepend(tmp / f"{name}_casadi.c", banner)
-        _prepend(tmp / f"{name}_casadi.h", banner)
         files = [f"{name}_casadi.c", f"{name}_casadi.h"]
         if scenario is not None:
             plant = sampled_plant_step(scenario, Ts, int(substeps))
@@ -246,12 +285,15 @@ def export(
             cgp.add(pf)
             cgp.add(rf)
             cgp.generate(str(tmp) + os.sep)
-            _prepend(tmp / f"{name}_plant.c", banner)
-            _prepend(tmp / f"{name}_plant.h", banner)
             files += [f"{name}_plant.c", f"{name}_plant.h"]
             sizes["plant"] = {"plant_sample": _work_sizes(pf), "reference": _work_sizes(rf),
                               "nh": scenario.plant.hysteresis.n_states}
-        texts = _texts(name, manifest, banner, z0, u0, m0, scenario)
+        plant_code = (tmp / f"{name}_plant.c").read_text() if scenario is not None else ""
+        manifest["provenance"] = provenance(invocation, scenario, plant_code.replace(name, "<name>"), controller)
+        banner = _banner(manifest)
+        for fn in files:
+            _prepend(tmp / fn, banner, real)
+        texts = _texts(name, manifest, banner, z0, u0, m0, scenario, flds, defaults)
         for fn, text in texts.items():
             (tmp / fn).write_text(text)
         files += list(texts)
@@ -260,6 +302,19 @@ def export(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return ExportResult(out_dir=out, name=name, files=files, sizes=sizes, manifest=manifest)
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _new_dir_mode(out: Path) -> int:
+    """The mode of the output folder: an existing (empty) folder's own mode, else 0777 minus the umask."""
+    if out.is_dir():
+        return stat.S_IMODE(out.stat().st_mode)
+    return 0o777 & ~_umask()
 
 
 def _move_into_place(tmp: Path, out: Path, files: list[str]) -> None:
@@ -273,18 +328,11 @@ def _move_into_place(tmp: Path, out: Path, files: list[str]) -> None:
     shutil.rmtree(tmp, ignore_errors=True)
 
 
-_SIG = re.compile(
-    r"^(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
-    r"casadi_real\* w, int mem\) \{\n)", re.M)
-_RELEASE = re.compile(r"^(CASADI_SYMBOL_EXPORT void \w+_release\(int mem\) \{\n)", re.M)
-
-
-def _prepend(path: Path, banner: str) -> None:
-    """Add the banner; in .c files mark the arguments CasADi may leave unused (clean under -Wextra -Werror)."""
+def _prepend(path: Path, banner: str, precision: str) -> None:
+    """Add the banner; .c files go through :func:`~hysfuzz.codegen.postprocess.fix_casadi_source`."""
     text = path.read_text()
     if path.suffix == ".c":
-        text = _SIG.sub(r"\1  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n", text)
-        text = _RELEASE.sub(r"\1  (void)mem;\n", text)
+        text = fix_casadi_source(text, precision)
     path.write_text(banner + text)
 
 
@@ -301,6 +349,15 @@ def _banner(m: dict[str, Any]) -> str:
         f"Sample time Ts = {m['sample_time']:.17g} s; {m['integration']}; {m['sign_rule']}",
         "Parameters: " + json.dumps(m["parameters"], separators=(", ", ": ")),
     ]
+    pv = m.get("provenance") or {}
+    if pv:
+        lines += [
+            f"Built by hysfuzz {pv['hysfuzz_version']} (git {pv['git_commit'] or 'n/a: not a checkout'}) with Python "
+            f"{pv['python_version']}, numpy {pv['numpy_version']}, CasADi {pv['casadi_version']}; "
+            f"{m['precision']} precision",
+            f"Call: {pv['invocation']}",
+            f"Scenario specification SHA-256: {pv['scenario_sha256'] or 'n/a (no scenario)'}",
+        ]
     wrapped = [w for line in lines for w in textwrap.wrap(c_comment(line), 110, subsequent_indent="    ",
                                                         break_long_words=False, break_on_hyphens=False)]
     body = "\n".join(" * " + w for w in wrapped)
@@ -308,7 +365,8 @@ def _banner(m: dict[str, Any]) -> str:
 
 
 def _texts(name: str, m: dict[str, Any], banner: str, z0: np.ndarray, u0: float, m0: np.ndarray,
-           scenario: Scenario | None) -> dict[str, str]:
+           scenario: Scenario | None, flds: list[parameters.Field], defaults: dict[str, np.ndarray]
+           ) -> dict[str, str]:
     """The wrapper, the example program, Makefile, README (templates) and manifest.json, by file name."""
     plant = scenario is not None
     blocks, i = [], 0
@@ -316,14 +374,15 @@ def _texts(name: str, m: dict[str, Any], banner: str, z0: np.ndarray, u0: float,
         blocks.append((blk, i, i + size - 1))
         i += size
     common = {"banner": banner, "name": name, "N": name.upper(), "n": m["n"], "nz": m["n_states"], "m": m,
-              "plant": plant, "cflags": " ".join(CFLAGS)}
+              "plant": plant, "cflags": " ".join(CFLAGS), "real": m["precision"], "fields": flds,
+              "np": m["sizes"]["n_params"], "wr": m["sizes"]["wrapper"]}
     demo = {} if not plant else {
         "scenario_name": scenario.name, "T": scenario.T, "nh": scenario.plant.hysteresis.n_states,
         "x0": scenario.x0, "h0": scenario.initial_hysteresis_state(),
     }
     return {
         f"{name}.h": render("wrapper.h", **common, blocks=blocks),
-        f"{name}.c": render("wrapper.c", **common, wr=m["sizes"]["wrapper"], z0=z0, u0=u0, m0=m0),
+        f"{name}.c": render("wrapper.c", **common, z0=z0, u0=u0, m0=m0, defaults=defaults),
         "main.c": render("main.c", **common, **demo),
         "Makefile": render("Makefile", **common),
         "README.md": render("README.md", **common, sz=m["sizes"]),

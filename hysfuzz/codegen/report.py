@@ -58,6 +58,8 @@ class VerifyReport:
     closed_loop_tolerance: float = 1e-9
     compiler: str = ""
     details: dict[str, Any] = field(default_factory=dict)
+    signals: dict[str, float] = field(default_factory=dict)
+    closed_loop_signals: dict[str, float] = field(default_factory=dict)
 
     @property
     def max_abs(self) -> float:
@@ -65,11 +67,40 @@ class VerifyReport:
         return max(self.law_max_abs, self.step_u_max_abs, self.step_z_max_abs, self.step_m_max_abs)
 
     @property
+    def failed_signals(self) -> list[str]:
+        """The compared signals whose relative difference is above its tolerance (or not a number)."""
+        bad = [k for k, v in self.signals.items() if not v <= self.tolerance]
+        bad += [f"closed loop {k}" for k, v in self.closed_loop_signals.items() if not v <= self.closed_loop_tolerance]
+        if not self.signals and not self.max_rel <= self.tolerance:
+            bad.append("random points")
+        if self.closed_loop_max_rel is not None and not self.closed_loop_signals \
+                and not self.closed_loop_max_rel <= self.closed_loop_tolerance:
+            bad.append("closed loop")
+        if self.precision == "double" and self.details.get("closed_loop_s_mismatch", 0):
+            bad.append("closed loop direction s")
+        if not self.invalid_input_ok:
+            bad.append("invalid-input handling")
+        p = self.details.get("pil")
+        if p is not None and not (p["samples"] == p["host_samples"] and p["max_rel_y"] <= self.closed_loop_tolerance):
+            bad.append("target y")
+        return bad
+
+    @property
+    def equal(self) -> bool:
+        """"C equals Python": every compared signal within its tolerance and invalid input handled."""
+        return not self.failed_signals
+
+    @property
+    def ran_to_end(self) -> bool | None:
+        """"The closed loop ran to the end": the sampled simulation reached the horizon (None without one)."""
+        if self.closed_loop_max_abs is None:
+            return None
+        return self.details.get("closed_loop_status") == "ok"
+
+    @property
     def ok(self) -> bool:
-        """True when every difference is within :attr:`tolerance` and invalid input is handled."""
-        cl = self.closed_loop_max_rel
-        return bool(self.max_rel <= self.tolerance and (cl is None or cl <= self.closed_loop_tolerance)
-                    and self.invalid_input_ok)
+        """True when C equals Python (:attr:`equal`) and the closed loop, if run, ran to the end."""
+        return bool(self.equal and self.ran_to_end is not False)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
@@ -83,6 +114,8 @@ class VerifyReport:
             "closed_loop_message": self.details.get("closed_loop_message"),
             "invalid_input_ok": self.invalid_input_ok, "tolerance": self.tolerance,
             "closed_loop_tolerance": self.closed_loop_tolerance, "ok": self.ok, "compiler": self.compiler,
+            "equal": self.equal, "ran_to_end": self.ran_to_end, "failed_signals": self.failed_signals,
+            "signals": dict(self.signals), "closed_loop_signals": dict(self.closed_loop_signals),
         }
 
     def lines(self) -> list[str]:
@@ -108,11 +141,45 @@ class VerifyReport:
                        f"(relative {self.closed_loop_max_rel:.3e}; y {d.get('closed_loop_max_abs_y', 0.0):.3e}, "
                        f"u {d.get('closed_loop_max_abs_u', 0.0):.3e}, z {d.get('closed_loop_max_abs_z', 0.0):.3e}); "
                        f"samples with another direction s: {d.get('closed_loop_s_mismatch', 0)}")
+        if d_mse := self.details.get("closed_loop_mse_c"):
+            out.append(f"tracking MSE of the closed loop: C ({self.precision}) {d_mse:.6e}, Python (double) "
+                       f"{self.details['closed_loop_mse_python']:.6e}, relative difference "
+                       f"{self.details['closed_loop_mse_rel']:.1e}")
+        if me := self.details.get("measured"):
+            ob, st = me.get("host_object_bytes") or {}, me.get("host_stack_step_bytes")
+            ns = me.get("ns_per_step")
+            out.append(f"measured on this host: code {ob.get('text', 'n/a')} B text (data {ob.get('data', 'n/a')}, "
+                       f"bss {ob.get('bss', 'n/a')}), stack of one step {st if st is not None else 'n/a'} B, instance "
+                       f"{me['instance_bytes']} B (work arrays {me['work_bytes']} B), "
+                       f"{f'{ns:.0f}' if ns is not None else 'n/a'} ns per step")
+        if p := self.details.get("pil"):
+            same = "bit for bit" if p["bit_equal"] else (
+                f"to {p['max_rel_y']:.1e} relative in y (max |u| difference {p['max_abs_u']:.1e}; first difference "
+                f"at sample {p['first_difference']}: the libm of the target and of the host differ in last bits)")
+            cb = p.get("code_bytes") or {}
+            ips = p.get("instructions_per_step")
+            out.append(f"target {p['target']}: {p['samples']} samples, the host {self.precision} build's trajectory "
+                       f"{same}; code {cb.get('text', 'n/a')} B text (data {cb.get('data', 'n/a')}, bss "
+                       f"{cb.get('bss', 'n/a')}), stack of one step {p.get('stack_step_bytes') or 'n/a'} B, "
+                       f"{f'{ips:.0f}' if ips else 'n/a'} instructions per step")
         out.append(f"invalid measurement (NaN) held u, z and m: {'yes' if self.invalid_input_ok else 'NO'}")
         out.append(f"max difference: {max(self.max_abs, self.closed_loop_max_abs or 0.0):.3e}")
-        cl = "" if self.closed_loop_max_rel is None else \
-            f", closed loop {self.closed_loop_max_rel:.1e} relative (tolerance {self.closed_loop_tolerance:.1e})"
-        out.append(f"{'OK' if self.ok else 'FAILED'}: random points {self.max_rel:.1e} relative "
-                   f"(tolerance {self.tolerance:.1e}){cl}")
+        judged = self.closed_loop_signals or ({} if self.closed_loop_max_rel is None else
+                                              {"x, u, w, z": self.closed_loop_max_rel})
+        cl = "" if not judged else (f", closed loop {max(judged.values()):.1e} relative ({', '.join(judged)}; "
+                                    f"tolerance {self.closed_loop_tolerance:.1e})")
+        bad = self.failed_signals
+        out.append(f"C equals Python: {'OK' if not bad else 'FAILED'}: random points {self.max_rel:.1e} relative "
+                   f"(tolerance {self.tolerance:.1e}){cl}" + (f"; differs: {', '.join(bad)}" if bad else ""))
+        end = self.ran_to_end
+        if end is None:
+            out.append("closed loop ran to the end: not run (no scenario)")
+        elif end:
+            out.append(f"closed loop ran to the end: yes ({self.closed_loop_T:g} s)")
+        else:
+            out.append(f"closed loop ran to the end: NO (failed at t = {self.details.get('closed_loop_t_end', 0.0):g}"
+                       f" s of {self.closed_loop_T:g} s)")
+        out.append("OK" if self.ok else "FAILED: " + ("; ".join(
+            ([f"C differs from Python in {', '.join(bad)}"] if bad else [])
+            + (["the closed loop did not run to the end"] if end is False else []))))
         return out
-

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -16,12 +17,14 @@ from ..controllers.base import Controller
 from ..errors import HysfuzzError, ParameterError
 from ..scenario import Scenario
 from ..simulation import sampled_plant_step, simulate
-from .build import CompileError, _check_precision, _compiler, _lib_args, _program_args, _start_cc, _wait_cc
+from . import parameters, pil
+from .build import CompileError, _check_precision, _compiler, compile_both
 from .ctypes_wrapper import CompiledController
 from .exporter import ExportResult
+from .measure import measure
 from .report import VerifyReport
 
-__all__ = ["verify", "random_points", "closed_loop_difference"]
+__all__ = ["verify", "check_verify", "random_points", "closed_loop_difference"]
 
 
 def random_points(controller: Controller, n_points: int, seed: int = 0) -> dict[str, np.ndarray]:
@@ -41,6 +44,54 @@ def random_points(controller: Controller, n_points: int, seed: int = 0) -> dict[
     }
 
 
+def check_verify(
+    controller: Controller,
+    sample_time: float,
+    *,
+    scenario: Scenario | None = None,
+    n_points: int = 1000,
+    T: float | None = None,
+    precision: str = "double",
+    tolerance: float | None = None,
+    closed_loop_tolerance: float | None = None,
+    cc: str | None = None,
+    target: str | None = None,
+) -> str:
+    """Every check of :func:`verify` that needs no compiled code, so that a caller can run it before exporting.
+
+    Raises ParameterError (a bad argument, a closed-loop horizon shorter than one sample) or CompileError (no
+    C compiler); returns the compiler's path.
+    """
+    _check_precision(precision)
+    if not isinstance(controller, Controller):
+        raise ParameterError(f"controller must be a Controller (got {type(controller).__name__})")
+    if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 1:
+        raise ParameterError(f"n_points must be a positive integer (got {n_points!r})")
+    Ts = positive("sample_time", sample_time)
+    if tolerance is not None:
+        positive("tolerance", tolerance)
+    if closed_loop_tolerance is not None:
+        positive("closed_loop_tolerance", closed_loop_tolerance)
+    if scenario is not None:
+        if not isinstance(scenario, Scenario):
+            raise ParameterError(f"scenario must be a Scenario or None (got {type(scenario).__name__})")
+        horizon = float(scenario.T if T is None else positive("T", T))
+        if horizon < Ts:
+            raise ParameterError(
+                f"T (the closed-loop horizon) must be at least one sample time (got T={horizon:g} s, "
+                f"sample time {Ts:g} s)"
+            )
+    elif T is not None:
+        positive("T", T)
+    if pil.check_target(target) is not None:
+        if scenario is None:
+            raise ParameterError("target needs a scenario: the plant runs on the target in the closed loop")
+        why = pil.pil_missing()
+        if why:
+            raise CompileError(f"target {target!r} (processor-in-the-loop) needs the ARM toolchain and QEMU: {why}")
+    return _compiler(cc)
+
+
 def verify(
     controller: Controller,
     exported: ExportResult,
@@ -49,9 +100,11 @@ def verify(
     n_points: int = 1000,
     seed: int = 0,
     T: float | None = None,
-    precision: str = "double",
+    precision: str | None = None,
     tolerance: float | None = None,
     closed_loop_tolerance: float | None = None,
+    n_param_sets: int = 8,
+    target: str | None = None,
     build_dir: str | os.PathLike | None = None,
     cc: str | None = None,
 ) -> VerifyReport:
@@ -74,78 +127,117 @@ def verify(
         Seed of the random points.
     T : float, optional
         Closed-loop horizon (s), default ``scenario.T``.
-    precision : {"double", "float"}
-        Compile with ``casadi_real`` = this type.
+    precision : {"double", "float"}, optional
+        The export's precision (the default); another one is refused (export again).
+    n_param_sets : int
+        Parameter sets the random points are spread over: the design's and random ones
+        (``hysfuzz.codegen.parameters.random_controllers``), each loaded with ``<name>_set_params`` and
+        compared with the Python controller built with the same values.
     tolerance : float, optional
         Bound on the relative difference at the random points for :attr:`VerifyReport.ok`; default 1e-12
         (double) or 1e-3 (float).
     closed_loop_tolerance : float, optional
         Bound on the relative closed-loop difference; default 1e-9 (double) or 1e-3 (float).
+    target : {"cortex-m4f"}, optional
+        Also run the closed loop on the emulated target (``hysfuzz.codegen.pil``) and compare its
+        trajectory with the same driver built for the host (``details["pil"]``; its output y is bounded by
+        ``closed_loop_tolerance``).
     build_dir : path, optional
         Where to compile (default a temporary directory, removed afterwards).
     cc : str, optional
         Compiler (default ``$CC``, ``gcc`` or ``cc``).
     """
-    _check_precision(precision)
-    if not isinstance(controller, Controller):
-        raise ParameterError(f"controller must be a Controller (got {type(controller).__name__})")
-    if not isinstance(n_points, (int, np.integer)) or n_points < 1:
-        raise ParameterError(f"n_points must be a positive integer (got {n_points!r})")
     m = exported.manifest
+    if precision is None:
+        precision = m.get("precision", "double")
+    elif _check_precision(precision) != m.get("precision", "double"):
+        raise ParameterError(f"precision must be the export's ({m.get('precision', 'double')!r}; got {precision!r})")
+    if isinstance(n_param_sets, bool) or not isinstance(n_param_sets, (int, np.integer)) or n_param_sets < 1:
+        raise ParameterError(f"n_param_sets must be a positive integer (got {n_param_sets!r})")
+    comp = check_verify(controller, float(m["sample_time"]), scenario=scenario, n_points=n_points, T=T,
+                        precision=precision, tolerance=tolerance, closed_loop_tolerance=closed_loop_tolerance, cc=cc,
+                        target=target)
     if controller.n_states != m["n_states"] or controller.n != m["n"]:
         raise ParameterError("controller does not match the exported code (different n or state size)")
     tol = (1e-12 if precision == "double" else 1e-3) if tolerance is None else positive("tolerance", tolerance)
     cl_tol = ((1e-9 if precision == "double" else 1e-3) if closed_loop_tolerance is None
               else positive("closed_loop_tolerance", closed_loop_tolerance))
-    comp = _compiler(cc)
     own = build_dir is None
     bdir = Path(tempfile.mkdtemp(prefix="hysfuzz-verify-")) if own else Path(build_dir)
     bdir.mkdir(parents=True, exist_ok=True)
     try:
-        lib_path, prog_path = bdir / f"lib{exported.name}_{precision}.so", bdir / f"{exported.name}_demo_{precision}"
-        jobs = [_start_cc(_lib_args(exported, lib_path, precision, comp)),
-                _start_cc(_program_args(exported, prog_path, precision, comp))]  # both compile at once
-        for job in jobs:
-            _wait_cc(job)
-        lib, prog = lib_path, prog_path
+        lib, prog = compile_both(exported, bdir, cc=comp, extra_flags=("-fstack-usage",))  # each source once
         info = subprocess.run([str(prog), "--info"], capture_output=True, text=True, timeout=60)
         if info.returncode != 0:
             raise CompileError(f"the example program failed: {info.stderr.strip()}")
-        cc_ctrl = CompiledController(lib, exported.name, controller.n, controller.n_states, precision)
+        cc_ctrl = CompiledController(lib, exported.name, m, precision)
         rep = _compare(controller, exported, cc_ctrl, scenario, int(n_points), seed, T, precision, tol, comp,
-                       cl_tol)
+                       cl_tol, int(n_param_sets))
         rep.details["program_info"] = info.stdout.strip()
+        rep.details["measured"] = measure(exported.name, bdir, prog, cc_ctrl.instance_bytes, cc_ctrl.work_bytes)
+        rep.details["measured"]["compiler"] = comp
+        if target is not None:
+            assert scenario is not None
+            rep.details["measured"]["pil"] = rep.details["pil"] = pil.run_pil(
+                exported, scenario, bdir, float(scenario.T if T is None else T), cc=comp)
+        _record(exported, rep.details["measured"])
         return rep
     finally:
         if own:
             shutil.rmtree(bdir, ignore_errors=True)
 
 
+def _record(exported: ExportResult, measured: dict[str, Any]) -> None:
+    """Put the measured figures into the export's manifest (``"measured"``), replacing manifest.json atomically."""
+    exported.manifest["measured"] = measured
+    path = exported.out_dir / "manifest.json"
+    if path.exists():
+        tmp = path.with_name(".manifest.json.tmp")
+        tmp.write_text(json.dumps(exported.manifest, indent=2) + "\n")
+        os.replace(tmp, path)
+
+
 def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, scenario: Scenario | None,
              n_points: int, seed: int, T: float | None, precision: str, tol: float, comp: str,
-             cl_tol: float = 1e-9) -> VerifyReport:
+             cl_tol: float = 1e-9, n_param_sets: int = 8) -> VerifyReport:
     Ts = float(exported.manifest["sample_time"])
     pts = random_points(ctrl, n_points, seed)
     # inputs rounded to the C type first, so that only the evaluation differs
     cast = {k: v.astype(c.dtype).astype(float) for k, v in pts.items()}
-    law_ref = np.asarray(ctrl.law_function.map(n_points)(cast["x"].T, cast["z"].T, cast["r"].T,
-                                                         cast["s"].reshape(1, -1))).ravel()
-    zn_ref, u_ref, mn_ref = ctrl.step_function(Ts).map(n_points)(cast["z"].T, cast["x"].T, cast["r"].T,
-                                                                  cast["m"].T)
-    zn_ref, u_ref, mn_ref = np.asarray(zn_ref).T, np.asarray(u_ref).ravel(), np.asarray(mn_ref).T
-    law_c = np.empty(n_points)
-    u_c = np.empty(n_points)
-    zn_c = np.empty((n_points, ctrl.n_states))
-    mn_c = np.empty((n_points, 2))
-    for i in range(n_points):
-        c.z = cast["z"][i]
-        rc, law_c[i] = c.law(cast["x"][i], cast["r"][i], cast["s"][i])
-        if rc not in (0, 3):
-            raise HysfuzzError(f"{exported.name}_law returned {rc} at a finite random point")
-        c.m = cast["m"][i]
-        rc, u_c[i] = c.step(cast["x"][i], cast["r"][i])
-        zn_c[i] = c.z if rc == 0 else np.nan
-        mn_c[i] = c.m if rc == 0 else np.nan
+    # parameter sets: the design's, then random ones built with replace(...) (parameters.random_controllers);
+    # point i uses set i % K, loaded into the C instance with <name>_set_params
+    sets = parameters.random_controllers(ctrl, Ts, min(n_points, n_param_sets), seed)
+    law_ref = np.empty(n_points)
+    u_ref = np.empty(n_points)
+    zn_ref = np.empty((n_points, ctrl.n_states))
+    mn_ref = np.empty((n_points, 2))
+    law_c, u_c = np.empty(n_points), np.empty(n_points)
+    zn_c, mn_c = np.empty((n_points, ctrl.n_states)), np.empty((n_points, 2))
+    for k, (ck, Tk) in enumerate(sets):
+        idx = np.arange(k, n_points, len(sets))
+        cnt = idx.size
+        law_ref[idx] = np.asarray(ck.law_function.map(cnt)(cast["x"][idx].T, cast["z"][idx].T, cast["r"][idx].T,
+                                                            cast["s"][idx].reshape(1, -1))).ravel()
+        zr, ur, mr = ck.step_function(Tk).map(cnt)(cast["z"][idx].T, cast["x"][idx].T, cast["r"][idx].T,
+                                                   cast["m"][idx].T)
+        zn_ref[idx], u_ref[idx], mn_ref[idx] = np.asarray(zr).T, np.asarray(ur).ravel(), np.asarray(mr).T
+        c.init()  # set 0: the parameters <name>_init sets (params_default), compared below too
+        rc = 0 if k == 0 else c.set_params(parameters.values(ck, Tk))
+        if rc != 0:
+            raise HysfuzzError(f"{exported.name}_set_params refused the parameter set {k} (code {rc})")
+        for i in idx:
+            c.z = cast["z"][i]
+            rc, law_c[i] = c.law(cast["x"][i], cast["r"][i], cast["s"][i])
+            if rc not in (0, 3):
+                raise HysfuzzError(f"{exported.name}_law returned {rc} at a finite random point")
+            c.m = cast["m"][i]
+            rc, u_c[i] = c.step(cast["x"][i], cast["r"][i])
+            zn_c[i] = c.z if rc == 0 else np.nan
+            mn_c[i] = c.m if rc == 0 else np.nan
+    c.init()
+    want = parameters.pack(ctrl, parameters.values(ctrl, Ts))
+    got = np.concatenate(list(c.params().values()))
+    pr = float(np.max(np.abs(got - want) / np.maximum(1.0, np.abs(want))))
     fin = (np.isfinite(law_ref) & np.isfinite(u_ref) & np.all(np.isfinite(zn_ref), axis=1)
            & np.all(np.isfinite(mn_ref), axis=1))
 
@@ -180,7 +272,21 @@ def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, sc
                         step_z_max_abs=za, step_m_max_abs=ma, max_rel=max(lr, ur, zr, mr), closed_loop_max_abs=cl,
                         closed_loop_max_rel=cl_rel, closed_loop_T=cl_T,
                         invalid_input_ok=invalid_ok, tolerance=tol, closed_loop_tolerance=cl_tol, compiler=comp,
-                        details=details)
+                        details=details, signals={"law u": lr, "step u": ur, "step z_next": zr, "step m_next": mr,
+                                 "default parameters": pr},
+                        closed_loop_signals=_judged(details, precision))
+
+
+def _judged(details: dict[str, Any], precision: str) -> dict[str, float]:
+    """The closed-loop signals :attr:`VerifyReport.ok` bounds: every signal at every sample in double; in float the
+    output y and the tracking MSE (a float rounding can move a flip of the direction detector, or of the ABC's
+    robust term, by a sample: u then jumps a sample early or late and the velocity with it, while y and the MSE
+    stay; the pointwise x, u, w, z are still reported in ``details["closed_loop_pointwise"]``)."""
+    sig = details.pop("closed_loop_signals", {})
+    if not sig or precision == "double":
+        return sig
+    details["closed_loop_pointwise"] = sig
+    return {"y": sig["y"], "tracking MSE": details["closed_loop_mse_rel"]}
 
 
 def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: CompiledController, Ts: float, T: float,
@@ -223,6 +329,10 @@ def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: Compi
         x, h = np.asarray(xn).ravel(), np.asarray(hn).ravel()
     Xpy = np.column_stack([res.x, res.u, res.omega, res.z, res.s])
     keep = np.all(np.isfinite(Xpy), axis=1)
+    e_c = X[keep, 0] - refs[keep, 0]
+    e_py = Xpy[keep, 0] - refs[keep, 0]
+    mse_c = float(np.mean(e_c**2)) if e_c.size else float("nan")
+    mse_py = float(np.mean(e_py**2)) if e_py.size else float("nan")
     s_mismatch = int(np.sum(X[keep, -1] != Xpy[keep, -1]))
     X, Xpy = X[keep, :-1], Xpy[keep, :-1]
     d = np.abs(X - Xpy)
@@ -238,4 +348,8 @@ def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: Compi
         "closed_loop_max_abs_y": worst(d[:, 0]), "closed_loop_max_abs_u": worst(d[:, nx]),
         "closed_loop_max_abs_z": worst(d[:, nx + 2 :]), "closed_loop_max_rel": worst(rel),
         "closed_loop_s_mismatch": s_mismatch,
+        "closed_loop_mse_c": mse_c, "closed_loop_mse_python": mse_py,
+        "closed_loop_mse_rel": abs(mse_c - mse_py) / mse_py if mse_py > 0 else abs(mse_c - mse_py),
+        "closed_loop_signals": {"y": worst(rel[:, 0]), "x": worst(rel[:, :nx]), "u": worst(rel[:, nx]),
+                                "w": worst(rel[:, nx + 1]), "z": worst(rel[:, nx + 2 :])},
     }
