@@ -1,7 +1,23 @@
-"""The ``continuous`` mode: actuator state, continuous direction detector, one CasADi ODE integrated by CVODES."""
+"""The ``continuous`` mode: actuator state, continuous direction detector, one CasADi ODE integrated by CVODES.
+
+Speed (``docs/performance.md``): CVODES solves its Newton systems with a dense LU (``lapacklu``; the closed
+loop has ~40 states and a third of its Jacobian is non-zero, where the default sparse QR costs twice as much),
+and for runs of at least :data:`JIT_MIN_STEPS` output steps the right-hand side and its Jacobian are compiled
+to C (CasADi ``jit``, plain ``-O1``, no fast-math: the VM's numbers to rounding). A compiled integrator is
+serialised with its binary embedded into the disk cache of :func:`hysfuzz.simulation.compiled.cache_dir`,
+named by a hash of the model, the options and the CasADi version, so another process loads it (~0.3 s)
+instead of compiling it (~1.2 s). :func:`hysfuzz.simulation.use_compiled_loop` governs it as for the sampled
+mode: ``False`` never compiles, ``True`` always, ``None`` (default) for runs of ``>= JIT_MIN_STEPS`` steps when a
+C compiler is found.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import os
+import tempfile
+import threading
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -9,7 +25,18 @@ import numpy as np
 
 from ..controllers.base import Controller, smooth_sign
 from ..scenario import Scenario
+from . import compiled as _compiled
+from . import sampled as _sampled
 from .loop import SX, _Loop
+
+#: CVODES's linear solver for its Newton systems (CasADi plugin name); ``"qr"`` was the earlier default.
+LINEAR_SOLVER = "lapacklu"
+#: compile the right-hand side and Jacobian (setting None) only for runs of at least this many output steps:
+#: the compilation (~1.2 s, once per model on a machine) pays off from a few seconds of simulated time.
+JIT_MIN_STEPS = 5000
+JIT_FLAGS = ("-O1",)
+_JIT_VERSION = "1"
+_jit_lock = threading.Lock()
 
 
 class _Continuous(_Loop):
@@ -48,44 +75,125 @@ class _Continuous(_Loop):
         self.m = max(1, int(round(settings["chunk"] / dt)))
         opts: dict[str, Any] = {
             "abstol": settings["atol"], "reltol": settings["rtol"], "max_num_steps": settings["max_num_steps"],
+            "linear_solver": LINEAR_SOLVER,
         }
         if settings["max_step"] is not None:
             opts["max_step_size"] = settings["max_step"]
         self._dae, self._opts, self._dt = dae, opts, dt
-        self._integrators: dict[int, ca.Function] = {}
+        self._integrators: dict[tuple[int, bool], ca.Function] = {}
+        self._bufs: dict[tuple[int, bool], tuple] = {}
+        self._gbufs: dict[tuple[int, bool], tuple] = {}
 
-    def _integrator(self, m: int) -> ca.Function:
-        if m not in self._integrators:
+    def _integrator(self, m: int, jit: bool = False) -> ca.Function:
+        """The integrator over m output steps; ``jit``: the compiled one (built, or loaded from the disk cache)."""
+        key = (m, bool(jit))
+        if key not in self._integrators:
             grid = self._dt * np.arange(1, m + 1)
-            self._integrators[m] = ca.integrator("closed_loop", "cvodes", self._dae, 0.0, grid, self._opts)
-        return self._integrators[m]
+            F = self._compiled_integrator(grid) if jit else None
+            if F is None:
+                F = ca.integrator("closed_loop", "cvodes", self._dae, 0.0, grid, self._opts)
+            self._integrators[key] = F
+        return self._integrators[key]
+
+    def _jit_options(self) -> dict[str, Any] | None:
+        cc = _compiled.compiler()
+        if cc is None:
+            return None
+        return {"jit": True, "compiler": "shell", "jit_serialize": "embed",
+                "jit_options": {"flags": list(JIT_FLAGS), "compiler": cc, "verbose": False}}
+
+    def _compiled_integrator(self, grid: np.ndarray) -> ca.Function | None:
+        """CVODES with the rhs and Jacobian compiled by CasADi's jit, cached on disk; None without a compiler."""
+        jo = self._jit_options()
+        if jo is None:
+            return None
+        opts = dict(self._opts, **jo)
+        model = ca.Function("closed_loop_dae", [self._dae["x"], self._dae["p"], self._dae["t"]], [self._dae["ode"]])
+        return _load_or_build("cvodes", [model.serialize(), repr(sorted((k, repr(v)) for k, v in opts.items())),
+                                         repr(grid.tolist())],
+                              lambda: ca.integrator("closed_loop", "cvodes", self._dae, 0.0, grid, opts))
+
+    def _compiled_output_map(self, m: int) -> ca.Function | None:
+        """The output map on m points, compiled by CasADi's jit and cached on disk; None without a compiler."""
+        jo = self._jit_options()
+        if jo is None:
+            return None
+        X, t = self.X, self.t
+        base = self.output_map
+
+        def build() -> ca.Function:
+            return ca.Function("closed_loop_outputs", [X, t], [base(X, t)], {"cse": True, **jo}).map(m)
+
+        return _load_or_build("outputs", [base.serialize(), repr(sorted((k, repr(v)) for k, v in jo.items())), str(m)],
+                              build)
+
+    def _use_jit(self, N: int) -> bool:
+        flag = _sampled.compiled_loop_setting()
+        return flag is True or (flag is None and N >= JIT_MIN_STEPS)
 
     def recorded_u(self, ua: np.ndarray, u_cmd: np.ndarray) -> np.ndarray:
         return ua
 
+    def _buffers(self, m: int, jit: bool):
+        """Zero-copy evaluation of the integrator over m steps and of the output map on m points.
+
+        CasADi's ``Function.buffer`` reads and writes numpy memory directly: ``xf`` (nX x m, column-major) is
+        exactly the rows k+1..k+m of the row-major trajectory, and so are the recorded signals; going through
+        ``DM`` objects instead costs a Python list per chunk.
+        """
+        key = (m, bool(jit))
+        if key not in self._bufs:
+            F = self._integrator(m, jit)
+            fb, ftrig = F.buffer()
+            x0, p = np.zeros(self.nX), np.zeros(1)
+            fb.set_arg(F.index_in("x0"), memoryview(x0))
+            fb.set_arg(F.index_in("p"), memoryview(p))
+            self._bufs[key] = (fb, ftrig, x0, p)
+        return self._bufs[key]
+
+    def _outputs(self, X: np.ndarray, t: np.ndarray, Y: np.ndarray, jit: bool = False) -> None:
+        """Y[i] = output_map(X[i], t[i]) for the rows of X (all three C-contiguous)."""
+        m = X.shape[0]
+        key = (m, bool(jit))
+        if key not in self._gbufs:
+            G = self._compiled_output_map(m) if jit else None
+            self._gbufs[key] = (G if G is not None else self._output_map_n(m)).buffer()
+        gb, gtrig = self._gbufs[key]
+        gb.set_arg(0, memoryview(X))
+        gb.set_arg(1, memoryview(t))
+        gb.set_res(0, memoryview(Y))
+        gtrig()
+
     def run(self, X0: np.ndarray, t_grid: np.ndarray):
         N = t_grid.size - 1
+        t_grid = np.ascontiguousarray(t_grid, dtype=float)
         out = np.empty((N + 1, self.nX))
         out[0] = X0
-        # the recorded signals, evaluated chunk by chunk on the integrator's own DM output (converting the whole
-        # trajectory back to a DM afterwards costs more than the integration of a short run)
+        # the recorded signals, evaluated chunk by chunk on the integrator's output rows (mapping the output
+        # Function over the whole trajectory afterwards costs more than the integration of a short run)
         ny = self.output_map.size1_out(0)
         Y = np.empty((N + 1, ny))
         Y[0] = np.asarray(self.output_map(X0, t_grid[0])).ravel()
         k = 0
-        Xk = X0
+        jit = self._use_jit(N)
         while k < N:
             m = min(self.m, N - k)
+            # only full chunks run compiled: a shorter last chunk would need a second compilation
+            fb, ftrig, x0, p = self._buffers(m, jit and m == self.m)
+            x0[:] = out[k]
+            p[0] = t_grid[k]
+            fb.set_res(0, memoryview(out[k + 1 : k + m + 1]))
             try:
-                sol = self._integrator(m)(x0=Xk, p=t_grid[k])
+                ftrig()
             except RuntimeError:
                 # keep what can be computed: redo the chunk one output step at a time up to the failure
-                good, exc = self._step_until_failure(Xk, t_grid, k, m)
+                good, exc = self._step_until_failure(out[k].copy(), t_grid, k, m)
                 if good:
                     out[k + 1 : k + 1 + len(good)] = good
-                if exc is None:  # the restarted steps got through: carry on
+                if exc is None:  # the restarted steps got through: carry on (with their recorded signals)
+                    for j in range(m):
+                        Y[k + 1 + j] = np.asarray(self.output_map(out[k + 1 + j], t_grid[k + 1 + j])).ravel()
                     k += m
-                    Xk = out[k]
                     continue
                 k += len(good)
                 m = 1
@@ -97,16 +205,13 @@ class _Continuous(_Loop):
                     "increase tau or sign_eps, or try mode='sampled'"
                 )
                 return out[: k + 1], (k + 1, "the integrator failed", hint), None, None
-            xf = sol["xf"]
-            Xs = np.asarray(xf).T
-            out[k + 1 : k + m + 1] = Xs
-            Y[k + 1 : k + m + 1] = np.asarray(self._output_map_n(m)(xf, ca.DM(t_grid[k + 1 : k + m + 1]).T)).T
+            Xs = out[k + 1 : k + m + 1]
+            self._outputs(Xs, t_grid[k + 1 : k + m + 1], Y[k + 1 : k + m + 1], jit and m == self.m)
             if not np.all(np.isfinite(Xs)):
                 bad = int(np.argmax(~np.all(np.isfinite(Xs), axis=1)))
                 hint = "the closed loop diverged: check the gains or enable projection"
                 return out[: k + bad + 1], (k + bad + 1, "a state became non-finite", hint), None, None
             k += m
-            Xk = Xs[-1]
         return out, None, Y, None
 
     def _step_until_failure(self, Xk: np.ndarray, t_grid: np.ndarray, k: int, m: int):
@@ -121,3 +226,34 @@ class _Continuous(_Loop):
                 return good, RuntimeError("the state became non-finite")
             good.append(Xk)
         return good, None
+
+
+def _load_or_build(kind: str, parts: list[str], build) -> ca.Function | None:
+    """A jit-compiled Function from the disk cache, or ``build()`` saved there (binary embedded); None on failure.
+
+    Named by a SHA-256 of ``parts`` (the model's serialisation, the options), the CasADi version and
+    :data:`_JIT_VERSION`; written atomically, so concurrent processes building the same Function are harmless.
+    """
+    key = hashlib.sha256("\0".join([_JIT_VERSION, ca.__version__, kind, *parts]).encode()).hexdigest()
+    path = _compiled.cache_dir() / f"{kind}_{key[:24]}.casadi"
+    with _jit_lock:
+        try:
+            if path.exists():
+                return ca.Function.load(str(path))
+        except (OSError, RuntimeError):
+            pass  # a damaged or foreign cache file: build afresh below
+        try:
+            F = build()
+        except RuntimeError:
+            return None  # compilation failed: the caller falls back to the virtual machine
+        tmp: str | None = None
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+            os.close(fd)
+            F.save(tmp)
+            os.replace(tmp, path)
+        except (OSError, RuntimeError):
+            if tmp is not None:
+                Path(tmp).unlink(missing_ok=True)
+        return F

@@ -1,0 +1,57 @@
+"""The continuous mode's speed settings (dense LU, compiled rhs/Jacobian/outputs, zero-copy chunks) change no result.
+
+The reference is the same run with the earlier settings: CasADi's sparse QR (``linear_solver="qr"``) and the
+virtual machine (``use_compiled_loop(False)``), on a short horizon of example 1 at the default tolerances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hysfuzz as hf
+import hysfuzz.simulation as sim
+from hysfuzz.simulation import continuous
+
+
+def _run(monkeypatch, linear_solver: str, compiled: bool | None, **kw):
+    monkeypatch.setattr(continuous, "LINEAR_SOLVER", linear_solver)
+    sim.clear_cache()
+    try:
+        with sim.use_compiled_loop(compiled):
+            return hf.simulate(hf.examples.example1(), T=2.0, **kw)
+    finally:
+        sim.clear_cache()
+
+
+@pytest.fixture(scope="module")
+def slow():
+    mp = pytest.MonkeyPatch()
+    try:
+        return _run(mp, "qr", False)
+    finally:
+        mp.undo()
+
+
+def test_fast_settings_keep_the_mse_to_6_digits(monkeypatch, slow, tmp_path):
+    monkeypatch.setenv("HYSFUZZ_CACHE_DIR", str(tmp_path))
+    fast = _run(monkeypatch, "lapacklu", True)  # compiled (jit) even on this short run
+    assert list(tmp_path.glob("cvodes_*.casadi")), "the compiled integrator was not built"
+    assert f"{fast.mse():.5e}" == f"{slow.mse():.5e}"
+    # the trajectories agree to the integrator's tolerance, far below what the MSE's 6 digits need
+    assert np.max(np.abs(fast.x[:, 0] - slow.x[:, 0])) < 1e-6
+    # the recorded signals come from the same states (zero-copy chunks put each row where it belongs)
+    assert np.max(np.abs(fast.u - slow.u)) < 1e-4 * max(1.0, np.max(np.abs(slow.u)))
+    # a second process-equivalent build loads the cached file and gives the same numbers bit for bit
+    again = _run(monkeypatch, "lapacklu", True)
+    assert np.array_equal(again.x, fast.x)
+
+
+def test_the_6_digit_check_fails_for_a_looser_tolerance(monkeypatch, slow):
+    loose = _run(monkeypatch, "lapacklu", False, rtol=1e-3, atol=1e-5)
+    assert f"{loose.mse():.5e}" != f"{slow.mse():.5e}"
+
+
+def test_the_vm_runs_the_dense_solver_to_the_same_mse(monkeypatch, slow):
+    vm = _run(monkeypatch, "lapacklu", False)
+    assert f"{vm.mse():.5e}" == f"{slow.mse():.5e}"
