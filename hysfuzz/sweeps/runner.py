@@ -22,6 +22,7 @@ from ..controllers.base import Controller
 from ..errors import HysfuzzError, ParameterError
 from ..scenario import Scenario
 from ..simulation import SimulationResult, simulate
+from ..simulation import batched as _batched
 from ..simulation.sampled import _Sampled
 
 METRICS = ("mse", "mse_after", "max_abs_e", "max_abs_u")
@@ -42,6 +43,9 @@ class _Spec:
     after: float
     threads: int
     trajectories: bool
+    #: run the fast path's runs B at a time in the batched loop (hysfuzz.simulation.batched); read in the
+    #: parent when the spec is made, so process and Dask workers follow the caller's setting
+    batched: bool = dataclasses.field(default_factory=lambda: _batched.batched_loop_setting() is not False)
 
 
 def _split_params(params: Mapping[str, Any], ctrl_name: str) -> tuple[dict, dict, dict]:
@@ -243,8 +247,8 @@ def _slow_run(spec: _Spec, params: Mapping[str, Any]) -> tuple[dict[str, Any], S
     return _metrics_from_result(res, spec.after), res
 
 
-def _fast_run(spec: _Spec, params: Mapping[str, Any]) -> dict[str, Any] | None:
-    """Metrics of one run by the compiled loop, or None when the fast path does not apply."""
+def _fast_setup(spec: _Spec, params: Mapping[str, Any]):
+    """(template, parameter values, scenario, controller, X0, N) of one run on the fast path, or None."""
     runtime, cattrs, build_kw = _split_params(params, spec.controller)
     got = _template_for(spec, build_kw, cattrs)
     if got is None:
@@ -259,8 +263,12 @@ def _fast_run(spec: _Spec, params: Mapping[str, Any]) -> dict[str, Any] | None:
     T = spec.sim.get("T") or sc.T
     dt = spec.sim.get("dt", 1e-3)
     N = int(round(T / dt))
-    t = dt * np.arange(N + 1)
-    _, _, acc = tpl.loop.run(X0, t, np.array(pvals), store=False, t_after=spec.after)
+    return tpl, pvals, sc, ctrl, X0, N
+
+
+def _metrics_from_acc(spec: _Spec, tpl: _Template, sc: Scenario, ctrl: Controller, acc: np.ndarray,
+                      N: int) -> dict[str, Any]:
+    """The metrics of one run from the driver's accumulators; raises _Rerun when the run must be redone."""
     bound = spec.sim.get("state_bound", 1e8)
     ny = tpl.loop.ny
     lo, hi = acc[7::2][:ny], acc[8::2][:ny]
@@ -272,6 +280,68 @@ def _fast_run(spec: _Spec, params: Mapping[str, Any]) -> dict[str, Any] | None:
         raise _Rerun()
     return {"mse": acc[0] / (N + 1), "mse_after": acc[1] / acc[2] if acc[2] > 0 else float("nan"),
             "max_abs_e": float(acc[3]), "max_abs_u": float(acc[4])}
+
+
+def _fast_run(spec: _Spec, params: Mapping[str, Any]) -> dict[str, Any] | None:
+    """Metrics of one run by the compiled loop, or None when the fast path does not apply."""
+    got = _fast_setup(spec, params)
+    if got is None:
+        return None
+    tpl, pvals, sc, ctrl, X0, N = got
+    t = spec.sim.get("dt", 1e-3) * np.arange(N + 1)
+    _, _, acc = tpl.loop.run(X0, t, np.array(pvals), store=False, t_after=spec.after)
+    return _metrics_from_acc(spec, tpl, sc, ctrl, acc, N)
+
+
+def _batched_rows(spec: _Spec, chunk: list[tuple[int, dict]]) -> dict[int, dict[str, Any]]:
+    """Rows of the chunk's runs that the batched loop completes, by run index; the others are left out.
+
+    Runs sharing a compiled loop and a horizon go B at a time through one batched loop
+    (:mod:`hysfuzz.simulation.batched`); a run that fails, is flagged or cannot be set up is left to the
+    per-run path, which reports or reruns it exactly as without batching.
+    """
+    groups: dict[tuple, tuple[_Template, Any, list]] = {}
+    for idx, params in chunk:
+        t0 = time.perf_counter()
+        try:
+            got = _fast_setup(spec, params)
+        except Exception:  # the per-run path reports it
+            continue
+        if got is None:
+            continue
+        tpl, pvals, sc, ctrl, X0, N = got
+        if not hasattr(tpl, "batched"):
+            tpl.batched = _batched.compile_batched(tpl.runner.io)
+        if tpl.batched is None:
+            continue
+        key = (id(tpl), N)
+        groups.setdefault(key, (tpl, N, []))[2].append((idx, params, pvals, sc, ctrl, X0, time.perf_counter() - t0))
+    rows: dict[int, dict[str, Any]] = {}
+    jobs = []
+    for tpl, N, items in groups.values():
+        t = spec.sim.get("dt", 1e-3) * np.arange(N + 1)
+        jobs += [(tpl, N, t, items[i : i + tpl.batched.B]) for i in range(0, len(items), tpl.batched.B)]
+
+    def run(job):
+        tpl, N, t, batch = job
+        t0 = time.perf_counter()
+        P = np.array([b[2] for b in batch], dtype=float).reshape(len(batch), -1)
+        _, acc = tpl.batched.run(np.array([b[5] for b in batch]), t, P if P.size else None, t_after=spec.after)
+        return acc, (time.perf_counter() - t0) / len(batch)
+
+    if spec.threads > 1 and len(jobs) > 1:  # the loop releases the GIL: batches run side by side
+        with ThreadPoolExecutor(spec.threads) as pool:
+            results = list(pool.map(run, jobs))
+    else:
+        results = [run(j) for j in jobs]
+    for (tpl, N, _, batch), (acc, share) in zip(jobs, results, strict=True):
+        for (idx, params, _, sc, ctrl, _, t_setup), a in zip(batch, acc, strict=True):
+            try:
+                m = _metrics_from_acc(spec, tpl, sc, ctrl, a, N)
+            except _Rerun:
+                continue
+            rows[idx] = {"run": idx, **params, "status": "ok", "error": "", **m, "wall_s": t_setup + share}
+    return rows
 
 
 class _Rerun(Exception):
@@ -302,6 +372,13 @@ def _one(spec: _Spec, idx: int, params: Mapping[str, Any]) -> tuple[dict[str, An
 
 def _run_chunk(spec: _Spec, chunk: list[tuple[int, dict]]) -> list[tuple[dict[str, Any], Any]]:
     """Run a chunk of (index, params): the unit of work sent to an executor (module-level, picklable)."""
+    if spec.batched and spec.mode == "sampled" and not spec.trajectories and len(chunk) > 1:
+        done = _batched_rows(spec, chunk)
+        if done:
+            rest = [c for c in chunk if c[0] not in done]
+            out = dict(zip([c[0] for c in rest], _run_chunk(dataclasses.replace(spec, batched=False), rest),
+                           strict=True))
+            return [(done[i], None) if i in done else out[i] for i, _ in chunk]
     if spec.threads > 1 and len(chunk) > 1:
         if spec.mode == "sampled" and not spec.trajectories:  # build the shared loop once, before the threads
             _one(spec, *chunk[0])

@@ -1,0 +1,113 @@
+"""The batched loop (B runs, runs innermost, vectorised libm) against the scalar compiled loop, lane by lane."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from hysfuzz.simulation import batched
+from hysfuzz.simulation.batched import batched_loop_setting, compile_batched, use_batched_loop
+from hysfuzz.sweeps.runner import _build, _controller, _initial, _Spec, _Template
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler")
+
+T_STEPS = 2000  # 2 s at 1 kHz: cheap, and long enough for the adaptive laws to move every state
+
+
+@pytest.fixture(scope="module")
+def setup():
+    spec = _Spec(source="example1", controller="iafc", mode="sampled", sim={}, after=0.0, threads=1,
+                 trajectories=False)
+    tpl = _Template(spec, ["a"], [], {"seed": 1}, {})
+    loop = compile_batched(tpl.runner.io)
+    assert loop is not None
+    rng = np.random.default_rng(5)
+    X0, P = [], []
+    for _ in range(loop.B - 1):  # one lane short of a full batch: the padding must not leak into results
+        a, seed = rng.uniform(0.5, 1.5), int(rng.integers(0, 10_000))
+        sc = _build(spec, {"a": a, "seed": seed})
+        ctrl = _controller(sc, "iafc", {})
+        x = _initial(sc, ctrl, {})
+        X0.append(np.concatenate([x, ctrl.initial_memory(x[sc.plant.n + sc.plant.hysteresis.n_states])]))
+        P.append([a])
+    return tpl, loop, np.array(X0), np.array(P), 1e-3 * np.arange(T_STEPS + 1)
+
+
+def _rel(a, b):
+    return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300)))
+
+
+def test_every_lane_agrees_with_the_scalar_loop_to_1e_10(setup):
+    tpl, loop, X0, P, t = setup
+    Xf, acc = loop.run(X0, t, P, t_after=1.0)
+    assert Xf.shape == X0.shape and acc.shape == (X0.shape[0], loop.n_acc)
+    for i in range(X0.shape[0]):
+        Xs, _, a = tpl.loop.run(X0[i], t, P[i], store=False, t_after=1.0)
+        assert _rel(acc[i, :6], a[:6]) < 1e-10  # sums of e^2, counts, max |e|, |u|, |X|
+        assert acc[i, 6] == a[6] == -1
+        assert _rel(acc[i, 7:], a[7:]) < 1e-10  # min / max of every recorded signal
+        assert np.max(np.abs(Xf[i] - Xs) / np.maximum(np.abs(Xs), 1e-8)) < 1e-10
+
+
+def test_the_agreement_check_sees_a_changed_parameter(setup):
+    tpl, loop, X0, P, t = setup
+    _, acc = loop.run(X0, t, P * (1 + 1e-5))  # a change of 1e-5 in a
+    _, _, a = tpl.loop.run(X0[0], t, P[0], store=False)
+    assert _rel(acc[0, :1], a[:1]) > 1e-10
+
+
+def test_a_failing_lane_is_reported_on_its_own_lane(setup):
+    tpl, loop, X0, P, t = setup
+    X0 = X0.copy()
+    X0[2, 1] = np.nan  # lane 2 starts non-finite
+    X0[4, 0] = 1e300  # lane 4 overflows within a few samples
+    _, acc = loop.run(X0, t, P)
+    _, _, ref = tpl.loop.run(X0[4], t, P[4], store=False)
+    assert acc[2, 6] == 0
+    assert acc[4, 6] == ref[6] >= 0
+    others = [i for i in range(X0.shape[0]) if i not in (2, 4)]
+    assert np.all(acc[others, 6] == -1)
+    _, clean = loop.run(setup[2], t, P)
+    assert _rel(acc[others, 0], clean[others, 0]) == 0  # the failures leave the other lanes bit for bit
+
+
+def test_the_vector_math_library_is_called(setup):
+    objdump = shutil.which("objdump")
+    if objdump is None:
+        pytest.skip("no objdump")
+    _, loop, *_ = setup
+    text = subprocess.run([objdump, "-d", str(loop.path)], capture_output=True, text=True).stdout
+    assert re.search(r"_ZGV[bcde]N\d+v_exp", text) and re.search(r"_ZGV[bcde]N\d+v_sin", text)
+
+
+def test_batch_size_and_flag_are_checked(setup):
+    _, loop, X0, P, t = setup
+    with pytest.raises(ValueError, match="batch holds"):
+        loop.run(np.zeros((loop.B + 1, X0.shape[1])), t)
+    before = batched_loop_setting()
+    with use_batched_loop(False):
+        assert batched_loop_setting() is False
+    assert batched_loop_setting() is before
+    from hysfuzz.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="flag"):
+        use_batched_loop("yes")
+    assert batched.LANES == loop.B
+
+
+def test_a_batched_sweep_gives_the_per_run_sweeps_metrics():
+    from hysfuzz.sweeps import integers, sweep, uniform
+
+    params = {"plant.a": uniform(0.5, 1.5), "seed": integers(0, 10_000)}
+    kw = dict(runs=11, progress=False, T=2.0, processes=False)  # 11: a full batch and a partial one
+    with use_batched_loop(None):
+        a = sweep("example1", params, **kw).table
+    with use_batched_loop(False):
+        b = sweep("example1", params, **kw).table
+    assert list(a.run) == list(b.run) and (a.status == "ok").all()
+    for m in ("mse", "mse_after", "max_abs_e", "max_abs_u"):
+        assert _rel(a[m].to_numpy(), b[m].to_numpy()) < 1e-10, m
