@@ -36,9 +36,9 @@ import hysfuzz as hf  # noqa: E402
 import hysfuzz.simulation as S  # noqa: E402
 from hysfuzz.simulation.continuous import _Continuous  # noqa: E402
 
-RTOL, ATOL, T_END, DT = 1e-8, 1e-10, 20.0, 1e-3
 # the simulator's defaults, read from its signature so the baselines cannot drift from them
 _DEFAULTS = inspect.signature(hf.simulate).parameters
+RTOL, ATOL, T_END, DT = _DEFAULTS["rtol"].default, _DEFAULTS["atol"].default, 20.0, 1e-3
 TAU, EPS = _DEFAULTS["tau"].default, _DEFAULTS["sign_eps"].default
 TAU_S = TAU if _DEFAULTS["tau_s"].default is None else _DEFAULTS["tau_s"].default
 
@@ -87,31 +87,43 @@ def machine() -> str:
             f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
 
 
-def timed(fn, repeats: int):
-    ts, out = [], None
+CPU: dict[str, float] = {}  # median process CPU time of each timed call, by the row it goes to
+
+
+def timed(fn, repeats: int, label: str | None = None):
+    """Median wall time, all wall times, the last result; the median CPU time goes to CPU[label]."""
+    ts, cs, out = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         out = fn()
         ts.append(time.perf_counter() - t0)
+        cs.append(time.process_time() - c0)
+    if label is not None:
+        CPU[label] = float(np.median(cs))
     return float(np.median(ts)), ts, out
+
+
+RESULT: dict[str, dict] = {}  # what docs/performance.md shows (filled by main)
 
 
 class _OverBudget(Exception):
     pass
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, rows_out: list | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=10, help="runs of each hysfuzz mode (median reported)")
     ap.add_argument("--baseline-repeats", type=int, default=1, help="runs of each scipy/python-control solver")
     ap.add_argument("--budget", type=float, default=120.0, help="wall budget (s) of python-control's RK45")
     ap.add_argument("--skip-slow", action="store_true", help="hysfuzz only (no baselines)")
+    ap.add_argument("--bdf-only", action="store_true", help="of the baselines, scipy BDF only")
     args = ap.parse_args(argv)
 
     import control as ct
     from scipy.integrate import solve_ivp
 
     print(f"machine: {machine()}")
+    RESULT["machine"] = {"text": machine()}
     sc = hf.examples.example1()
     te = DT * np.arange(int(round(T_END / DT)) + 1)
     rhs = bl.make_rhs(tau=TAU, sign_eps=EPS, tau_s=TAU_S, band=float(sc.controller("iafc").direction_band))
@@ -125,8 +137,9 @@ def main(argv: list[str] | None = None) -> int:
     kw = dict(mode="continuous", tau=TAU, tau_s=TAU_S, sign_eps=EPS, rtol=RTOL, atol=ATOL)
     r = hf.simulate(sc, **kw)
     cold_c = time.perf_counter() - t0
-    med_c, ts_c, r = timed(lambda: hf.simulate(sc, **kw), args.repeats)
+    med_c, ts_c, r = timed(lambda: hf.simulate(sc, **kw), args.repeats, "hysfuzz continuous (CVODES)")
     mse_c = r.mse()
+    RESULT["hysfuzz continuous (CVODES)"] = {"wall": med_c, "mse": mse_c, "first": cold_c}
     rows.append(("hysfuzz continuous (CVODES)", med_c, mse_c,
                  f"min {min(ts_c):.3f} s, max {max(ts_c):.3f} s; first call {cold_c:.3f} s (builds)"))
 
@@ -145,6 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         cpu_ts.append(time.thread_time() - c0)
     med_loop = float(np.median(loop_ts))
     med_cpu = float(np.median(cpu_ts))
+    RESULT["hysfuzz sampled"] = {"wall": med_s, "loop": med_loop, "mse": rs.mse()}
     rows.append(("hysfuzz sampled, compiled C (simulate() call)", med_s, rs.mse(),
                  f"loop alone {med_loop * 1e3:.2f} ms; CPU time of the call {med_cpu * 1e3:.2f} ms; "
                  f"first call {cold_s:.3f} s (build, load or compile)"))
@@ -152,20 +166,22 @@ def main(argv: list[str] | None = None) -> int:
 
     # -- baselines
     if not args.skip_slow:
-        for method in ("BDF", "LSODA"):
+        for method in ("BDF",) if args.bdf_only else ("BDF", "LSODA"):
             med, _, sol = timed(lambda m=method: solve_ivp(rhs, (0, T_END), X0, method=m, t_eval=te, rtol=RTOL,
-                                                           atol=ATOL), args.baseline_repeats)
+                                                           atol=ATOL), args.baseline_repeats,
+                                  f"scipy solve_ivp {method}, numpy rhs")
             ok = sol.status == 0
             rows.append((f"scipy solve_ivp {method}, numpy rhs", med, bl.mse(sol.t, sol.y[0]) if ok else None,
                          f"nfev {sol.nfev}" + ("" if ok else f", failed: {sol.message}")))
 
+    if not args.skip_slow and not args.bdf_only:
         def upd(t, x, u, params):
             return rhs(t, x)
 
         sys_ = ct.nlsys(upd, None, states=bl.N_STATES, inputs=0, outputs=bl.N_STATES, name="example1_iafc")
         med, _, resp = timed(lambda: ct.input_output_response(
             sys_, T=te, X0=X0, solve_ivp_method="BDF", solve_ivp_kwargs={"rtol": RTOL, "atol": ATOL}),
-            args.baseline_repeats)
+            args.baseline_repeats, "python-control input_output_response, BDF")
         rows.append(("python-control input_output_response, BDF", med, bl.mse(resp.time, resp.states[0]), ""))
 
         reached = [0.0]
@@ -194,11 +210,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nexample 1, IAFC, T = {T_END:g} s, rtol = {RTOL:g}, atol = {ATOL:g}, tau = {TAU:g}, "
           f"tau_s = {TAU_S:g}, sign_eps = {EPS:g}; medians of {args.repeats} (hysfuzz) / "
           f"{args.baseline_repeats} (baselines) runs\n")
-    print(f"{'solver':52s} {'wall (s)':>10s} {'MSE':>12s} {'vs hysfuzz cont.':>17s}  notes")
+    print(f"{'solver':52s} {'wall (s)':>10s} {'CPU (s)':>10s} {'MSE':>12s} {'vs hysfuzz cont.':>17s}  notes")
+    cpu_c = CPU["hysfuzz continuous (CVODES)"]
     for name, wall, mse, note in rows:
         ratio = wall / med_c
         ms = f"{mse:.6e}" if mse is not None else "-"
-        print(f"{name:52s} {wall:10.4g} {ms:>12s} {ratio:16.1f}x  {note}")
+        c = f"{CPU[name]:10.4g}" if name in CPU else f"{'-':>10s}"
+        rc = f" (CPU {CPU[name] / cpu_c:.1f}x)" if name in CPU else ""
+        print(f"{name:52s} {wall:10.4g} {c} {ms:>12s} {ratio:16.1f}x{rc}  {note}")
 
     def agree(a, b):
         return a is not None and b is not None and f"{a:.2e}" == f"{b:.2e}"
@@ -207,13 +226,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  compiled and VM sampled MSE agree to 3 digits: {agree(rs.mse(), rv.mse())} "
           f"({rs.mse():.6e} vs {rv.mse():.6e})")
     by = {name: (wall, mse) for name, wall, mse, _ in rows}
-    for name, target in (("scipy solve_ivp BDF, numpy rhs", 20.0),
+    for name, target in (("scipy solve_ivp BDF, numpy rhs", 40.0),
                          ("python-control input_output_response, default (RK45)", 100.0)):
         if name in by:
             wall, mse = by[name]
             valid = agree(mse, mse_c) or mse is None
-            print(f"  {name}: {wall / med_c:.1f}x slower than hysfuzz continuous (target >= {target:g}x): "
-                  f"{'met' if wall / med_c >= target else 'NOT met'}"
+            # on a shared machine the load changes between the timed calls: CPU time is the comparison
+            ratio = CPU[name] / cpu_c if name in CPU else wall / med_c
+            RESULT[name] = {"wall": wall, "cpu": CPU.get(name), "mse": mse, "ratio": ratio}
+            print(f"  {name}: {ratio:.1f}x the CPU time of hysfuzz continuous (wall {wall / med_c:.1f}x; target "
+                  f">= {target:g}x): {'met' if ratio >= target else 'NOT met'}"
                   + ("" if mse is None else f"; MSEs agree: {agree(mse, mse_c)}")
                   + ("" if valid else " (comparison void)"))
     for name in ("scipy solve_ivp LSODA, numpy rhs", "python-control input_output_response, BDF"):
@@ -222,6 +244,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  sampled mode, 20 s at 1 kHz: loop {med_loop * 1e3:.2f} ms, simulate() {med_s * 1e3:.2f} ms "
           f"CPU {med_cpu * 1e3:.2f} ms (target < 10 ms): "
           f"{'met' if med_s < 0.010 else ('loop met' if med_loop < 0.010 else 'NOT met')}")
+    if rows_out is not None:
+        rows_out.extend(rows)
     return 0
 
 

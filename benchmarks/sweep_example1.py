@@ -1,16 +1,25 @@
-"""Benchmark: 1000 runs of example 1 (sampled mode, 20 s at 1 kHz) with hysfuzz.sweep; target < 20 s on 2 cores.
+"""Benchmark: a 2000-run sampled sweep of example 1 against its scalar limit, one run at a time and batched.
 
-Run:  python benchmarks/sweep_example1.py [--runs 1000]
+Run:  python benchmarks/sweep_example1.py [--runs 2000]
 
-The runs draw the plant parameter a uniformly in [0.5, 1.5] and the seed of theta(0) (``example1(seed, a)``).
-The default local path (one process per core) and threads in one process (``processes=False``; the compiled
-loop releases the GIL) are timed on the same sweep, with wall and CPU time, and their MSEs compared.
+On a machine shared with other jobs the sweep's processes get less than their cores; the CPU ratio (the
+sweep's CPU time, its worker processes included, over runs x one run's CPU time) is printed beside the wall
+ratio as what the wall ratio would be on idle cores.
+
+The runs draw the plant parameter a uniformly in [0.5, 1.5] and the seed of theta(0) (``example1(seed, a)``),
+20 s at 1 kHz each. The scalar limit is ``runs x (one run's time) / cores``, one run's time being the median
+wall time of ``hysfuzz.simulate(example1(), mode="sampled")`` on one core (the compiled loop, measured just
+before each sweep). The sweep runs on the default local path (one process per core) twice: with
+``use_batched_loop(False)`` (the compiled scalar loop, one run at a time; target within 1.1x of the limit) and
+batched (B runs per compiled loop, :mod:`hysfuzz.simulation.batched`; target <= 0.5x of the limit). Their MSEs
+are compared run by run.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import sys
 import time
 from pathlib import Path
@@ -22,39 +31,78 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from closed_loop_example1 import machine  # noqa: E402
 
+import hysfuzz as hf  # noqa: E402
+from hysfuzz.simulation.batched import LANES, flags, use_batched_loop  # noqa: E402
 from hysfuzz.sweeps import integers, sweep, uniform  # noqa: E402
+
+PARAMS = {"plant.a": uniform(0.5, 1.5), "seed": integers(0, 10_000)}
+
+
+def one_run(repeats: int = 30) -> tuple[float, float]:
+    """Median wall and CPU time (s) of one sampled simulate() call of example 1 (built and compiled beforehand)."""
+    sc = hf.examples.example1()
+    hf.simulate(sc, mode="sampled")
+    ts, cs = [], []
+    for _ in range(repeats):
+        c0, t0 = time.process_time(), time.perf_counter()
+        hf.simulate(sc, mode="sampled")
+        ts.append(time.perf_counter() - t0)
+        cs.append(time.process_time() - c0)
+    return float(np.median(ts)), float(np.median(cs))
+
+
+def cpu() -> float:
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def measure(runs: int) -> dict:
+    """Both sweeps and their limits; the numbers docs/performance.md shows."""
+    ncpu = os.cpu_count() or 1
+    sweep("example1", PARAMS, runs=2 * LANES, progress=False)  # classify, build or load the loops once
+    out: dict = {"runs": runs, "cores": ncpu, "lanes": LANES, "flags": " ".join(flags())}
+    tables = {}
+    for label, flag in (("unbatched", False), ("batched", None)):
+        t1, c1 = one_run()
+        limit = runs * t1 / ncpu
+        with use_batched_loop(flag):
+            c0, t0 = cpu(), time.perf_counter()
+            res = sweep("example1", PARAMS, runs=runs, progress=False)
+            wall, used = time.perf_counter() - t0, cpu() - c0
+        tab = tables[label] = res.table
+        # on a shared machine the sweep's processes get less than their cores: the CPU ratio (the sweep's CPU
+        # time over runs x one run's CPU time) is what the wall ratio would be on idle cores
+        out[label] = {"one_run": t1, "one_run_cpu": c1, "limit": limit, "wall": wall, "cpu": used,
+                      "ratio": wall / limit, "cpu_ratio": used / (runs * c1),
+                      "ok": int((tab.status == "ok").sum()), "mse_median": float(tab.mse.median())}
+    a, b = tables["unbatched"].mse.to_numpy(), tables["batched"].mse.to_numpy()
+    out["mse_max_rel"] = float(np.max(np.abs(a - b) / np.abs(a)))
+    out["maxrss_mb"] = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                           resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
+    return out
+
+
+def report(m: dict) -> str:
+    lines = []
+    for label, target, rule in (("unbatched", 1.1, "<="), ("batched", 0.5, "<=")):
+        r = m[label]
+        lines.append(f"{label}: {m['runs']} runs in {r['wall']:.2f} s wall (CPU {r['cpu']:.2f} s), {r['ok']} ok; "
+                     f"one run {r['one_run'] * 1e3:.2f} ms -> limit {r['limit']:.2f} s on {m['cores']} cores; "
+                     f"ratio {r['ratio']:.2f} (target {rule} {target}): "
+                     f"{'met' if r['ratio'] <= target else 'NOT met'}; CPU ratio {r['cpu_ratio']:.2f} "
+                     f"(one run {r['one_run_cpu'] * 1e3:.2f} ms CPU): "
+                     f"{'met' if r['cpu_ratio'] <= target else 'NOT met'}")
+    lines.append(f"MSE median {m['batched']['mse_median']:.6e}; batched vs unbatched MSEs: largest relative "
+                 f"difference {m['mse_max_rel']:.1e}; peak RSS of a process {m['maxrss_mb']:.0f} MB")
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=1000)
+    ap.add_argument("--runs", type=int, default=2000)
     args = ap.parse_args(argv)
     print(f"machine: {machine()}")
-    params = {"plant.a": uniform(0.5, 1.5), "seed": integers(0, 10_000)}
-    t0 = time.perf_counter()
-    sweep("example1", params, runs=2, progress=False)  # builds (or loads) the compiled loop once
-    print(f"warm-up (classify parameters, build or load the compiled loop): {time.perf_counter() - t0:.2f} s")
-    import resource
-
-    def cpu() -> float:
-        me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-        return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
-
-    ncpu = os.cpu_count() or 1
-    tables = {}
-    for label, kw in (("processes (default)", {}), ("threads (processes=False)", {"processes": False})):
-        c0, t0 = cpu(), time.perf_counter()
-        res = sweep("example1", params, runs=args.runs, progress=True, **kw)
-        wall, used = time.perf_counter() - t0, cpu() - c0
-        tab = tables[label] = res.table
-        print(f"{label}, {ncpu} cores: {args.runs} runs in {wall:.2f} s wall ({wall / args.runs * 1e3:.2f} ms a run;"
-              f" CPU {used:.2f} s = {used / args.runs * 1e3:.2f} ms a run), {int((tab.status == 'ok').sum())} ok; "
-              f"per 1000 runs {wall / args.runs * 1000:.1f} s wall (target < 20 s: "
-              f"{'met' if wall / args.runs * 1000 < 20 else 'NOT met'}); CPU-bound estimate on {ncpu} idle cores "
-              f"{used / args.runs * 1000 / ncpu:.1f} s")
-    a, b = tables.values()
-    print(f"  MSE: median {a.mse.median():.4e}, min {a.mse.min():.4e}, max {a.mse.max():.4e}; "
-          f"processes and threads give equal MSEs: {np.allclose(a.mse, b.mse, rtol=1e-13, atol=0)}")
+    print(report(measure(args.runs)))
     return 0
 
 
