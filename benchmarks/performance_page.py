@@ -131,8 +131,12 @@ def page(res: dict, rows: list[tuple], tab: tuple, sweeps: dict, args) -> str:
                "than two cores (the load average above), so the CPU ratio, which counts the sweep's worker "
                "processes with their start-up, is given beside it as what the wall ratio would be on idle "
                "cores.\n")
-    out.append(f"Both sweeps: {b['ok']} of {sweeps['runs']} runs ok, median MSE {b['mse_median']:.6e}; the largest "
-               f"relative difference between a run's batched and unbatched MSE is {sweeps['mse_max_rel']:.1e}. "
+    failed = ", ".join(str(r) for r in sweeps["failed_runs"]) or "none"
+    why = "; ".join(e for e in sweeps["failed_errors"] if e)
+    out.append(f"Both sweeps: {b['ok']} of {sweeps['runs']} runs ok (failed: {failed}"
+               + (f": {why}" if why else "") + f"; the same runs in both: {sweeps['same_status']}), "
+               f"median MSE {b['mse_median']:.6e}; the largest relative difference between a run's batched and "
+               f"unbatched MSE is {sweeps['mse_max_rel']:.1e}. "
                f"Peak resident memory of a process: {sweeps['maxrss_mb']:.0f} MB (a run returns a few numbers, "
                "not its trajectory, so memory does not grow with the run count beyond the table's rows).\n")
     out.append("Per-run overhead of the unbatched path: the compiled loop keeps only two state buffers and "

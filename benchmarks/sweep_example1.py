@@ -75,7 +75,12 @@ def measure(runs: int) -> dict:
         out[label] = {"one_run": t1, "one_run_cpu": c1, "limit": limit, "wall": wall, "cpu": used,
                       "ratio": wall / limit, "cpu_ratio": used / (runs * c1),
                       "ok": int((tab.status == "ok").sum()), "mse_median": float(tab.mse.median())}
-    a, b = tables["unbatched"].mse.to_numpy(), tables["batched"].mse.to_numpy()
+    ta, tb = tables["unbatched"], tables["batched"]
+    both = ((ta.status == "ok") & (tb.status == "ok")).to_numpy()
+    out["same_status"] = bool((ta.status.to_numpy() == tb.status.to_numpy()).all())
+    out["failed_runs"] = [int(r) for r in ta.run[ta.status != "ok"]]
+    out["failed_errors"] = sorted(set(ta.error[ta.status != "ok"]))[:3]
+    a, b = ta.mse.to_numpy()[both], tb.mse.to_numpy()[both]
     out["mse_max_rel"] = float(np.max(np.abs(a - b) / np.abs(a)))
     out["maxrss_mb"] = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                            resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
@@ -92,8 +97,9 @@ def report(m: dict) -> str:
                      f"{'met' if r['ratio'] <= target else 'NOT met'}; CPU ratio {r['cpu_ratio']:.2f} "
                      f"(one run {r['one_run_cpu'] * 1e3:.2f} ms CPU): "
                      f"{'met' if r['cpu_ratio'] <= target else 'NOT met'}")
-    lines.append(f"MSE median {m['batched']['mse_median']:.6e}; batched vs unbatched MSEs: largest relative "
-                 f"difference {m['mse_max_rel']:.1e}; peak RSS of a process {m['maxrss_mb']:.0f} MB")
+    lines.append(f"MSE median {m['batched']['mse_median']:.6e}; batched vs unbatched MSEs (runs ok in both): "
+                 f"largest relative difference {m['mse_max_rel']:.1e}; same status in both: {m['same_status']}; "
+                 f"failed runs {m['failed_runs']} {m['failed_errors']}; peak RSS of a process {m['maxrss_mb']:.0f} MB")
     return "\n".join(lines)
 
 

@@ -18,12 +18,15 @@ Speed: the closed-loop Functions and integrators are built once per (plant, refe
 reused by later calls (:func:`clear_cache` forgets them). The sampled loop is compiled to C when a compiler is
 found (:mod:`hysfuzz.simulation.compiled`: CasADi code generation of one sample plus a driver loop, cached on disk
 by a hash of the source) and gives the VM's numbers to rounding; :func:`use_compiled_loop` (``False``) chooses the
-CasADi virtual machine instead.
+CasADi virtual machine instead. The continuous mode solves CVODES's Newton systems with a dense LU and, for runs
+of at least 5000 output steps, compiles its right-hand side, Jacobian and recorded signals (CasADi jit, cached on
+disk); ``use_compiled_loop(False)`` keeps it in the virtual machine too.
 
 Modules: :mod:`~hysfuzz.simulation.run` (:func:`simulate`, the runner cache), :mod:`~hysfuzz.simulation.result`
 (:class:`SimulationResult`), :mod:`~hysfuzz.simulation.loop` (the state layout shared by both modes),
 :mod:`~hysfuzz.simulation.continuous`, :mod:`~hysfuzz.simulation.sampled` (with :func:`sampled_plant_step` and
-:func:`use_compiled_loop`) and :mod:`~hysfuzz.simulation.compiled` (the sampled loop compiled to C).
+:func:`use_compiled_loop`), :mod:`~hysfuzz.simulation.compiled` (the sampled loop compiled to C) and
+:mod:`~hysfuzz.simulation.batched` (B runs of one sampled loop, vectorised across runs, for sweeps).
 """
 
 from __future__ import annotations

@@ -39,14 +39,16 @@ class _Restore:
 def use_compiled_loop(flag: bool | None) -> _Restore:
     """Choose how the ``sampled`` mode runs: compiled C loop or the CasADi virtual machine.
 
-    Both give the same numbers to rounding (``tests/test_compiled.py``: 1e-12). The setting is global (this
+    Both give the same numbers to rounding (``tests/test_compiled.py``: 1e-12). The setting also governs the
+    ``continuous`` mode's compiled right-hand side, Jacobian and outputs (:mod:`hysfuzz.simulation.continuous`):
+    None compiles runs of at least ``JIT_MIN_STEPS`` output steps, True every run, False none. The setting is global (this
     process); runners built under one setting are cached apart from those of another.
 
     Parameters
     ----------
     flag : bool or None
-        None (default): compile whenever a C compiler is found; False: always the CasADi virtual machine;
-        True: compile (falls back to the virtual machine if compilation fails).
+        None (default): compile whenever a C compiler is found (continuous mode: for long runs); False: always
+        the CasADi virtual machine; True: compile (falls back to the virtual machine if compilation fails).
 
     Returns
     -------
