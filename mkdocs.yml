@@ -26,6 +26,8 @@ plugins:
           paths: [.]
           options:
             docstring_style: numpy
+            extensions:
+              - tools/griffe_rst.py:ReSTRoles
             show_source: false
             show_root_heading: true
             show_root_full_path: true
@@ -93,4 +95,5 @@ nav:
   - Failure modes: failure-modes.md
   - Sweeps: sweep.md
   - Performance: performance.md
+  - Architecture: architecture.md
   - API reference: api.md
