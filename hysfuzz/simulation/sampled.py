@@ -41,8 +41,8 @@ def use_compiled_loop(flag: bool | None) -> _Restore:
 
     Both give the same numbers to rounding (``tests/test_compiled.py``: 1e-12). The setting also governs the
     ``continuous`` mode's compiled right-hand side, Jacobian and outputs (:mod:`hysfuzz.simulation.continuous`):
-    None compiles runs of at least ``JIT_MIN_STEPS`` output steps, True every run, False none. The setting is global (this
-    process); runners built under one setting are cached apart from those of another.
+    None compiles runs of at least ``JIT_MIN_STEPS`` output steps, True every run, False none. The setting is
+    global (this process); runners built under one setting are cached apart from those of another.
 
     Parameters
     ----------
