@@ -252,6 +252,7 @@ def _load_or_build(kind: str, parts: list[str], build) -> ca.Function | None:
             fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
             os.close(fd)
             F.save(tmp)
+            os.chmod(tmp, 0o644)  # like the compiled loops: readable by other users of a shared cache
             os.replace(tmp, path)
         except (OSError, RuntimeError):
             if tmp is not None:
