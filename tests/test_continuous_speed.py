@@ -55,3 +55,16 @@ def test_the_6_digit_check_fails_for_a_looser_tolerance(monkeypatch, slow):
 def test_the_vm_runs_the_dense_solver_to_the_same_mse(monkeypatch, slow):
     vm = _run(monkeypatch, "lapacklu", False)
     assert f"{vm.mse():.5e}" == f"{slow.mse():.5e}"
+
+
+def test_threads_sharing_a_cached_runner_get_their_own_runs():
+    from concurrent.futures import ThreadPoolExecutor
+
+    sc = hf.examples.example1()
+    x0s = [[0.3, 0.0], [0.1, 0.2], [-0.2, 0.1], [0.0, -0.3]]
+    serial = [hf.simulate(sc, T=0.5, x0=x0).x for x0 in x0s]
+    with ThreadPoolExecutor(4) as pool:
+        parallel = list(pool.map(lambda x0: hf.simulate(sc, T=0.5, x0=x0).x, x0s))
+    for a, b in zip(serial, parallel, strict=True):
+        assert np.array_equal(a, b)
+    assert not np.array_equal(serial[0], serial[1])  # the runs differ, so a mix-up would show

@@ -83,6 +83,9 @@ class _Continuous(_Loop):
         self._integrators: dict[tuple[int, bool], ca.Function] = {}
         self._bufs: dict[tuple[int, bool], tuple] = {}
         self._gbufs: dict[tuple[int, bool], tuple] = {}
+        # the buffers are shared by every call of this (cached) runner: one run at a time (CasADi held the GIL
+        # through each integrator call before, so threads never ran continuous runs side by side anyway)
+        self._run_lock = threading.Lock()
 
     def _integrator(self, m: int, jit: bool = False) -> ca.Function:
         """The integrator over m output steps; ``jit``: the compiled one (built, or loaded from the disk cache)."""
@@ -165,6 +168,10 @@ class _Continuous(_Loop):
         gtrig()
 
     def run(self, X0: np.ndarray, t_grid: np.ndarray):
+        with self._run_lock:
+            return self._run(X0, t_grid)
+
+    def _run(self, X0: np.ndarray, t_grid: np.ndarray):
         N = t_grid.size - 1
         t_grid = np.ascontiguousarray(t_grid, dtype=float)
         out = np.empty((N + 1, self.nX))
