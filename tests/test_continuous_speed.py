@@ -61,7 +61,7 @@ def test_threads_sharing_a_cached_runner_get_their_own_runs():
     from concurrent.futures import ThreadPoolExecutor
 
     sc = hf.examples.example1()
-    x0s = [[0.3, 0.0], [0.1, 0.2], [-0.2, 0.1], [0.0, -0.3]]
+    x0s = [[0.3, 0.0], [0.25, 0.0], [0.35, 0.0], [0.3, 0.05]]
     serial = [hf.simulate(sc, T=0.5, x0=x0).x for x0 in x0s]
     with ThreadPoolExecutor(4) as pool:
         parallel = list(pool.map(lambda x0: hf.simulate(sc, T=0.5, x0=x0).x, x0s))
