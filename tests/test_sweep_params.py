@@ -186,11 +186,12 @@ def test_every_scalar_controller_argument_fast_path_equals_general_path(controll
             res = SW.sweep("example1", {f"{controller}.{arg}": [value]}, controller=controller, mode="sampled", T=T,
                            progress=False, fast=fast)
             assert res.table["mse"].iloc[0] == pytest.approx(ref, rel=1e-9), (arg, fast)
-    # which of them became loop inputs (the rest: one loop per value); direction_band is read through float()
+    # which of them became loop inputs (the rest: one loop per value); the direction band is one too since the
+    # direction detector takes a symbolic band (Controller.direction), checked equal to the numeric build above
     spec = runner._Spec(source="example1", controller=controller, mode="sampled", sim={"T": T}, after=1.0,
                         threads=1, trajectories=False, key=f"test-{controller}")
     s = h.sweeps.params.setup("example1", controller, {f"{controller}.{a}": ctrl._init_args[a] for a in args})
     tpl, _ = runner._template_for(spec, s.build_kw, s.changes)
-    expected = {"iafc": {"c", "d", "gamma1", "gamma2", "beta"},
+    expected = {"iafc": {"c", "d", "gamma1", "gamma2", "beta", "direction_band"},
                 "abc": {"gamma", "eta", "robust_eps", "rho_hat0", "D_hat0"}}[controller]
     assert set(tpl.names) == expected

@@ -41,6 +41,7 @@ import numpy as np
 
 from ..errors import HysfuzzError
 from ..simulation import SimulationResult, simulate
+from ..simulation import batched as _batched
 from ..simulation.sampled import _Sampled
 from . import params as P
 
@@ -61,6 +62,9 @@ class _Spec:
     trajectories: bool
     key: str = ""  # the sweep's specification hash (caches compiled templates per sweep source)
     fast: bool = True  # False: every run through simulate() (the general path)
+    #: run the fast path's runs B at a time in the batched loop (hysfuzz.simulation.batched); read in the
+    #: parent when the spec is made, so process and Dask workers follow the caller's setting
+    batched: bool = dataclasses.field(default_factory=lambda: _batched.batched_loop_setting() is not False)
 
 
 def _settings(spec: _Spec) -> dict[str, Any]:
@@ -325,8 +329,8 @@ def _slow_run(spec: _Spec, s: P.Setup) -> tuple[dict[str, Any], SimulationResult
     return _metrics_from_result(res, spec.after), res
 
 
-def _fast_run(spec: _Spec, s: P.Setup) -> dict[str, Any] | None:
-    """Metrics of one run by a compiled loop, or None when the fast path does not apply."""
+def _fast_setup(spec: _Spec, s: P.Setup) -> tuple[_Template, list[float], np.ndarray, int] | None:
+    """(template, loop inputs, initial state, steps N) of one run on the fast path, or None where it does not apply."""
     got = _template_for(spec, s.build_kw, s.changes)
     if got is None:
         return None
@@ -336,10 +340,14 @@ def _fast_run(spec: _Spec, s: P.Setup) -> dict[str, Any] | None:
     nxh = sc.plant.n + sc.plant.hysteresis.n_states
     X0 = np.concatenate([X0, ctrl.initial_memory(X0[nxh])])  # the sampled loop's direction memory
     T = sc.T if spec.sim.get("T") is None else spec.sim["T"]
-    dt = spec.sim.get("dt", 1e-3)
-    N = int(round(T / dt))
-    t = dt * np.arange(N + 1)
-    _, _, acc = tpl.loop.run(X0, t, np.array(pvals), store=False, t_after=spec.after)
+    N = int(round(T / spec.sim.get("dt", 1e-3)))
+    return tpl, pvals, X0, N
+
+
+def _metrics_from_acc(spec: _Spec, tpl: _Template, s: P.Setup, acc: np.ndarray, N: int) -> dict[str, Any] | None:
+    """The metrics of one run from the compiled loop's accumulators; None for a failure (simulate() then locates
+    it and gives its message)."""
+    sc, ctrl = s.scenario, s.controller
     bound = spec.sim.get("state_bound", 1e8)
     ny = tpl.loop.ny
     lo, hi = acc[7::2][:ny], acc[8::2][:ny]
@@ -348,9 +356,75 @@ def _fast_run(spec: _Spec, s: P.Setup) -> dict[str, Any] | None:
     diag = {nm: np.array([lo[4 + n + j], hi[4 + n + j]]) for j, nm in enumerate(dnames)}
     flagged = ctrl.failure(diag)
     if acc[6] >= 0 or not acc[5] <= bound or (flagged is not None and np.any(flagged[0])):
-        return None  # a failure: simulate() locates it and gives its message
+        return None
     return {"mse": acc[0] / (N + 1), "mse_after": acc[1] / acc[2] if acc[2] > 0 else float("nan"),
             "max_abs_e": float(acc[3]), "max_abs_u": float(acc[4])}
+
+
+def _fast_run(spec: _Spec, s: P.Setup) -> dict[str, Any] | None:
+    """Metrics of one run by a compiled loop, or None when the fast path does not apply or the run failed."""
+    got = _fast_setup(spec, s)
+    if got is None:
+        return None
+    tpl, pvals, X0, N = got
+    t = spec.sim.get("dt", 1e-3) * np.arange(N + 1)
+    _, _, acc = tpl.loop.run(X0, t, np.array(pvals), store=False, t_after=spec.after)
+    return _metrics_from_acc(spec, tpl, s, acc, N)
+
+
+def _resolved(spec: _Spec, s: P.Setup) -> str:
+    return json.dumps({**s.resolved(spec.source), "sim": P.jsonable(spec.sim)}, sort_keys=True)
+
+
+def _batched_rows(spec: _Spec, chunk: list[tuple[int, dict]]) -> dict[int, dict[str, Any]]:
+    """Rows of the chunk's runs that the batched loop completes, by run index; the others are left out.
+
+    Runs sharing a compiled loop and a horizon go B at a time through one batched loop
+    (:mod:`hysfuzz.simulation.batched`); a run that fails, is flagged or cannot be set up is left to the
+    per-run path (:func:`run_one`), which reports or reruns it exactly as without batching.
+    """
+    groups: dict[tuple, tuple[_Template, int, list]] = {}
+    for idx, params in chunk:
+        t0 = time.perf_counter()
+        try:
+            s = P.setup(spec.source, spec.controller, params)
+            got = _fast_setup(spec, s)
+        except Exception:  # the per-run path reports it
+            continue
+        if got is None:
+            continue
+        tpl, pvals, X0, N = got
+        if not hasattr(tpl, "batched"):
+            tpl.batched = _batched.compile_batched(tpl.runner.io)
+        if tpl.batched is None:
+            continue
+        groups.setdefault((id(tpl), N), (tpl, N, []))[2].append((idx, params, pvals, s, X0, time.perf_counter() - t0))
+    jobs = []
+    for tpl, N, items in groups.values():
+        t = spec.sim.get("dt", 1e-3) * np.arange(N + 1)
+        jobs += [(tpl, N, t, items[i : i + tpl.batched.B]) for i in range(0, len(items), tpl.batched.B)]
+
+    def run(job):
+        tpl, N, t, batch = job
+        t0 = time.perf_counter()
+        pv = np.array([b[2] for b in batch], dtype=float).reshape(len(batch), -1)
+        _, acc = tpl.batched.run(np.array([b[4] for b in batch]), t, pv if pv.size else None, t_after=spec.after)
+        return acc, (time.perf_counter() - t0) / len(batch)
+
+    if spec.threads > 1 and len(jobs) > 1:  # the loop releases the GIL: batches run side by side
+        with ThreadPoolExecutor(spec.threads) as pool:
+            results = list(pool.map(run, jobs))
+    else:
+        results = [run(j) for j in jobs]
+    rows: dict[int, dict[str, Any]] = {}
+    for (tpl, N, _, batch), (acc, share) in zip(jobs, results, strict=True):
+        for (idx, params, _, s, _, t_setup), a in zip(batch, acc, strict=True):
+            m = _metrics_from_acc(spec, tpl, s, a, N)
+            if m is None:
+                continue
+            rows[idx] = {"run": idx, **params, "status": "ok", "error": "", "resolved": _resolved(spec, s), **m,
+                         "wall_s": t_setup + share}
+    return rows
 
 
 def run_one(spec: _Spec, idx: int, params: Mapping[str, Any]) -> tuple[dict[str, Any], SimulationResult | None]:
@@ -361,7 +435,7 @@ def run_one(spec: _Spec, idx: int, params: Mapping[str, Any]) -> tuple[dict[str,
     res = None
     try:
         s = P.setup(spec.source, spec.controller, params)
-        row["resolved"] = json.dumps({**s.resolved(spec.source), "sim": P.jsonable(spec.sim)}, sort_keys=True)
+        row["resolved"] = _resolved(spec, s)
         m = None
         if spec.fast and spec.mode == "sampled" and not spec.trajectories:
             m = _fast_run(spec, s)
@@ -383,6 +457,13 @@ def _run_chunk(spec: _Spec, chunk: list[tuple[int, dict]]) -> list[tuple[dict[st
     """Run a chunk of (index, params): the unit of work sent to an executor (module-level, picklable)."""
     from . import runner as _self  # late lookup: a patched _one is seen
 
+    if spec.batched and spec.fast and spec.mode == "sampled" and not spec.trajectories and len(chunk) > 1:
+        done = _batched_rows(spec, chunk)
+        if done:
+            rest = [c for c in chunk if c[0] not in done]
+            out = dict(zip([c[0] for c in rest], _run_chunk(dataclasses.replace(spec, batched=False), rest),
+                           strict=True))
+            return [(done[i], None) if i in done else out[i] for i, _ in chunk]
     if spec.threads > 1 and len(chunk) > 1:
         if spec.mode == "sampled" and not spec.trajectories:  # build the shared loop once, before the threads
             first = _self._one(spec, *chunk[0])
