@@ -76,11 +76,17 @@ def test_the_compiled_continuous_mode_writes_nothing_into_the_working_directory(
     from hysfuzz.simulation import use_compiled_loop
     from hysfuzz.simulation.continuous import _options_key
 
-    monkeypatch.chdir(tmp_path)
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    monkeypatch.setenv("HYSFUZZ_CACHE_DIR", str(tmp_path / "cache"))  # a cache miss: the integrator is compiled
     hysfuzz.simulation.clear_cache()
     with use_compiled_loop(True):
-        hysfuzz.simulate(hysfuzz.examples.example1(), "iafc", mode="continuous", T=0.2)
-    assert sorted(p.name for p in tmp_path.iterdir()) == []
+        hysfuzz.simulate(hysfuzz.examples.example1(), "iafc", mode="continuous", T=2.0)  # full chunks: jit
+    hysfuzz.simulation.clear_cache()
+    assert sorted(p.name for p in work.iterdir()) == []
+    assert any((tmp_path / "cache").glob("cvodes_*.casadi"))  # it was compiled (and cached), not skipped
+    assert not list((tmp_path / "cache" / "jit").glob("*.c"))  # and its generated sources removed
     # and the disk cache's key does not depend on that per-process folder
     a = {"jit": True, "jit_options": {"flags": ["-O1"], "directory": "/tmp/a/"}}
     b = {"jit": True, "jit_options": {"flags": ["-O1"], "directory": "/tmp/b/"}}

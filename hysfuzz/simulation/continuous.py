@@ -276,10 +276,21 @@ def _load_or_build(kind: str, parts: list[str], build) -> ca.Function | None:
                 return ca.Function.load(str(path))
         except (OSError, RuntimeError):
             pass  # a damaged or foreign cache file: build afresh below
+        # CasADi's integrator writes a copy of its generated C into the working directory whatever its jit
+        # "directory" option says: build with the jit folder as the working directory (under the lock, once per
+        # model and setting; the cached Function carries its binary), then remove the sources it left there
+        cwd, jit_dir = os.getcwd(), _jit_dir()
+        before = set(os.listdir(jit_dir))
         try:
+            os.chdir(jit_dir)
             F = build()
         except RuntimeError:
             return None  # compilation failed: the caller falls back to the virtual machine
+        finally:
+            os.chdir(cwd)
+            for name in set(os.listdir(jit_dir)) - before:
+                if name.startswith("hysfuzz_jit") and name.endswith(".c"):
+                    Path(jit_dir, name).unlink(missing_ok=True)
         tmp: str | None = None
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
