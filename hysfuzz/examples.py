@@ -28,6 +28,8 @@ __all__ = ["example1", "example2", "example3", "EXAMPLES", "get", "paper_hystere
 PAPER_HYSTERESIS = {"alpha": 1.0, "B": 0.345, "c": 3.1635}
 #: the error-polynomial gains k = [k1, k2] of all three examples (s^2 + 10 s + 1)
 PAPER_K = (10.0, 1.0)
+#: the bound of the hysteresis input in all three examples, |u| <= u_s ("(7) and (8) with ... u_s = 10")
+PAPER_U_S = 10.0
 #: Table 3: theta_g(0) of example 2, the same row for every x2 membership, one value per x1 membership
 TABLE3_ROW = (0.126, 0.136, 0.146, 0.136, 0.126)
 
@@ -37,7 +39,7 @@ def paper_hysteresis() -> BacklashLike:
     return BacklashLike(**PAPER_HYSTERESIS)
 
 
-def example1(seed: int = 0, *, a: float = 1.0) -> Scenario:
+def example1(seed: int = 0, *, a: float = 1.0, u_max: float = PAPER_U_S) -> Scenario:
     r"""Example 1, paper (31): :math:`\dot x_2 = a\,\frac{1 - e^{-x_2}}{1 + e^{-x_2}} + (2 + \sin(x_1 x_2))\,w(u)`.
 
     :math:`x(0) = [0.3, 0]`, :math:`y_m = 0.5\sin(2.3 t)`, hysteresis alpha = 1, B = 0.345, c = 3.1635.
@@ -52,6 +54,9 @@ def example1(seed: int = 0, *, a: float = 1.0) -> Scenario:
         paper's draw is unknown.
     a : float
         The plant parameter a (the paper: 1).
+    u_max : float
+        Actuator saturation (units of u): the paper's u_s = 10 of (5)-(8) by default; ``inf`` for none
+        (see :mod:`hysfuzz.controllers.limits`).
     """
     if not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError(f"seed must be a non-negative integer (got {seed!r})")
@@ -73,7 +78,7 @@ def example1(seed: int = 0, *, a: float = 1.0) -> Scenario:
         gamma1=35.0, gamma2=1.0, P=[[255.0, 25.0], [25.0, 5.0]], theta_f0=theta_f0, theta_g0=theta_g0,
     )
     return Scenario(
-        name="example1", plant=plant, reference=sinusoid(0.5, 2.3), x0=[0.3, 0.0],
+        name="example1", u_max=u_max, plant=plant, reference=sinusoid(0.5, 2.3), x0=[0.3, 0.0],
         controllers={"iafc": iafc, "abc": _abc_example1(plant)}, T=20.0,
         paper={"mse": {"iafc": 3.4384e-4, "abc": 7.5602e-4}, "table": "Table 1", "figures": "Figs 5-7"},
         description=(
@@ -90,7 +95,7 @@ def _pendulum_terms(x, g0=9.8, mc=1.0, m=0.1, l=0.5):
     return F, G
 
 
-def example2(theta_f0: str | np.ndarray = "zeros", seed: int = 0) -> Scenario:
+def example2(theta_f0: str | np.ndarray = "zeros", seed: int = 0, *, u_max: float = PAPER_U_S) -> Scenario:
     r"""Example 2, paper (35): the inverted pendulum with backlash-like hysteresis.
 
     g = 9.8 m/s^2, m_c = 1 kg, m = 0.1 kg, l = 0.5 m; :math:`x(0) = [\pi/12, 0]`,
@@ -105,6 +110,9 @@ def example2(theta_f0: str | np.ndarray = "zeros", seed: int = 0) -> Scenario:
         values.
     seed : int
         Seed for ``theta_f0="uniform"``.
+    u_max : float
+        Actuator saturation (units of u): the paper's u_s = 10 of (5)-(8) by default; ``inf`` for none
+        (see :mod:`hysfuzz.controllers.limits`).
     """
     hyst = paper_hysteresis()
     plant = Plant(
@@ -132,7 +140,7 @@ def example2(theta_f0: str | np.ndarray = "zeros", seed: int = 0) -> Scenario:
         gamma1=50.0, gamma2=0.1, Q=50.0, theta_f0=tf0, theta_g0=theta_g0,
     )
     return Scenario(
-        name="example2", plant=plant, reference=sinusoid(np.pi / 30, 1.0), x0=[np.pi / 12, 0.0],
+        name="example2", u_max=u_max, plant=plant, reference=sinusoid(np.pi / 30, 1.0), x0=[np.pi / 12, 0.0],
         controllers={"iafc": iafc, "abc": _abc_example2(plant)}, T=20.0,
         paper={"mse": {"iafc": 8.5397e-5, "abc": 1.697e-4}, "table": "Table 4", "figures": "Figs 8-9"},
         description=(
@@ -143,7 +151,8 @@ def example2(theta_f0: str | np.ndarray = "zeros", seed: int = 0) -> Scenario:
     )
 
 
-def example3(projection_eps: float = 0.1, friction_eps: float = 1e-3, g_v: float = 9.8) -> Scenario:
+def example3(projection_eps: float = 0.1, friction_eps: float = 1e-3, g_v: float = 9.8, *,
+             u_max: float = PAPER_U_S) -> Scenario:
     r"""Example 3, paper (36)-(37): a single-link manipulator with Coulomb and viscous friction.
 
     :math:`J\ddot q = -d_r\dot q - m_r g_v l_r\cos q + w - (\mathrm{sgn}(\dot q) c_r + v_r\dot q)`,
@@ -162,6 +171,9 @@ def example3(projection_eps: float = 0.1, friction_eps: float = 1e-3, g_v: float
         0 keeps the exact sign (fine for the sampled mode, hard for the variable-step solver).
     g_v : float
         Gravity in (36) (m/s^2); the paper does not print its value.
+    u_max : float
+        Actuator saturation (units of u): the paper's u_s = 10 of (5)-(8) by default; ``inf`` for none
+        (see :mod:`hysfuzz.controllers.limits`).
     """
     projection_eps = positive("projection_eps", projection_eps)
     friction_eps = nonnegative("friction_eps", friction_eps)
@@ -193,7 +205,7 @@ def example3(projection_eps: float = 0.1, friction_eps: float = 1e-3, g_v: float
         projection=Projection(eps=projection_eps),
     )
     return Scenario(
-        name="example3", plant=plant, reference=sinusoid(1.0, 1.0), x0=[np.pi / 6, 0.0],
+        name="example3", u_max=u_max, plant=plant, reference=sinusoid(1.0, 1.0), x0=[np.pi / 6, 0.0],
         controllers={"iafc": iafc, "abc": _abc_example3(plant, sgn)}, T=20.0,
         paper={"mse": {"iafc": None, "abc": None}, "table": "Table 5 (no numbers in the text)",
                "figures": "Figs 10-11"},

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -10,6 +11,7 @@ import numpy as np
 
 from ._validate import finite_scalar, positive
 from .controllers.base import Controller
+from .controllers.limits import ActuatorLimits
 from .errors import ParameterError
 from .plant import Plant
 from .reference import Reference
@@ -41,6 +43,14 @@ class Scenario:
         What the paper reports for this scenario (e.g. ``{"mse": {"iafc": 3.4384e-4, "abc": 7.5602e-4}}``).
     description : str
         One paragraph on where the scenario comes from and which choices it makes.
+    u_max : float
+        Actuator saturation :math:`|u| \\le u_{max}` (units of u), > 0, ``inf`` for none; the paper's
+        examples bound the input by :math:`u_s = 10`. Applied in both simulation modes to every controller
+        (:mod:`hysfuzz.controllers.limits`).
+    du_max : float
+        Actuator rate limit :math:`|\\dot u| \\le \\dot u_{max}` (units of u per s), > 0, ``inf`` for none.
+    adaptation_when_saturated : {"applied", "command", "freeze"}
+        What the adaptive laws see while the input is clamped (:mod:`hysfuzz.controllers.limits`).
 
     Examples
     --------
@@ -60,6 +70,9 @@ class Scenario:
     omega0: float = 0.0
     paper: dict[str, Any] = field(default_factory=dict)
     description: str = ""
+    u_max: float = math.inf
+    du_max: float = math.inf
+    adaptation_when_saturated: str = "applied"
 
     def __post_init__(self) -> None:
         self.validate()
@@ -74,6 +87,11 @@ class Scenario:
         self.T = positive("T", self.T)
         self.u0 = finite_scalar("u0", self.u0)
         self.omega0 = finite_scalar("omega0", self.omega0)
+        lim = ActuatorLimits(self.u_max, self.du_max, self.adaptation_when_saturated)
+        self.u_max, self.du_max = lim.u_max, lim.du_max
+        if abs(self.u0) > self.u_max:
+            raise ParameterError(f"u0 must lie within the saturation |u0| <= u_max (got u0={self.u0:g}, "
+                                 f"u_max={self.u_max:g})")
         self.reference.expressions(self.plant.n)  # raises when it gives fewer than n derivatives
         for nm, c in self.controllers.items():
             if not isinstance(c, Controller):
@@ -96,6 +114,12 @@ class Scenario:
         """A copy with some fields changed (validated again); the controllers dict is copied."""
         changes.setdefault("controllers", dict(self.controllers))
         return dataclasses.replace(self, **changes)
+
+    @property
+    def limits(self) -> ActuatorLimits | None:
+        """The actuator limits as an :class:`ActuatorLimits`, or None when there are none (u_max = du_max = inf)."""
+        lim = ActuatorLimits(self.u_max, self.du_max, self.adaptation_when_saturated)
+        return lim if lim.active else None
 
     @property
     def paper_mse(self) -> dict[str, float | None]:

@@ -37,6 +37,7 @@ import numpy as np
 
 from .._validate import finite_vector, positive
 from ..errors import ParameterError
+from .limits import ActuatorLimits
 
 __all__ = ["Controller", "smooth_sign"]
 
@@ -190,7 +191,22 @@ class Controller(ABC):
         """The sampled controller's memory ``m = [v_ext, s_prev]`` at start: the input at rest at ``u0``."""
         return np.array([float(u0), 0.0])
 
-    def step_function(self, sample_time: float) -> ca.Function:
+    def rate_with_input(self, x: SX, z: SX, r: SX, s: SX, u: SX) -> SX:
+        """The adaptation law fed the input ``u`` the plant receives (a clamped command, see
+        :mod:`hysfuzz.controllers.limits`). Default: :meth:`rate` (laws that do not contain u)."""
+        return self.rate(x, z, r, s)
+
+    def limited_rate(self, x: SX, z: SX, r: SX, s: SX, u: SX, clamped: SX, limits: ActuatorLimits) -> SX:
+        """dz/dt under actuator limits: per ``limits.adaptation``, the law fed the applied ``u``, the law as
+        without limits, or zero while ``clamped`` (:mod:`hysfuzz.controllers.limits`)."""
+        if limits.adaptation == "command":
+            return self.rate(x, z, r, s)
+        zdot = self.rate_with_input(x, z, r, s, u)
+        if limits.adaptation == "freeze":
+            zdot = ca.if_else(clamped, ca.DM.zeros(zdot.shape), zdot)
+        return zdot
+
+    def step_function(self, sample_time: float, limits: ActuatorLimits | None = None) -> ca.Function:
         r"""The sampled controller: ``(z, x, r, m) -> (z_next, u, m_next)`` for one sample period.
 
         ``m = [v_ext, s_prev]`` is the direction memory; the command is ``u_k = law(x_k, z_k, r_k, s_k)`` with
@@ -203,10 +219,20 @@ class Controller(ABC):
         ----------
         sample_time : float
             Ts > 0 (s).
+        limits : ActuatorLimits, optional
+            Actuator limits; when given and active, the Function takes a fifth input ``u_prev`` (the value held
+            over the previous sample) and returns the clamped ``u`` (:meth:`limited_step_expressions`).
         """
         Ts = positive("sample_time", sample_time)
         x, z, r, _ = self._symbols()
         m = SX.sym("m", 2)
+        if limits is not None and limits.active:
+            u_prev = SX.sym("u_prev")
+            z_next, u, m_next = (ca.densify(e) for e in self.limited_step_expressions(z, x, r, m, Ts, limits, u_prev))
+            return ca.Function(
+                f"{self.name}_step", [z, x, r, m, u_prev], [z_next, u, m_next],
+                ["z", "x", "r", "m", "u_prev"], ["z_next", "u", "m_next"],
+            )
         z_next, u, m_next = (ca.densify(e) for e in self.step_expressions(z, x, r, m, Ts))
         return ca.Function(
             f"{self.name}_step", [z, x, r, m], [z_next, u, m_next],
@@ -219,6 +245,18 @@ class Controller(ABC):
         s, m_next = self.direction(v, m)
         u = self.law(x, z, r, s)
         z_next = self.project(z + Ts * self.rate(x, z, r, s))
+        return z_next, u, m_next
+
+    def limited_step_expressions(
+        self, z: SX, x: SX, r: SX, m: SX, Ts: float, limits: ActuatorLimits, u_prev: SX
+    ) -> tuple[SX, SX, SX]:
+        """:meth:`step_expressions` under actuator limits: the held value is the command clamped by
+        :meth:`ActuatorLimits.clamp_sampled` (saturation and rate, from ``u_prev``), and the adaptation law is
+        :meth:`limited_rate` (fed the clamped u, the command, or frozen while clamped)."""
+        v = self.uncompensated(x, z, r)
+        s, m_next = self.direction(v, m)
+        u, clamped = limits.clamp_sampled(self.law(x, z, r, s), u_prev, Ts)
+        z_next = self.project(z + Ts * self.limited_rate(x, z, r, s, u, clamped, limits))
         return z_next, u, m_next
 
     # -- conveniences -----------------------------------------------------------------------------------------

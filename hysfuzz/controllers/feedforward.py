@@ -137,5 +137,18 @@ class FeedForwardCompensated(Controller):
         u = self.compensator.output(v, h_next)
         return ca.vertcat(zi_next, h_next, v), u, m_next
 
+    def limited_step_expressions(
+        self, z: SX, x: SX, r: SX, m: SX, Ts: float, limits: Any, u_prev: SX
+    ) -> tuple[SX, SX, SX]:
+        """:meth:`step_expressions` with the compensator's output clamped (saturation and rate); with
+        ``adaptation="freeze"`` the inner controller's state is held while clamped (its laws do not contain
+        the plant input, so ``"applied"`` and ``"command"`` coincide)."""
+        z_next, u_c, m_next = self.step_expressions(z, x, r, m, Ts)
+        u, clamped = limits.clamp_sampled(u_c, u_prev, Ts)
+        if limits.adaptation == "freeze":
+            ni = self.inner.n_states
+            z_next = ca.vertcat(ca.if_else(clamped, z[:ni], z_next[:ni]), z_next[ni:])
+        return z_next, u, m_next
+
     def __repr__(self) -> str:
         return f"FeedForwardCompensated({self.inner!r}, {self.compensator!r})"

@@ -295,10 +295,19 @@ class IAFC(Controller):
 
     def rate(self, x: SX, z: SX, r: SX, s: SX) -> SX:
         """[theta_f'; theta_g'] of (26)-(27), with the optional projection and modifications."""
-        q = self._pieces(x, z, r)
-        p = q["p"]
         ui = self.u_iafc(x, z, r, s)
         mult = self.c * ui + self.c * self.beta * r[0] - s * self.d  # (27): c u_IAFC + c beta y_m - sgn d
+        return self._rate(x, z, r, mult)
+
+    def rate_with_input(self, x: SX, z: SX, r: SX, s: SX, u: SX) -> SX:
+        """(26)-(27) with the input the plant receives: (27)'s factor :math:`c\\,u - \\mathrm{sgn}(\\dot u)\\,d`
+        with ``u`` the clamped input (:mod:`hysfuzz.controllers.limits`); equal to :meth:`rate` when
+        ``u = law(x, z, r, s)``."""
+        return self._rate(x, z, r, self.c * u - s * self.d)
+
+    def _rate(self, x: SX, z: SX, r: SX, mult: SX) -> SX:
+        q = self._pieces(x, z, r)
+        p = q["p"]
         rf = -self.gamma1 * p * q["xi"]
         rg = -self.gamma2 * p * q["eta"] * mult
         mod = self.modification

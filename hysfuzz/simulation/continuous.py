@@ -32,9 +32,17 @@ class _Continuous(_Loop):
         pdot = (ca.fmin(ca.fmax(vf, v - band), v + band) - vf) / settings["tau_s"]
         s = smooth_sign(v - vf, settings["sign_eps"])
         u = ctrl.law(x, z, r, s)
-        uadot = (u - ua) / settings["tau"]
+        lim = scenario.limits
+        if lim is None:
+            uadot = (u - ua) / settings["tau"]
+            zdot = ctrl.rate(x, z, r, s)
+        else:
+            # exact clamp of the actuator's target and of its rate (hysfuzz.controllers.limits)
+            target, clamped = lim.clamp_target(u)
+            uadot = lim.clamp_rate((target - ua) / settings["tau"])
+            zdot = ctrl.limited_rate(x, z, r, s, target, clamped, lim)
         w = hy.output(ua, h)
-        Xdot = ca.vertcat(pl.rhs(x, w, t), hy.state_rate(ua, uadot, h), uadot, ctrl.rate(x, z, r, s), pdot)
+        Xdot = ca.vertcat(pl.rhs(x, w, t), hy.state_rate(ua, uadot, h), uadot, zdot, pdot)
         self.rhs = ca.Function("closed_loop_rhs", [self.X, t], [Xdot], {"cse": True})
         diag = ctrl.diagnostics(x, z, r, s)
         self.output_map = ca.Function(

@@ -144,6 +144,8 @@ def simulate(
         runner = _runner(_Sampled, scenario, ctrl, settings)
     settings = dict(settings)
     settings["T"] = T
+    if scenario.limits is not None:
+        settings["limits"] = dict(zip(("u_max", "du_max", "adaptation"), scenario.limits.key(), strict=True))
     t_grid = dt * np.arange(N + 1)  # after every check: nothing is allocated for a bad call
     t0 = time.perf_counter()
     X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0, runner.initial_aux(scenario.u0)])
@@ -205,8 +207,9 @@ def _runner(cls: type[_Loop], scenario: Scenario, ctrl: Controller, settings: di
     never matches a new one at the same address) and the settings that shape the Functions.
     """
     objs = (scenario.plant, scenario.reference, ctrl)
+    lim = scenario.limits
     key = (cls.__name__, *map(id, objs), tuple(sorted((k, v) for k, v in settings.items())),
-           compiled_loop_setting())
+           compiled_loop_setting(), None if lim is None else lim.key())
     hit = _RUNNER_CACHE.get(key)
     if hit is not None and all(r() is o for r, o in zip(hit[0], objs, strict=True)):
         return hit[1]

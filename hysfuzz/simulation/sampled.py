@@ -133,12 +133,18 @@ class _Sampled(_Loop):
         x, h, u_prev, z, mem = self.split(self.X)
         t = self.t
         r = self.ref(t)
+        lim = scenario.limits
         if params is None:
-            z_next, u, mem_next = ctrl.step_function(Ts)(z, x, r, mem)
-        else:
+            if lim is None:
+                z_next, u, mem_next = ctrl.step_function(Ts)(z, x, r, mem)
+            else:  # the held value clamped, the hysteresis driven by it (hysfuzz.controllers.limits)
+                z_next, u, mem_next = ctrl.step_function(Ts, lim)(z, x, r, mem, u_prev)
+        elif lim is None:
             # a parametric loop (hysfuzz.sweep) has free symbols, which a Function cannot hold: the same
             # expressions as Controller.step_function, inlined
             z_next, u, mem_next = ctrl.step_expressions(z, x, r, mem, Ts)
+        else:
+            z_next, u, mem_next = ctrl.limited_step_expressions(z, x, r, mem, Ts, lim, u_prev)
         s = mem_next[1]
         xk, h_new, w = _plant_sample_expressions(scenario, Ts, M, x, h, u_prev, u, t)
         X_next = ca.densify(ca.vertcat(xk, h_new, u, z_next, mem_next))

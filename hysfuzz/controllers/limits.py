@@ -1,0 +1,111 @@
+r"""Actuator limits: a saturation :math:`|u| \le u_{max}` and a rate limit :math:`|\dot u| \le \dot u_{max}`.
+
+The paper's examples bound the hysteresis input, "(7) and (8) with ... :math:`u_s = 10`", i.e.
+:math:`|u| \le u_s` (the bound under which the backlash-like model (5)-(8) is written). A
+:class:`ActuatorLimits` is part of a :class:`~hysfuzz.scenario.Scenario` and is applied by the simulator in both
+modes, to every controller (``docs/limits.md``):
+
+- sampled mode: the held value is clamped,
+  :math:`u_k = \min(\max(u^{cmd}_k,\ \ell_k),\ h_k)` with
+  :math:`\ell_k = \max(-u_{max},\ u_{k-1} - \dot u_{max} T_s)` and
+  :math:`h_k = \min(u_{max},\ u_{k-1} + \dot u_{max} T_s)`; the hysteresis is driven by the clamped
+  :math:`u_k` (its exact update over :math:`u_k - u_{k-1}`);
+- continuous mode: an exact clamp of the actuator's target and of its rate,
+  :math:`\dot u_a = \mathrm{clip}((\mathrm{clip}(u^{cmd}, \pm u_{max}) - u_a)/\tau,\ \pm\dot u_{max})`: the
+  right-hand side stays Lipschitz (a ``fmin``/``fmax`` of smooth terms, no discontinuity), so CVODES integrates
+  it; :math:`u_a` stays inside :math:`[-u_{max}, u_{max}]` to the integrator's tolerance.
+
+What the adaptive laws see while the input saturates (``adaptation``):
+
+- ``"applied"`` (default): the laws are fed the input the plant actually receives. The IAFC's (27) multiplies
+  the :math:`\theta_g` update by :math:`c\,u - \mathrm{sgn}(\dot u)\,d` where :math:`u` is the input of the
+  plant in the error equation (24); with a bound that is the clamped :math:`u`, so (27) gets it. The ABC's
+  laws do not contain :math:`u` (they are unchanged).
+- ``"command"``: the laws see the unclamped command, as if there were no bound (the error equation then
+  carries an unmodelled term :math:`c\,g\,(u - u^{cmd})`, which the adaptation tries to explain by
+  drifting the estimates: "windup").
+- ``"freeze"``: the standard remedy: no adaptation while the command is clamped (:math:`\dot z = 0`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+
+from ..errors import ParameterError
+
+__all__ = ["ActuatorLimits", "ADAPTATION_RULES"]
+
+#: what the adaptive laws see while the input is clamped (module docstring)
+ADAPTATION_RULES = ("applied", "command", "freeze")
+
+
+def _limit(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a positive number or inf for none (got {value!r})") from None
+    if math.isnan(v) or v <= 0:
+        raise ParameterError(f"{name} must be a positive number or inf for none (got {name}={value!r})")
+    return v
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Saturation and rate limit of the actuator (module docstring).
+
+    Parameters
+    ----------
+    u_max : float
+        Saturation: :math:`|u| \\le u_{max}` (units of u), > 0; ``inf`` for none. The paper's :math:`u_s`.
+    du_max : float
+        Rate limit: :math:`|\\dot u| \\le \\dot u_{max}` (units of u per s), > 0; ``inf`` for none.
+    adaptation : {"applied", "command", "freeze"}
+        What the adaptive laws see while the input is clamped (module docstring).
+    """
+
+    u_max: float = math.inf
+    du_max: float = math.inf
+    adaptation: str = "applied"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "u_max", _limit("u_max", self.u_max))
+        object.__setattr__(self, "du_max", _limit("du_max", self.du_max))
+        if self.adaptation not in ADAPTATION_RULES:
+            raise ParameterError(f"adaptation must be one of {ADAPTATION_RULES} (got {self.adaptation!r})")
+
+    @property
+    def active(self) -> bool:
+        """True when some limit is finite (False: the loop is built exactly as without limits)."""
+        return math.isfinite(self.u_max) or math.isfinite(self.du_max)
+
+    def key(self) -> tuple[float, float, str]:
+        """A hashable summary (for caches and reports)."""
+        return (self.u_max, self.du_max, self.adaptation)
+
+    def clamp_sampled(self, u_cmd: Any, u_prev: Any, Ts: float) -> tuple[Any, Any]:
+        """The held value ``u_k`` and a flag "clamped" (CasADi expressions) for one sample (module docstring)."""
+        lo, hi = -self.u_max, self.u_max
+        if math.isfinite(self.du_max):
+            lo = ca.fmax(lo, u_prev - self.du_max * Ts)
+            hi = ca.fmin(hi, u_prev + self.du_max * Ts)
+        u = u_cmd
+        if math.isfinite(self.u_max) or math.isfinite(self.du_max):
+            u = ca.fmin(ca.fmax(u_cmd, lo), hi)
+        return u, u != u_cmd
+
+    def clamp_target(self, u_cmd: Any) -> tuple[Any, Any]:
+        """Continuous mode: the actuator's target ``clip(u_cmd, +-u_max)`` and the flag "clamped"."""
+        if not math.isfinite(self.u_max):
+            return u_cmd, ca.SX(0)
+        u = ca.fmin(ca.fmax(u_cmd, -self.u_max), self.u_max)
+        return u, ca.fabs(u_cmd) > self.u_max
+
+    def clamp_rate(self, uadot: Any) -> Any:
+        """Continuous mode: the actuator's rate clipped to ``+-du_max``."""
+        if not math.isfinite(self.du_max):
+            return uadot
+        return ca.fmin(ca.fmax(uadot, -self.du_max), self.du_max)
