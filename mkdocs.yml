@@ -70,6 +70,9 @@ nav:
       - Simulation modes: guide/simulation.md
       - Command line: guide/cli.md
       - Adaptive backstepping (ABC): abc.md
+      - How sgn(du/dt) is obtained: direction.md
+      - Wang's projection: projection.md
+      - Actuator limits: limits.md
   - Hysteresis models:
       - Overview: hysteresis/README.md
       - Backlash-like (the paper's): hysteresis/backlash_like.md

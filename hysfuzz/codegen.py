@@ -1202,6 +1202,8 @@ def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: Compi
     """
     demo = (manifest or {}).get("demo_plant") or {}
     substeps = int(demo.get("substeps", 4))
+    # the exported step does not clamp its output yet (#16): compare with the loop without actuator limits
+    scenario = scenario.replace(u_max=float("inf"), du_max=float("inf"))
     res = simulate(scenario, ctrl, mode="sampled", T=T, dt=Ts, substeps=substeps, raise_on_failure=False)
     plant = sampled_plant_step(scenario, Ts, substeps)
     N = res.t.size

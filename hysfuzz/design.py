@@ -1,6 +1,6 @@
 """Linear design of the IAFC error dynamics: k, Lambda and P, paper (14)-(15), (22), (28).
 
-Reading of ``k`` (see ``paper-notes.md``): ``k = [k1, ..., kn]`` and the error polynomial (15) is
+Reading of ``k`` (see ``docs/differences.md``): ``k = [k1, ..., kn]`` and the error polynomial (15) is
 ``s^n + k1 s^(n-1) + ... + kn``. The matrix Lambda of (22) is its companion matrix, ones on the
 superdiagonal and last row ``[-kn, ..., -k1]``; ``b = e_n = [0, ..., 0, 1]^T``. The feedback term
 ``k^T e`` of (13)/(20), with ``e = [e, e', ..., e^(n-1)]``, is ``feedback_gains(k) @ e`` with

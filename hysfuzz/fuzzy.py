@@ -6,7 +6,7 @@ defuzzifier, (16)-(19)::
     y(x) = sum_l ybar^l prod_i mu_i^{l_i}(x_i) / sum_l prod_i mu_i^{l_i}(x_i) = theta^T xi(x)
 
 with Gaussian memberships (32) ``mu(x) = exp(-(x - c)^2 / 2)``. Equation (33) of the paper lost the
-minus sign in the exponent (a typo, see ``paper-notes.md``): Gaussians are used everywhere.
+minus sign in the exponent (a typo, see ``docs/differences.md``): Gaussians are used everywhere.
 
 The rule base is the full grid of the per-input centre lists, so the denominator of (17)
 factorises and ``xi^l(x) = prod_i mu_i^{l_i}(x_i) / sum_j mu_i^j(x_i)``. Each factor is computed

@@ -67,10 +67,15 @@ def test_every_example_runs_in_both_modes(example, mode):
         if (example, ctrl, mode) == ("example3", "abc", "sampled"):
             # the ABC at the paper's gains diverges on example 3 at Ts = 1 ms (its explicit-Euler adaptation of
             # rho_hat jumps by ~8 per sample in the first transient): the CLI says so in one line, exit 2 ...
-            bad = _run(["run", example, "--controller", ctrl, "--mode", mode, "--T", "1", "--json"])
+            # (without the input bound; the paper's u_s = 10 keeps it finite)
+            bad = _run(["run", example, "--controller", ctrl, "--mode", mode, "--T", "1", "--json",
+                        "--u-max", "inf"])
             assert bad.exit_code == 2 and "diverged" in bad.stderr and "t = " in bad.stderr
             assert len(bad.stderr.strip().splitlines()) == 1 and "Traceback" not in bad.stderr
-            extra = ["--dt", "2e-4"]  # ... and it runs at Ts = 0.2 ms
+            ok = _run(["run", example, "--controller", ctrl, "--mode", mode, "--T", "1", "--json"])
+            assert ok.exit_code == 0, ok.output
+            assert json.loads(ok.stdout)["max_abs_u"] <= 10.0
+            extra = ["--dt", "2e-4", "--u-max", "inf"]  # ... and unbounded it runs at Ts = 0.2 ms
         r = _run(["run", example, "--controller", ctrl, "--mode", mode, "--T", "1", "--json", *extra])
         assert r.exit_code == 0, r.output
         out = json.loads(r.stdout)

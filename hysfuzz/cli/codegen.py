@@ -25,9 +25,12 @@ from .base import main
 @click.option("--points", type=int, default=1000, show_default=True, help="Random points for --verify.")
 @click.option("--horizon", type=float, default=None,
               help="Closed-loop horizon (s) of --verify (default: the example's T).")
+@click.option("--u-max", "u_max", type=float, default=float("inf"), show_default=True,
+              help="Actuator saturation of the exported step (units of u); only inf (none) on this version.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def codegen(example: str, controller: str, sample_time: float, out: str, name: str | None, force: bool,
-            do_verify: bool, precision: str, points: int, horizon: float | None, as_json: bool) -> None:
+            do_verify: bool, precision: str, points: int, horizon: float | None, u_max: float,
+            as_json: bool) -> None:
     """Export a controller of EXAMPLE as C code (CasADi code generator plus a plain C wrapper).
 
     Example: hysfuzz codegen example1 --controller iafc --out gen/ --verify
@@ -41,7 +44,10 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
         positive("horizon", horizon)
     if points < 1:
         raise click.BadParameter(f"must be a positive integer (got {points})", param_hint="--points")
-    sc = _examples.get(example)
+    if u_max != float("inf"):
+        raise click.BadParameter("the C export does not clamp the input yet (#16): only inf (no bound); the "
+                                 "verification runs the example without its bound", param_hint="--u-max")
+    sc = _examples.get(example, u_max=u_max)
     ctrl = sc.controller(controller)
     res = _codegen.export(ctrl, out, sample_time, name, scenario=sc, force=force)
     rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon,

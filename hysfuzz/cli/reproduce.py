@@ -19,16 +19,19 @@ from .base import main
 @click.option("--docs", type=click.Path(file_okay=False), default=None,
               help="Also (re)generate DOCS/results.md and DOCS/img/results/ from this run.")
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
+@click.option("--u-max", "u_max", type=float, default=None,
+              help="Actuator saturation of the bounded table (units of u) [default: the paper's u_s = 10]; the "
+                   "unbounded table (inf) is printed beside it.")
 @click.option("--json", "as_json", is_flag=True, help="Print the JSON summary instead of the table.")
 def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | None, progress: bool,
-              as_json: bool) -> None:
+              u_max: float | None, as_json: bool) -> None:
     """Run the paper's three examples with every controller; print and write the MSE table and the figures.
 
     Example: hysfuzz reproduce --out results/
     """
     from .. import reproduction as _rep
 
-    report = _rep.reproduce(mode=mode, out=out, force=force, progress=progress, T=T)
+    report = _rep.reproduce(mode=mode, out=out, force=force, progress=progress, T=T, u_max=u_max)
     page = None
     if docs is not None:
         cmd = f"hysfuzz reproduce --docs {docs}" + (f" --mode {mode}" if mode != "continuous" else "")
@@ -40,6 +43,9 @@ def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | Non
         click.echo(json.dumps(d))
         return
     click.echo(report.markdown(), nl=False)
+    if report.unbounded is not None:
+        click.echo("\nWithout the input bound (u_max = inf):\n")
+        click.echo(report.unbounded.markdown(), nl=False)
     for ex, w in report.winners().items():
         failed = [r.controller for r in report.records if r.example == ex and r.status != "ok"]
         ours = w["ours"] or ("- (" + ", ".join(failed) + " failed)" if failed else "- (one controller)")

@@ -27,16 +27,19 @@ def _e(v: Any) -> str:
 @click.option("--out", type=click.Path(file_okay=False), default=None,
               help="Write the figures (PNG) and the time series (NPZ, CSV) into this folder.")
 @click.option("--force", is_flag=True, help="Overwrite existing files in --out.")
+@click.option("--u-max", "u_max", type=float, default=None,
+              help="Actuator saturation |u| <= U_MAX (units of u); inf for none [default: the example's, the "
+                   "paper's u_s = 10].")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def run(example: str, controller: str, mode: str, T: float | None, dt: float, seed: int | None,
-        out: str | None, force: bool, as_json: bool) -> None:
+        out: str | None, force: bool, u_max: float | None, as_json: bool) -> None:
     """Simulate one example with one controller and print its MSE (34) beside the paper's.
 
     Example: hysfuzz run example1 --mode sampled --out results/
     """
     from ..reproduction import run_example
 
-    rep = run_example(example, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force)
+    rep = run_example(example, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force, u_max=u_max)
     rec = rep.record
     if as_json:
         click.echo(json.dumps(rep.to_dict()))
@@ -48,6 +51,8 @@ def run(example: str, controller: str, mode: str, T: float | None, dt: float, se
     paper = f"paper ({rec.paper_table})" if rec.paper_table else "paper"
     click.echo(f"MSE (0-{rec.T:g} s):  {_e(rec.mse)}   {paper}: {_e(rec.paper_mse)}{ratio}")
     click.echo(f"MSE (1-{rec.T:g} s):  {'-' if rec.mse_after_1s is None else _e(rec.mse_after_1s)}")
+    click.echo(f"max |u|:  {rec.max_abs_u:.4g} (u_max = {rec.u_max:g})   reversals of u per 20 s: "
+               f"{rec.reversals:.4g}")
     click.echo(f"wall time:  {rec.wall_s:.3g} s simulation, {rep.total_s:.3g} s in all")
     for nm, path in rep.files.items():
         click.echo(f"wrote {nm}: {path}")

@@ -28,8 +28,11 @@ from .base import main
               show_default=True)
 @click.option("--force", is_flag=True, help="Overwrite an existing --out (and --plot) instead of resuming.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
+@click.option("--u-max", "u_max", type=float, default=None,
+              help="Actuator saturation of every run (units of u); inf for none [default: the example's, 10].")
 def sweep(example: str, param: str, range_: tuple[float, float], runs: int, random_: bool, draw_seed: int,
-          mode: str, T: float | None, out: str, plot: str | None, metric: str, force: bool, quiet: bool) -> None:
+          mode: str, T: float | None, out: str, plot: str | None, metric: str, force: bool, quiet: bool,
+          u_max: float | None) -> None:
     """Sweep one parameter of an example over a range and tabulate the metric of each run.
 
     Example: hysfuzz sweep example1 --param plant.a --range 0.5 1.5 --runs 21 --out a.csv --plot a.png
@@ -55,7 +58,15 @@ def sweep(example: str, param: str, range_: tuple[float, float], runs: int, rand
         kw = {}
     if T is not None:
         kw["T"] = T
-    res = _sw.sweep(example, spec, mode=mode, out=out, force=force, progress=not quiet, **kw)
+    source: Any = example
+    if u_max is not None:
+        from .. import examples as _examples
+
+        _examples.get(example, u_max=u_max)  # a bad example or bound: ParameterError before any run
+
+        def source(params: dict[str, Any]) -> Any:
+            return _examples.get(example, u_max=u_max, **params)
+    res = _sw.sweep(source, spec, mode=mode, out=out, force=force, progress=not quiet, **kw)
     tab = res.table
     ok = tab[tab["status"] == "ok"]
     click.echo(f"{len(tab)} runs ({len(ok)} ok, {len(tab) - len(ok)} failed) in {res.wall_s:.2f} s -> {out}")

@@ -3,7 +3,7 @@ r"""The adaptive backstepping controller (ABC) baseline, after Zhou, Wen and Zha
 The paper compares its IAFC with "the adaptive backstepping control (ABC) method in [20]" and gives only the
 ABC's gains. The law below is a *reconstruction* of reference [20] from its class (backstepping with a
 linear-in-the-parameters drift, an unknown constant gain and a bounded hysteresis displacement) and its
-notation, following ``controllers.md`` section 4; it is not a transcription of [20]. See ``docs/abc.md``.
+notation, derived in ``docs/abc.md``; it is not a transcription of [20]. See ``docs/abc.md``.
 """
 
 from __future__ import annotations

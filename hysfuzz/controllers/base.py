@@ -10,7 +10,7 @@ control law and an adaptation law, both written once in CasADi symbols of
 
 The simulator (continuous and sampled modes) and the C code generator use only this interface.
 
-How sgn(du/dt) is resolved (``controllers.md`` section 2): the law depends on ``s`` and ``s`` on the motion of
+How sgn(du/dt) is resolved (``docs/direction.md``): the law depends on ``s`` and ``s`` on the motion of
 the law's output (an algebraic loop). hysfuzz breaks it with the *uncompensated command* ``v = law(x, z, r, 0)``,
 which does not depend on ``s``: the controller's ``s`` is the direction in which ``v`` moves,
 
@@ -159,6 +159,23 @@ class Controller(ABC):
     #: dead band (units of u) of the direction detector, see :meth:`direction`; 0 for the bare sign rule
     direction_band: float = 0.0
 
+    #: the signal the direction detector follows: "command" (the uncompensated command v at the measured state)
+    #: or "reference" (v evaluated on the reference, x = [y_m, ..., y_m^(n-1)]), see :meth:`direction_signal`
+    direction_source: str = "command"
+
+    def direction_signal(self, x: SX, z: SX, r: SX) -> SX:
+        """The signal whose motion gives sgn(du/dt), in both simulation modes and in the generated C.
+
+        ``"command"``: :meth:`uncompensated` ``v = law(x, z, r, 0)``. ``"reference"``: the same law on the
+        reference, ``law([y_m, ..., y_m^(n-1)], z, r, 0)``: what the command would be with zero tracking
+        error. It does not depend on the measured state, so the closed loop's reaction to a flip of the
+        compensation cannot flip it back (no chattering in the sampled loop, ``docs/limits.md``), and it
+        moves with the command where the tracking error is small.
+        """
+        if self.direction_source == "reference":
+            return self.uncompensated(r[: self.n], z, r)
+        return self.uncompensated(x, z, r)
+
     def direction(self, v: SX, m: SX) -> tuple[SX, SX]:
         """Sampled sgn(du/dt) from the uncompensated command ``v`` and the memory ``m = [v_ext, s_prev]``.
 
@@ -241,7 +258,7 @@ class Controller(ABC):
 
     def step_expressions(self, z: SX, x: SX, r: SX, m: SX, Ts: float) -> tuple[SX, SX, SX]:
         """The expressions of :meth:`step_function` for given symbols: ``(z_next, u, m_next)``."""
-        v = self.uncompensated(x, z, r)
+        v = self.direction_signal(x, z, r)
         s, m_next = self.direction(v, m)
         u = self.law(x, z, r, s)
         z_next = self.project(z + Ts * self.rate(x, z, r, s))
@@ -253,7 +270,7 @@ class Controller(ABC):
         """:meth:`step_expressions` under actuator limits: the held value is the command clamped by
         :meth:`ActuatorLimits.clamp_sampled` (saturation and rate, from ``u_prev``), and the adaptation law is
         :meth:`limited_rate` (fed the clamped u, the command, or frozen while clamped)."""
-        v = self.uncompensated(x, z, r)
+        v = self.direction_signal(x, z, r)
         s, m_next = self.direction(v, m)
         u, clamped = limits.clamp_sampled(self.law(x, z, r, s), u_prev, Ts)
         z_next = self.project(z + Ts * self.limited_rate(x, z, r, s, u, clamped, limits))

@@ -107,6 +107,11 @@ class FeedForwardCompensated(Controller):
         """The inner controller's dead band of its sgn(du/dt) detector."""
         return self.inner.direction_band
 
+    @property
+    def direction_source(self) -> str:  # type: ignore[override]
+        """The inner controller's direction source."""
+        return self.inner.direction_source
+
     def rate(self, x: SX, z: SX, r: SX, s: SX) -> SX:
         """``[inner rate, compensator state_rate(v_f, v_f', h), v_f' = (v - v_f) / tau]``."""
         zi, h, vf = self._parts(z)
@@ -130,7 +135,7 @@ class FeedForwardCompensated(Controller):
         """One sample ``(z_next, u, m_next)`` with the compensator inside (Notes); see
         :meth:`Controller.step_function`."""
         zi, h, v_prev = self._parts(z)
-        s, m_next = self.inner.direction(self.inner.uncompensated(x, zi, r), m)
+        s, m_next = self.inner.direction(self.inner.direction_signal(x, zi, r), m)
         v = self.inner.law(x, zi, r, s)
         zi_next = self.inner.project(zi + Ts * self.inner.rate(x, zi, r, s))
         h_next = self.compensator.exact_step(v_prev, v, h) if self.compensator.n_states else SX(0, 1)

@@ -21,7 +21,7 @@ SX = ca.SX
 
 @dataclass(frozen=True)
 class Projection:
-    r"""Wang's parameter projection for the IAFC (Wang 1994; ``controllers.md`` section 3).
+    r"""Wang's parameter projection for the IAFC (Wang 1994; ``docs/projection.md``).
 
     Keeps :math:`\theta_g` in :math:`\{|\theta_g| \le M_g,\ \theta_{g,i} \ge \epsilon\}` (so that
     :math:`\hat g = \theta_g^T\eta \ge \epsilon`, the basis being non-negative and summing to one) and, when
@@ -151,6 +151,10 @@ class IAFC(Controller):
         last extreme. The paper says nothing of how sgn(du/dt) is obtained; without a band the sampled
         compensation +-d/c flips almost every sample (the closed loop's own reaction to each flip reverses the
         command), a chattering of amplitude 2 d / c. Default 0.1.
+    direction_source : {"command", "reference"}
+        What the detector follows (:meth:`Controller.direction_signal`): the uncompensated command at the
+        measured state, or the same law on the reference (no feedback through the plant, so no chattering in
+        the sampled loop; ``docs/limits.md`` compares the two).
 
     Notes
     -----
@@ -180,11 +184,12 @@ class IAFC(Controller):
         projection: Projection | None = None,
         modification: Modification | None = None,
         direction_band: float = 0.1,
+        direction_source: str = "command",
     ) -> None:
         self._init_args = dict(
             basis_f=basis_f, basis_g=basis_g, k=k, c=c, d=d, gamma1=gamma1, gamma2=gamma2,
             theta_f0=theta_f0, theta_g0=theta_g0, Q=Q, P=P, beta=beta, projection=projection,
-            modification=modification, direction_band=direction_band,
+            modification=modification, direction_band=direction_band, direction_source=direction_source,
         )
         for nm, b in (("basis_f", basis_f), ("basis_g", basis_g)):
             if not isinstance(b, FuzzyBasis):
@@ -224,6 +229,9 @@ class IAFC(Controller):
         self.projection = projection
         self.modification = modification
         self.direction_band = nonnegative("direction_band", direction_band)
+        if direction_source not in ("command", "reference"):
+            raise ParameterError(f"direction_source must be 'command' or 'reference' (got {direction_source!r})")
+        self.direction_source = direction_source
         if projection is not None and np.any(self.theta_g0 < projection.eps):
             # Projection needs a feasible start: raise theta_g0 to eps (documented; (20) would divide by 0)
             self.theta_g0 = np.maximum(self.theta_g0, projection.eps)
@@ -263,7 +271,7 @@ class IAFC(Controller):
             "basis_g": [c.tolist() for c in self.basis_g.centres],
             "projection": None if self.projection is None else vars(self.projection),
             "modification": None if self.modification is None else vars(self.modification),
-            "direction_band": self.direction_band,
+            "direction_band": self.direction_band, "direction_source": self.direction_source,
         }
 
     def initial_state(self) -> np.ndarray:

@@ -43,6 +43,12 @@ class RunRecord:
         ``"ok"`` or ``"failed"`` (with ``message``).
     paper_table : str
         Where the paper's number comes from (``"Table 1"``).
+    max_abs_u : float or None
+        Largest |u| of the input the plant received (units of u).
+    reversals : float or None
+        Reversals of u per 20 s (:func:`hysfuzz.reproduction.metrics.reversals`).
+    u_max : float or None
+        The actuator saturation of the run (None: unbounded).
     """
 
     example: str
@@ -57,6 +63,9 @@ class RunRecord:
     status: str = "ok"
     message: str = ""
     paper_table: str = ""
+    max_abs_u: float | None = None
+    reversals: float | None = None
+    u_max: float | None = None
 
     @property
     def ratio(self) -> float | None:
@@ -135,6 +144,8 @@ class ReproductionReport:
     figures: dict[str, Path] = field(default_factory=dict)
     files: dict[str, Path] = field(default_factory=dict)
     wall_s: float = float("nan")
+    #: the same runs without the input bound (u_max = du_max = inf), when the bounded runs had one
+    unbounded: ReproductionReport | None = None
 
     @property
     def examples(self) -> list[str]:
@@ -210,6 +221,8 @@ class ReproductionReport:
             "winners": self.winners(),
             "files": {k: str(v) for k, v in self.files.items()},
             "wall_s": _finite(self.wall_s),
+            "unbounded": None if self.unbounded is None else {
+                "records": [r.to_dict() for r in self.unbounded.records], "winners": self.unbounded.winners()},
             "platform": {"python": platform.python_version(), "machine": platform.machine(),
                          "processor": platform.processor() or platform.machine()},
         }

@@ -14,11 +14,14 @@ from __future__ import annotations
 
 import inspect
 import json
+import math
 import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from .. import examples as _examples
 from .._validate import positive
@@ -26,6 +29,7 @@ from ..errors import ParameterError
 from ..scenario import Scenario
 from ..simulation import MODES, SimulationResult, simulate
 from ._files import _atomic_write, _out_dir, _refuse_existing, _save_figure
+from .metrics import reversals_per_20s
 from .records import ReproductionReport, RunRecord, RunReport
 
 __all__ = ["run_example", "reproduce", "UNITS"]
@@ -74,7 +78,15 @@ def _record(sc: Scenario, ctrl: str, res: SimulationResult, T: float, dt: float)
         example=sc.name, controller=ctrl, mode=res.mode, mse=mse, mse_after_1s=after,
         paper_mse=sc.paper_mse.get(ctrl), wall_s=float(res.wall_s), T=T, dt=dt, status=res.status,
         message=res.message, paper_table=str(sc.paper.get("table", "")).split(" (")[0],
+        max_abs_u=float(np.max(np.abs(res.u))) if ok else None,
+        reversals=reversals_per_20s(res) if ok else None,
+        u_max=sc.u_max if math.isfinite(sc.u_max) else None,
     )
+
+
+def _with_bound(sc: Scenario, u_max: float | None) -> Scenario:
+    """``sc`` with the saturation ``u_max`` (None: as it is; inf: none)."""
+    return sc if u_max is None else sc.replace(u_max=u_max)
 
 
 def _run_one(sc: Scenario, ctrl: str, mode: str, T: float, dt: float, strict: bool = False) -> SimulationResult:
@@ -108,6 +120,7 @@ def run_example(
     out: str | os.PathLike | None = None,
     force: bool = False,
     data: Sequence[str] = ("npz", "csv"),
+    u_max: float | None = None,
 ) -> RunReport:
     """Run one example with one controller, and optionally write its figures and time series.
 
@@ -133,6 +146,9 @@ def run_example(
         Overwrite existing files in ``out``.
     data : sequence of {"npz", "csv"}
         Which time-series files to write into ``out``.
+    u_max : float, optional
+        Actuator saturation (units of u; ``inf`` for none); default the scenario's (the examples: the
+        paper's u_s = 10).
 
     Returns
     -------
@@ -154,7 +170,7 @@ def run_example(
     bad = set(data) - {"npz", "csv"}
     if bad:
         raise ParameterError(f"data must name 'npz' and/or 'csv' (got {sorted(bad)})")
-    sc = _scenario(example, seed, notes)
+    sc = _with_bound(_scenario(example, seed, notes), u_max)
     sc.controller(controller)  # unknown controller: ParameterError before any work
     T, dt = _check_grid(sc.T if T is None else T, dt)
     if sc.paper_mse.get(controller) is not None and abs(T - sc.T) > 1e-12:
@@ -215,6 +231,8 @@ def reproduce(
     *,
     T: float | None = None,
     dt: float = 1e-3,
+    u_max: float | None = None,
+    unbounded: bool = True,
 ) -> ReproductionReport:
     """Run every example with every controller it defines and compare with the paper's Tables 1, 4 and 5.
 
@@ -237,6 +255,12 @@ def reproduce(
         Horizon (s) of every run; default each scenario's (the paper's 20 s). Shorter for quick checks.
     dt : float
         Output grid step / sample time (s).
+    u_max : float, optional
+        Actuator saturation of every run (units of u; ``inf`` for none); default each scenario's (the
+        examples: the paper's u_s = 10, the reading of the paper).
+    unbounded : bool
+        Also run every bounded scenario without its bound (``u_max = du_max = inf``), in
+        ``report.unbounded`` (nothing is written for it but its table in the summary).
 
     Returns
     -------
@@ -244,7 +268,7 @@ def reproduce(
     """
     if mode not in MODES:
         raise ParameterError(f"mode must be one of {MODES} (got {mode!r})")
-    scenarios = _scenarios(examples)
+    scenarios = [_with_bound(sc, u_max) for sc in _scenarios(examples)]
     for sc in scenarios:
         _check_grid(sc.T if T is None else T, dt)
     targets: dict[str, Path] = {}
@@ -252,11 +276,14 @@ def reproduce(
         targets = _targets(_out_dir(out), scenarios)
         _refuse_existing(targets.values(), force)
     jobs = [(sc, c) for sc in scenarios for c in sc.controllers]
+    free = [sc.replace(u_max=math.inf, du_max=math.inf) for sc in scenarios if sc.limits is not None]
+    free_jobs = [(sc, c) for sc in free for c in sc.controllers] if unbounded else []
     from tqdm import tqdm  # the console bar (stderr): tqdm.auto warns in notebooks without ipywidgets
 
     t0 = time.perf_counter()
     records, results = [], {}
-    steps = len(jobs) + (len(scenarios) + 1 if out is not None else 0)  # runs, then figures per example, rest
+    # runs, then figures per example, then the rest
+    steps = len(jobs) + len(free_jobs) + (len(scenarios) + 1 if out is not None else 0)
     bar = tqdm(total=steps, desc=f"hysfuzz reproduce ({mode})", unit="step", disable=not progress, leave=False)
     try:
         for sc, c in jobs:
@@ -266,11 +293,18 @@ def reproduce(
             results[(sc.name, c)] = res
             records.append(_record(sc, c, res, Tx, dtx))
             bar.update()
+        free_records = []
+        for sc, c in free_jobs:
+            bar.set_postfix_str(f"{sc.name} {c} (unbounded)")
+            Tx, dtx = _check_grid(sc.T if T is None else T, dt)
+            free_records.append(_record(sc, c, _run_one(sc, c, mode, Tx, dtx), Tx, dtx))
+            bar.update()
         Ts = {r.T for r in records}
-        report = ReproductionReport(
-            records=records, mode=mode, T=Ts.pop() if len(Ts) == 1 else float("nan"), results=results,
-            paper={sc.name: dict(sc.paper) for sc in scenarios},
-        )
+        paper = {sc.name: dict(sc.paper) for sc in scenarios}
+        Tr = Ts.pop() if len(Ts) == 1 else float("nan")
+        report = ReproductionReport(records=records, mode=mode, T=Tr, results=results, paper=paper)
+        if free_records:
+            report.unbounded = ReproductionReport(records=free_records, mode=mode, T=Tr, paper=paper)
         if out is not None:
             _write_report(report, scenarios, targets, bar, t0)
     finally:

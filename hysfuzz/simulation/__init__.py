@@ -1,6 +1,6 @@
 """Closed-loop simulation in two modes, continuous (CVODES) and sampled (zero-order hold), and its result.
 
-Both modes are honest about du/dt, which (2), (20) and (27) need (``controllers.md`` section 2):
+Both modes are honest about du/dt, which (2), (20) and (27) need (``docs/direction.md``):
 
 - ``continuous``: the hysteresis input is an actuator state, ``tau du/dt = u_cmd - u``, so du/dt is a function
   of the state. The controller's sgn(du/dt) is the continuous form of the sampled direction detector: a play

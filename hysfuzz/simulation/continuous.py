@@ -26,7 +26,7 @@ class _Continuous(_Loop):
         x, h, ua, z, vf = self.split(self.X)
         t = self.t
         r = self.ref(t)
-        v = ctrl.uncompensated(x, z, r)
+        v = ctrl.direction_signal(x, z, r)
         band = float(ctrl.direction_band)
         # play operator of half-width `band` on v, relaxed with time constant tau_s; s is the side v is on
         pdot = (ca.fmin(ca.fmax(vf, v - band), v + band) - vf) / settings["tau_s"]
