@@ -58,7 +58,7 @@ def test_compiled_loop_accumulators_match_the_trajectory():
 @needs_cc
 def test_compiled_loop_locates_the_first_non_finite_sample():
     # theta_g(0) = 1e-200: g-hat ~ 1e-200, the IAFC's command overflows and the state is non-finite from k = 1
-    sc = _short()
+    sc = _short().replace(u_max=float("inf"))  # the saturation would keep the command finite
     ctrl = sc.controller("iafc")
     runner = S._runner(S._Sampled, sc, ctrl, {"dt": 1e-3, "substeps": 4})
     loop = runner.compiled()

@@ -97,7 +97,7 @@ def test_cvodes_failure_raises_with_hint():
 
 def test_blow_up_is_located_and_partial_kept():
     # with projection g-hat stays >= eps, so the wrong-signed loop runs until the state leaves state_bound
-    sc = SC.replace(plant=_wrong_sign_plant())
+    sc = SC.replace(plant=_wrong_sign_plant(), u_max=float("inf"))  # a bound would keep it finite
     ctrl = CTRL.replace(projection=h.Projection(eps=0.1))
     bound = 1e3
     with pytest.raises(SimulationError) as info:
