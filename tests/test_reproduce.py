@@ -147,10 +147,12 @@ def test_results_page(tmp_path):
     with pytest.raises(ParameterError, match="no figures"):
         write_results_page(rep, tmp_path / "docs")
     rep = reproduce(out=tmp_path / "res", **quick)
-    page = write_results_page(rep, tmp_path / "docs", sensitivity=True)
+    page = write_results_page(rep, tmp_path / "docs", sensitivity=True, ranking=False)
     text = page.read_text()
     assert text.startswith("# Results")
     assert rep.markdown().strip() in text
+    assert rep.unbounded is not None and rep.unbounded.markdown().strip() in text  # the table beside it
+    assert "without the input bound" in text and "u_s = 10" in text
     for key in ("Horizon", "Seeds", "Table 2", "u' handling", "ABC reconstruction", "seed 3"):
         assert key in text
     for p in rep.figures.values():
@@ -187,3 +189,40 @@ def test_generic_over_the_controllers_of_a_scenario(tmp_path):
     assert len(fig.axes[0].get_lines()) == 3
     np.testing.assert_array_equal(fig.axes[0].get_lines()[2].get_ydata(), rep.results["example1", "abc"].y)
     assert (tmp_path / "example1_tracking.png").exists()
+
+
+def _labels(md: str, example: str) -> set[str]:
+    """The choice column of a ranking table's rows of ``example``, digits blanked (the horizon varies)."""
+    import re
+
+    from hysfuzz.reproduction.ranking import RANKING_HEADER
+
+    block = md[md.index(RANKING_HEADER):].split("\n\n")[0]  # the ranking table only
+    rows = [ln.split("|")[1:-1] for ln in block.splitlines() if ln.startswith(f"| {example} |")]
+    assert rows and all(len(r) == 7 for r in rows)
+    return {re.sub(r"[0-9.]+", "#", r[1].strip()) for r in rows}
+
+
+def test_ranking_table_regenerated_at_test_size_matches_the_page():
+    """The ranking of docs/results.md, regenerated on example 1 over 0-1.5 s: same columns, every choice of the
+    short run on the page, the flags follow the winners, and the conclusion names exactly the flipped rows."""
+    from pathlib import Path
+
+    from hysfuzz.reproduction.ranking import RANKING_HEADER, ranking_conclusion, ranking_markdown, ranking_runs
+
+    rows = ranking_runs(["example1"], mode="continuous", T=1.5)
+    md = ranking_markdown(rows)
+    base = rows[0]
+    assert base["choice"].startswith("default") and base["iafc"] is not None and base["abc"] is not None
+    for r in rows:
+        assert r["flips"] == (r["winner"] is not None and r["winner"] != base["winner"])
+    assert {r["choice"] for r in rows} >= {"MSE over 1-1.5 s", "no input bound (u_max = inf)", "seed 1 (default 0)"}
+    page = (Path(__file__).resolve().parents[1] / "docs" / "results.md").read_text()
+    assert RANKING_HEADER in page
+    assert _labels(md, "example1") <= _labels(page, "example1")
+    assert not _labels(md.replace("seed 1 ", "seed one "), "example1") <= _labels(page, "example1")  # stale: fails
+    # a flipped row is named by the conclusion, an unflipped one is not
+    fake = [dict(r) for r in rows]
+    fake[1].update(flips=True, winner="iafc" if base["winner"] == "abc" else "abc")
+    assert fake[1]["choice"] in ranking_conclusion(fake)
+    assert "No single choice flips" in ranking_conclusion([dict(r, flips=False) for r in rows])

@@ -8,14 +8,16 @@ Markdown results page ``docs/results.md``.
 
 Modules: :mod:`~hysfuzz.reproduction.records` (the records, the table, CSV and JSON),
 :mod:`~hysfuzz.reproduction.runs` (the runs and their files), :mod:`~hysfuzz.reproduction.page` (the results
-page and its discussion), :mod:`~hysfuzz.reproduction.sensitivity` (the runs behind the discussion) and
-:mod:`~hysfuzz.reproduction.metrics` (settling time and residual error).
+page and its discussion), :mod:`~hysfuzz.reproduction.sensitivity` (the runs behind the discussion),
+:mod:`~hysfuzz.reproduction.metrics` (settling time and residual error) and
+:mod:`~hysfuzz.reproduction.ranking` (the unpublished choices varied one at a time, the ABC's c_2).
 """
 
 from __future__ import annotations
 
 from .metrics import residual_error, settling_time
 from .page import write_results_page
+from .ranking import c2_runs, ranking_conclusion, ranking_markdown, ranking_runs
 from .records import NOT_GIVEN, ReproductionReport, RunRecord, RunReport
 from .runs import UNITS, reproduce, run_example
 from .sensitivity import sensitivity_runs
@@ -23,5 +25,6 @@ from .sensitivity import sensitivity_runs
 __all__ = [
     "RunRecord", "RunReport", "ReproductionReport", "run_example", "reproduce", "write_results_page",
     "sensitivity_runs", "settling_time", "residual_error",
+    "ranking_runs", "ranking_markdown", "ranking_conclusion", "c2_runs",
     "NOT_GIVEN", "UNITS",
 ]

@@ -14,6 +14,7 @@ from .. import examples as _examples
 from ..errors import ParameterError
 from ._files import _atomic_write, _refuse_existing
 from .metrics import residual_error, settling_time
+from .ranking import ranking_conclusion, ranking_markdown, ranking_runs
 from .records import NOT_GIVEN, ReproductionReport, RunRecord
 from .sensitivity import sensitivity_runs
 
@@ -27,6 +28,7 @@ def write_results_page(
     command: str = "hysfuzz reproduce",
     force: bool = False,
     sensitivity: bool = True,
+    ranking: bool = True,
 ) -> Path:
     """Write ``<docs>/results.md`` from a report written to disk, copying its figures into ``<docs>/img/results/``.
 
@@ -46,6 +48,10 @@ def write_results_page(
     sensitivity : bool
         Also run the IAFC checks behind the discussion (:func:`sensitivity_runs`: other seeds of example 1,
         theta_f0 = "uniform" for example 2, the other simulation mode) and print them on the page.
+    ranking : bool
+        Also vary every unpublished choice one at a time (:func:`~hysfuzz.reproduction.ranking.ranking_runs`,
+        in the report's mode, horizon and grid, on the examples of the report that have both an IAFC and an
+        ABC) and print which choices flip the ranking.
 
     Returns
     -------
@@ -63,7 +69,13 @@ def write_results_page(
         _atomic_write(copies[k], Path(p).read_bytes())
     rel = {k: f"img/results/{p.name}" for k, p in copies.items()}
     sens = sensitivity_runs(report) if sensitivity else []
-    _atomic_write(page, _page(report, rel, command, sens).encode())
+    rank = None
+    if ranking:
+        both = [ex for ex in report.examples if ex in _examples.EXAMPLES
+                and {"iafc", "abc"} <= {r.controller for r in report.records if r.example == ex}]
+        dts = {r.dt for r in report.records}
+        rank = ranking_runs(both, mode=report.mode, T=report.T, dt=dts.pop() if len(dts) == 1 else 1e-3)
+    _atomic_write(page, _page(report, rel, command, sens, rank).encode())
     return page
 
 
@@ -71,7 +83,10 @@ def _sci(v: float | None) -> str:
     return NOT_GIVEN if v is None else f"{v:.3e}"
 
 
-def _page(rep: ReproductionReport, img: dict[str, str], command: str, sens: list[dict[str, Any]]) -> str:
+def _page(
+    rep: ReproductionReport, img: dict[str, str], command: str, sens: list[dict[str, Any]],
+    rank: list[dict[str, Any]] | None = None,
+) -> str:
     win = rep.winners()
     recs = {(r.example, r.controller): r for r in rep.records}
     ctrls = list(dict.fromkeys(r.controller for r in rep.records))
@@ -94,6 +109,7 @@ def _page(rep: ReproductionReport, img: dict[str, str], command: str, sens: list
         "",
         rep.markdown(),
     ]
+    L += _bound_section(rep)
     # measured winners, stated as measured
     L += ["### Which controller wins", ""]
     for ex in rep.examples:
@@ -145,7 +161,61 @@ def _page(rep: ReproductionReport, img: dict[str, str], command: str, sens: list
         L += [f"| {r['example']} | {r['what']} | {r['mode']} | {_sci(r['mse'])} | {_sci(r['mse_after_1s'])} |"
               for r in sens]
         L.append("")
+    if rank:
+        L += ["### Which unpublished choice flips the ranking", "",
+              "Each choice the paper does not publish, varied one at a time from the defaults; the MSE rows are "
+              "computed from the default runs (`hysfuzz.reproduction.ranking.ranking_runs`, computed with the "
+              "page; `python scripts/ranking.py` prints it alone).", "",
+              ranking_markdown(rank), ranking_conclusion(rank), ""]
     return "\n".join(L).rstrip() + "\n"
+
+
+def _g3(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.3g}"
+
+
+def _bound_section(rep: ReproductionReport) -> list[str]:
+    """The bounded table's reading and, beside it, the same runs without the input bound."""
+    bounds = {r.u_max for r in rep.records}
+    if bounds == {None}:
+        return ["All runs above are without an input bound (u_max = inf).", ""]
+    bound_txt = ", ".join(f"{b:g}" for b in sorted(b for b in bounds if b is not None))
+    L = [
+        f"The table above is the paper's reading: the hysteresis input is bounded, |u| <= u_s = {bound_txt} "
+        "(the u_s of (7)-(8) in every example), applied as an actuator saturation in both controllers' loops "
+        "(see [actuator limits](limits.md): sampled mode clamps the held value, continuous mode clamps the "
+        "actuator's target; the adaptive laws see the clamped input).",
+        "",
+    ]
+    free = rep.unbounded
+    if free is None:
+        return L
+    L += [
+        "### The same runs without the input bound",
+        "",
+        "u_max = inf: the loop as the laws alone command it. Where the largest |u| of the unbounded run stays below "
+        "the bound, the two rows are the same run.",
+        "",
+        free.markdown(),
+        "| example | controller | max abs u, bounded | max abs u, unbounded | MSE bounded / unbounded |",
+        "|---|---|---|---|---|",
+    ]
+    fr = {(r.example, r.controller): r for r in free.records}
+    for r in rep.records:
+        f = fr.get((r.example, r.controller))
+        if f is None:
+            continue
+        q = (f"{r.mse / f.mse:.3g}" if r.mse is not None and f.mse not in (None, 0.0) else "n/a")
+        L.append(f"| {r.example} | {r.controller} | {_g3(r.max_abs_u)} | {_g3(f.max_abs_u)} | {q} |")
+    L.append("")
+    bw, fw = rep.winners(), free.winners()
+    flips = [ex for ex in rep.examples if ex in fw and bw[ex]["ours"] != fw[ex]["ours"]]
+    L.append(
+        "The bound changes which controller has the lower MSE in " + ", ".join(flips) + "."
+        if flips else "The bound does not change which controller has the lower MSE in any example."
+    )
+    L.append("")
+    return L
 
 
 def _span(vals: Sequence[float | None]) -> str:
