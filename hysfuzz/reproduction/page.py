@@ -325,7 +325,9 @@ def _discussion(
         "own reaction to each flip reverses v). In continuous mode u is an actuator state (tau = 1 ms) and the "
         "detector is a play operator on v with a smooth sign; in sampled mode (1 ms zero-order hold) it runs on "
         "the samples. Even with the band the sampled u still chatters in places (see a sampled run's "
-        "control input); the continuous mode's is smooth." + txt
+        "control input); the continuous mode's is smooth. The reversal counts of both modes and the detectors "
+        "tried against the chattering (none meets 'sampled within 2x of continuous' on all three examples): "
+        "[actuator limits](limits.md#reversals-of-u)." + txt
     )
     L.append(
         "- **The ABC reconstruction.** The adaptive backstepping controller of the paper's reference [20] is "
