@@ -73,6 +73,9 @@ nav:
       - Command line: guide/cli.md
       - Your own plant: guide/own-plant.md
       - Adaptive backstepping (ABC): abc.md
+      - How sgn(du/dt) is obtained: direction.md
+      - Wang's projection: projection.md
+      - Actuator limits: limits.md
   - Hysteresis models:
       - Overview: hysteresis/README.md
       - Backlash-like (the paper's): hysteresis/backlash_like.md

@@ -17,9 +17,12 @@ from .base import QUIET_HELP, T_HELP, echo_json, main
 @click.option("--docs", type=click.Path(), default=None,
               help="Also (re)generate DOCS/results.md and DOCS/img/results/ from this run.")
 @click.option("--quiet", is_flag=True, help=QUIET_HELP)
+@click.option("--u-max", "u_max", type=float, default=None,
+              help="Actuator saturation of the bounded table (units of u) [default: the paper's u_s = 10]; the "
+                   "unbounded table (inf) is printed beside it.")
 @click.option("--json", "as_json", is_flag=True, help="Print the JSON summary instead of the table.")
 def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | None, quiet: bool,
-              as_json: bool) -> None:
+              u_max: float | None, as_json: bool) -> None:
     """Run the paper's three examples with every controller; print and write the MSE table and the figures.
 
     Example: hysfuzz reproduce --out results/
@@ -33,7 +36,7 @@ def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | Non
         check_folder(docs, name="--docs")
         check_file(Path(docs) / "results.md", name="--docs", force=force)
         check_folder(Path(docs) / "img" / "results", name="--docs")
-    report = _rep.reproduce(mode=mode, out=out, force=force, progress=not quiet, T=T)
+    report = _rep.reproduce(mode=mode, out=out, force=force, progress=not quiet, T=T, u_max=u_max)
     page = None
     if docs is not None:
         cmd = f"hysfuzz reproduce --docs {docs}" + (f" --mode {mode}" if mode != "continuous" else "")
@@ -45,6 +48,9 @@ def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | Non
         echo_json(d)
         return
     click.echo(report.markdown(), nl=False)
+    if report.unbounded is not None:
+        click.echo("\nWithout the input bound (u_max = inf):\n")
+        click.echo(report.unbounded.markdown(), nl=False)
     for ex, w in report.winners().items():
         failed = [r.controller for r in report.records if r.example == ex and r.status != "ok"]
         ours = w["ours"] or ("- (" + ", ".join(failed) + " failed)" if failed else "- (one controller)")

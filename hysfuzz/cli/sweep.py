@@ -42,9 +42,13 @@ from .base import QUIET_HELP, SCENARIO_METAVAR, T_HELP, main
               show_default=True, help="The metric summarised and plotted.")
 @click.option("--force", is_flag=True, help="Start afresh: replace an existing store and --out (and --plot).")
 @click.option("--quiet", is_flag=True, help=QUIET_HELP)
+@click.option("--u-max", "u_max", type=float, default=None,
+              help="Actuator saturation of every run (units of u); inf for none [default: the scenario's; the "
+                   "examples': the paper's u_s = 10]. Recorded as the builder keyword u_max of every run.")
 def sweep(example: str, param: str, range_: tuple[float, float], runs: int, random_: bool, draw_seed: int,
           controller: str, mode: str, T: float | None, dt: float, out: str, store: str | None,
-          scheduler: str | None, plot: str | None, metric: str, force: bool, quiet: bool) -> None:
+          scheduler: str | None, plot: str | None, metric: str, force: bool, quiet: bool,
+          u_max: float | None) -> None:
     """Sweep one parameter of a scenario over a range and tabulate the metric of each run.
 
     EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION.
@@ -84,6 +88,8 @@ def sweep(example: str, param: str, range_: tuple[float, float], runs: int, rand
     if T is not None:
         kw["T"] = T
     kw["dt"] = dt
+    if u_max is not None:  # a builder keyword of every run: part of the sweep's specification and of each row
+        spec["u_max"] = u_max if random_ else [u_max]
     client = None
     if scheduler is not None:
         try:

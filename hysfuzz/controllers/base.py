@@ -10,7 +10,7 @@ control law and an adaptation law, both written once in CasADi symbols of
 
 The simulator (continuous and sampled modes) and the C code generator use only this interface.
 
-How sgn(du/dt) is resolved (``controllers.md`` section 2): the law depends on ``s`` and ``s`` on the motion of
+How sgn(du/dt) is resolved (``docs/direction.md``): the law depends on ``s`` and ``s`` on the motion of
 the law's output (an algebraic loop). hysfuzz breaks it with the *uncompensated command* ``v = law(x, z, r, 0)``,
 which does not depend on ``s``: the controller's ``s`` is the direction in which ``v`` moves,
 
@@ -38,6 +38,7 @@ import numpy as np
 from .._frozen import Frozen
 from .._validate import finite_vector, positive
 from ..errors import ParameterError
+from .limits import ActuatorLimits
 
 __all__ = ["Controller", "smooth_sign"]
 
@@ -167,6 +168,23 @@ class Controller(Frozen):
     #: dead band (units of u) of the direction detector, see :meth:`direction`; 0 for the bare sign rule
     direction_band: float = 0.0
 
+    #: the signal the direction detector follows: "command" (the uncompensated command v at the measured state)
+    #: or "reference" (v evaluated on the reference, x = [y_m, ..., y_m^(n-1)]), see :meth:`direction_signal`
+    direction_source: str = "command"
+
+    def direction_signal(self, x: SX, z: SX, r: SX) -> SX:
+        """The signal whose motion gives sgn(du/dt), in both simulation modes and in the generated C.
+
+        ``"command"``: :meth:`uncompensated` ``v = law(x, z, r, 0)``. ``"reference"``: the same law on the
+        reference, ``law([y_m, ..., y_m^(n-1)], z, r, 0)``: what the command would be with zero tracking
+        error. It does not depend on the measured state, so the closed loop's reaction to a flip of the
+        compensation cannot flip it back (no chattering in the sampled loop, ``docs/limits.md``), and it
+        moves with the command where the tracking error is small.
+        """
+        if self.direction_source == "reference":
+            return self.uncompensated(r[: self.n], z, r)
+        return self.uncompensated(x, z, r)
+
     def direction(self, v: SX, m: SX) -> tuple[SX, SX]:
         """Sampled sgn(du/dt) from the uncompensated command ``v`` and the memory ``m = [v_ext, s_prev]``.
 
@@ -199,7 +217,22 @@ class Controller(Frozen):
         """The sampled controller's memory ``m = [v_ext, s_prev]`` at start: the input at rest at ``u0``."""
         return np.array([float(u0), 0.0])
 
-    def step_function(self, sample_time: float) -> ca.Function:
+    def rate_with_input(self, x: SX, z: SX, r: SX, s: SX, u: SX) -> SX:
+        """The adaptation law fed the input ``u`` the plant receives (a clamped command, see
+        :mod:`hysfuzz.controllers.limits`). Default: :meth:`rate` (laws that do not contain u)."""
+        return self.rate(x, z, r, s)
+
+    def limited_rate(self, x: SX, z: SX, r: SX, s: SX, u: SX, clamped: SX, limits: ActuatorLimits) -> SX:
+        """dz/dt under actuator limits: per ``limits.adaptation``, the law fed the applied ``u``, the law as
+        without limits, or zero while ``clamped`` (:mod:`hysfuzz.controllers.limits`)."""
+        if limits.adaptation == "command":
+            return self.rate(x, z, r, s)
+        zdot = self.rate_with_input(x, z, r, s, u)
+        if limits.adaptation == "freeze":
+            zdot = ca.if_else(clamped, ca.DM.zeros(zdot.shape), zdot)
+        return zdot
+
+    def step_function(self, sample_time: float, limits: ActuatorLimits | None = None) -> ca.Function:
         r"""The sampled controller: ``(z, x, r, m) -> (z_next, u, m_next)`` for one sample period.
 
         ``m = [v_ext, s_prev]`` is the direction memory; the command is ``u_k = law(x_k, z_k, r_k, s_k)`` with
@@ -212,10 +245,20 @@ class Controller(Frozen):
         ----------
         sample_time : float
             Ts > 0 (s).
+        limits : ActuatorLimits, optional
+            Actuator limits; when given and active, the Function takes a fifth input ``u_prev`` (the value held
+            over the previous sample) and returns the clamped ``u`` (:meth:`limited_step_expressions`).
         """
         Ts = positive("sample_time", sample_time)
         x, z, r, _ = self._symbols()
         m = SX.sym("m", 2)
+        if limits is not None and limits.active:
+            u_prev = SX.sym("u_prev")
+            z_next, u, m_next = (ca.densify(e) for e in self.limited_step_expressions(z, x, r, m, Ts, limits, u_prev))
+            return ca.Function(
+                f"{self.name}_step", [z, x, r, m, u_prev], [z_next, u, m_next],
+                ["z", "x", "r", "m", "u_prev"], ["z_next", "u", "m_next"],
+            )
         z_next, u, m_next = (ca.densify(e) for e in self.step_expressions(z, x, r, m, Ts))
         return ca.Function(
             f"{self.name}_step", [z, x, r, m], [z_next, u, m_next],
@@ -224,10 +267,22 @@ class Controller(Frozen):
 
     def step_expressions(self, z: SX, x: SX, r: SX, m: SX, Ts: float) -> tuple[SX, SX, SX]:
         """The expressions of :meth:`step_function` for given symbols: ``(z_next, u, m_next)``."""
-        v = self.uncompensated(x, z, r)
+        v = self.direction_signal(x, z, r)
         s, m_next = self.direction(v, m)
         u = self.law(x, z, r, s)
         z_next = self.project(z + Ts * self.rate(x, z, r, s))
+        return z_next, u, m_next
+
+    def limited_step_expressions(
+        self, z: SX, x: SX, r: SX, m: SX, Ts: float, limits: ActuatorLimits, u_prev: SX
+    ) -> tuple[SX, SX, SX]:
+        """:meth:`step_expressions` under actuator limits: the held value is the command clamped by
+        :meth:`ActuatorLimits.clamp_sampled` (saturation and rate, from ``u_prev``), and the adaptation law is
+        :meth:`limited_rate` (fed the clamped u, the command, or frozen while clamped)."""
+        v = self.direction_signal(x, z, r)
+        s, m_next = self.direction(v, m)
+        u, clamped = limits.clamp_sampled(self.law(x, z, r, s), u_prev, Ts)
+        z_next = self.project(z + Ts * self.limited_rate(x, z, r, s, u, clamped, limits))
         return z_next, u, m_next
 
     # -- conveniences -----------------------------------------------------------------------------------------

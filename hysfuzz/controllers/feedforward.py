@@ -106,6 +106,11 @@ class FeedForwardCompensated(Controller):
         """The inner controller's dead band of its sgn(du/dt) detector."""
         return self.inner.direction_band
 
+    @property
+    def direction_source(self) -> str:  # type: ignore[override]
+        """The inner controller's direction source."""
+        return self.inner.direction_source
+
     def rate(self, x: SX, z: SX, r: SX, s: SX) -> SX:
         """``[inner rate, compensator state_rate(v_f, v_f', h), v_f' = (v - v_f) / tau]``."""
         zi, h, vf = self._parts(z)
@@ -129,12 +134,25 @@ class FeedForwardCompensated(Controller):
         """One sample ``(z_next, u, m_next)`` with the compensator inside (Notes); see
         :meth:`Controller.step_function`."""
         zi, h, v_prev = self._parts(z)
-        s, m_next = self.inner.direction(self.inner.uncompensated(x, zi, r), m)
+        s, m_next = self.inner.direction(self.inner.direction_signal(x, zi, r), m)
         v = self.inner.law(x, zi, r, s)
         zi_next = self.inner.project(zi + Ts * self.inner.rate(x, zi, r, s))
         h_next = self.compensator.exact_step(v_prev, v, h) if self.compensator.n_states else SX(0, 1)
         u = self.compensator.output(v, h_next)
         return ca.vertcat(zi_next, h_next, v), u, m_next
+
+    def limited_step_expressions(
+        self, z: SX, x: SX, r: SX, m: SX, Ts: float, limits: Any, u_prev: SX
+    ) -> tuple[SX, SX, SX]:
+        """:meth:`step_expressions` with the compensator's output clamped (saturation and rate); with
+        ``adaptation="freeze"`` the inner controller's state is held while clamped (its laws do not contain
+        the plant input, so ``"applied"`` and ``"command"`` coincide)."""
+        z_next, u_c, m_next = self.step_expressions(z, x, r, m, Ts)
+        u, clamped = limits.clamp_sampled(u_c, u_prev, Ts)
+        if limits.adaptation == "freeze":
+            ni = self.inner.n_states
+            z_next = ca.vertcat(ca.if_else(clamped, z[:ni], z_next[:ni]), z_next[ni:])
+        return z_next, u, m_next
 
     def __repr__(self) -> str:
         return f"FeedForwardCompensated({self.inner!r}, {self.compensator!r})"

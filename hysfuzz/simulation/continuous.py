@@ -99,15 +99,23 @@ class _Continuous(_Loop):
         ctrl, settings = self.ctrl, self.settings
         pl, hy = self.sc.plant, self.sc.plant.hysteresis
         x, h, ua, z, vf = self.split(X)
-        v = ctrl.uncompensated(x, z, r)
+        v = ctrl.direction_signal(x, z, r)
         band = float(ctrl.direction_band)
         # play operator of half-width `band` on v, relaxed with time constant tau_s; s is the side v is on
         pdot = (ca.fmin(ca.fmax(vf, v - band), v + band) - vf) / settings["tau_s"]
         s = smooth_sign(v - vf, settings["sign_eps"])
         u = ctrl.law(x, z, r, s)
-        uadot = (u - ua) / settings["tau"]
+        lim = self.sc.limits
+        if lim is None:
+            uadot = (u - ua) / settings["tau"]
+            zdot = ctrl.rate(x, z, r, s)
+        else:
+            # exact clamp of the actuator's target and of its rate (hysfuzz.controllers.limits)
+            target, clamped = lim.clamp_target(u)
+            uadot = lim.clamp_rate((target - ua) / settings["tau"])
+            zdot = ctrl.limited_rate(x, z, r, s, target, clamped, lim)
         w = hy.output(ua, h)
-        Xdot = ca.vertcat(pl.rhs(x, w, t), hy.state_rate(ua, uadot, h), uadot, ctrl.rate(x, z, r, s), pdot)
+        Xdot = ca.vertcat(pl.rhs(x, w, t), hy.state_rate(ua, uadot, h), uadot, zdot, pdot)
         return Xdot, (u, s, w, ctrl.diagnostics(x, z, r, s))
 
     def _integrator(self, m: int, jit: bool = False) -> ca.Function:

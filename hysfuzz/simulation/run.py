@@ -182,6 +182,8 @@ def simulate(
     runner = _runner(cls, scenario, ctrl, settings)
     settings = dict(settings)
     settings["T"] = T
+    if scenario.limits is not None:
+        settings["limits"] = dict(zip(("u_max", "du_max", "adaptation"), scenario.limits.key(), strict=True))
     t_grid = dt * np.arange(N + 1)  # after every check: nothing is allocated for a bad call
     t0 = time.perf_counter()
     X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0, runner.initial_aux(scenario.u0)])
@@ -248,7 +250,9 @@ def _runner(cls: type[_Loop], scenario: Scenario, ctrl: Controller, settings: di
         keys = (scenario.plant.key, scenario.reference.key, ctrl.key)
     except (AttributeError, ParameterError):
         return cls(scenario, ctrl, settings)
-    key = (cls.__name__, *keys, tuple(sorted((k, repr(v)) for k, v in settings.items())), compiled_loop_setting())
+    lim = scenario.limits  # the actuator limits shape the loop's Functions too
+    key = (cls.__name__, *keys, tuple(sorted((k, repr(v)) for k, v in settings.items())), compiled_loop_setting(),
+           None if lim is None else lim.key())
     hit = _RUNNER_CACHE.get(key)
     if hit is not None:
         return hit
