@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from hysfuzz import design as dz
+from hysfuzz.design import lyapunov as dz_lyapunov
 from hysfuzz.errors import DesignError
 
 
@@ -41,7 +42,7 @@ def test_ill_conditioned_k_is_refused_not_printed_wrong(k):
 
 def test_the_solver_really_is_wrong_where_refused():
     # the check above refuses a real failure: the raw solver result is far from the closed form
-    P = dz._lyap(dz.companion([1e8, 1]), 50 * np.eye(2))
+    P = dz_lyapunov._lyap(dz.companion([1e8, 1]), 50 * np.eye(2))
     assert abs(P[0, 0] / exact_P_2x2(1e8, 1, 50)[0, 0] - 1) > 0.1
 
 
@@ -81,9 +82,9 @@ def test_tiny_gains_give_no_warnings():
 def test_residual_check_fails_for_a_wrong_P():
     L = dz.companion([10, 1])
     Q = 50 * np.eye(2)
-    assert dz._residual(L, np.array([[255.0, 25.0], [25.0, 5.0]]), Q) == 0.0
+    assert dz_lyapunov._residual(L, np.array([[255.0, 25.0], [25.0, 5.0]]), Q) == 0.0
     # P one percent off in p22: residual ||[[0, -0.05], [-0.05, -1]]|| / ||Q|| = 0.0142
-    assert dz._residual(L, np.array([[255.0, 25.0], [25.0, 5.05]]), Q) == pytest.approx(
+    assert dz_lyapunov._residual(L, np.array([[255.0, 25.0], [25.0, 5.05]]), Q) == pytest.approx(
         np.linalg.norm([[0, -0.05], [-0.05, -1.0]]) / np.linalg.norm(Q), rel=1e-12)
 
 

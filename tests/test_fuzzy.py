@@ -214,3 +214,11 @@ def test_call_shape_validation():
         b.symbolic(ca.SX.sym("x", 3))
     with pytest.raises(ParameterError, match="casadi SX or MX"):
         b.symbolic(np.zeros(2))
+
+
+def test_value_key_survives_the_split_into_a_package():
+    # hysfuzz.fuzzy became a package (#17); the value key hashes the class's module path, which must stay the public
+    # hysfuzz.fuzzy so that keys (caches, stores) do not change. The hash is the one of the single-module version.
+    b = FuzzyBasis([[-1, 0, 1], [0, 2]], [0.5, [1, 2]])
+    assert FuzzyBasis.__module__ == "hysfuzz.fuzzy"
+    assert b.key == "87047c59aeec740734ce2ac631ed0ab5efbc379b2c24452dc581a8b8d10a018f"

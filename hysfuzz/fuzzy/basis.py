@@ -1,23 +1,4 @@
-"""Fuzzy logic systems of the IAFC: Gaussian memberships and grid fuzzy basis functions.
-
-The paper (section 3.2) uses a singleton fuzzifier, product inference and a centre-average
-defuzzifier, (16)-(19)::
-
-    y(x) = sum_l ybar^l prod_i mu_i^{l_i}(x_i) / sum_l prod_i mu_i^{l_i}(x_i) = theta^T xi(x)
-
-with Gaussian memberships (32) ``mu(x) = exp(-(x - c)^2 / 2)``. Equation (33) of the paper lost the
-minus sign in the exponent (a typo, see ``paper-notes.md``): Gaussians are used everywhere.
-
-The rule base is the full grid of the per-input centre lists, so the denominator of (17)
-factorises and ``xi^l(x) = prod_i mu_i^{l_i}(x_i) / sum_j mu_i^j(x_i)``. Each factor is computed
-stably, by shifting the exponents of one input by their maximum (log-sum-exp style), so that a
-point far outside the centres (``1e3``, ``1e150``) still gives a finite basis that sums to 1
-instead of ``0/0``.
-
-Every function here works on numpy arrays; :meth:`FuzzyBasis.symbolic`,
-:meth:`FuzzyApproximator.symbolic` and :func:`gaussian` also accept CasADi ``SX``/``MX`` expressions
-(for code generation and derivatives).
-"""
+"""Fuzzy basis functions xi(x) of a grid rule base, paper (17) (and eta(x) of (19)), numpy and CasADi."""
 
 from __future__ import annotations
 
@@ -28,89 +9,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ._frozen import Frozen
-from ._validate import finite_vector, positive
-from .errors import ParameterError
+from .._frozen import Frozen
+from .._validate import finite_vector
+from ..errors import ParameterError
+from .memberships import _clip_range, _clip_range_sets
 
-__all__ = ["gaussian", "FuzzyBasis", "FuzzyApproximator"]
-
-_CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
-
-
-def _is_casadi(*values: Any) -> bool:
-    return any(isinstance(v, _CASADI_TYPES) for v in values)
-
-
-def gaussian(x: Any, centre: Any, width: Any = 1.0) -> Any:
-    """Gaussian membership function, paper (32) (and (33) with its minus sign restored).
-
-    ``mu(x) = exp(-(x - centre)^2 / (2 width^2))``
-
-    Parameters
-    ----------
-    x : float, array_like, casadi.SX or casadi.MX
-        Input value(s), in the units of the input variable.
-    centre : float, array_like or casadi expression
-        Centre of the membership (same units as ``x``); broadcast against ``x``.
-    width : float, array_like or casadi expression, optional
-        Standard deviation of the Gaussian (same units as ``x``), > 0. Default 1, as in the paper.
-
-    Returns
-    -------
-    numpy.ndarray or casadi expression
-        Membership grade(s) in (0, 1]; a CasADi expression if any argument is a CasADi type.
-
-    Raises
-    ------
-    ParameterError
-        If a numeric ``width`` is not finite and > 0.
-    """
-    if _is_casadi(x, centre, width):
-        if not _is_casadi(width):
-            w = np.asarray(width, dtype=float)
-            if w.size != 1:
-                raise ParameterError(
-                    f"width must be a scalar for CasADi inputs (got shape {w.shape})"
-                )
-            positive("width", float(w.ravel()[0]))
-        return ca.exp(-((x - centre) ** 2) / (2 * width**2))
-    w = np.asarray(width, dtype=float)
-    if not np.all(np.isfinite(w)) or np.any(w <= 0):
-        raise ParameterError(f"width must be finite and > 0 (got width={w.tolist()})")
-    d = np.asarray(x, dtype=float) - np.asarray(centre, dtype=float)
-    return np.exp(-(d**2) / (2 * w**2))
-
-
-def _clip_range_sets(c: np.ndarray, w: np.ndarray) -> tuple[float, float]:
-    """``(lo, hi)`` for memberships of different widths ``w`` (one per centre): beyond them the normalised
-    memberships are one-hot in double precision (the widest set's exponent leads by more than 800, growing)."""
-    span = float(c[-1] - c[0]) if c.size > 1 else 1.0
-    L = max(span, float(np.max(w)))
-    big = np.finfo(float).max
-    for _ in range(2000):
-        ok = True
-        for x in (c[0] - L, c[-1] + L, c[0] - 2 * L, c[-1] + 2 * L):
-            a = -((x - c) ** 2) / (2.0 * w**2)
-            if np.sum(a - a.max() > -800.0) != 1:
-                ok = False
-                break
-        if ok:
-            return float(c[0] - L), float(c[-1] + L)
-        L *= 2.0
-        if not np.isfinite(L) or L > big / 4:
-            break
-    return -big, big
-
-
-def _clip_range(c: np.ndarray, width: float) -> tuple[float, float]:
-    """``(lo, hi)`` outside which the normalised memberships of centres ``c`` are one-hot in double precision."""
-    if c.size == 1:
-        return float(c[0]), float(c[0])  # a single membership normalises to 1 everywhere
-    big = np.finfo(float).max
-    with np.errstate(over="ignore"):
-        L = 800.0 * width**2 / float(np.min(np.diff(c)))
-        lo, hi = float(c[0] - L), float(c[-1] + L)
-    return (lo if np.isfinite(lo) else -big), (hi if np.isfinite(hi) else big)
+__all__ = ["FuzzyBasis"]
 
 
 class FuzzyBasis(Frozen):
@@ -168,6 +72,10 @@ class FuzzyBasis(Frozen):
     which the normalised memberships are one-hot in double precision). An input whose per-set widths are
     all equal is the one-width case, bit for bit.
     """
+
+    # the public path, where the class lived before hysfuzz.fuzzy became a package: the value key hashes
+    # ``module.qualname`` (hysfuzz._frozen), so it stays stable across the move, and pickles name the public path
+    __module__ = "hysfuzz.fuzzy"
 
     def __init__(
         self,
@@ -510,114 +418,3 @@ class FuzzyBasis(Frozen):
         else:
             ws = ", ".join(f"{v:g}" for v in self._widths)
         return f"FuzzyBasis(centres=[{cs}], widths=[{ws}], name={self._name!r}, size={self.size})"
-
-
-class FuzzyApproximator:
-    """Fuzzy logic system ``theta^T xi(x)``, paper (16), (18)-(19).
-
-    Used for ``f_hat(x | theta_f) = theta_f^T xi(x)`` (18) and
-    ``g_hat(x | theta_g) = theta_g^T eta(x)`` (19).
-
-    Parameters
-    ----------
-    basis : FuzzyBasis
-        The fuzzy basis functions.
-    theta : array_like, shape (basis.size,), optional
-        Default parameter vector (output centres ``ybar^l``, in the units of the approximated
-        function), rule order of the basis. If None, ``theta`` must be passed at each call.
-
-    Raises
-    ------
-    ParameterError
-        If ``basis`` is not a FuzzyBasis or ``theta`` has the wrong length or is not finite.
-    """
-
-    def __init__(self, basis: FuzzyBasis, theta: Any = None) -> None:
-        if not isinstance(basis, FuzzyBasis):
-            raise ParameterError(f"basis must be a FuzzyBasis (got {type(basis).__name__})")
-        self._basis = basis
-        self._theta = None if theta is None else self._check_theta(theta)
-
-    def _check_theta(self, theta: Any) -> np.ndarray:
-        m = self._basis.size
-        try:
-            a = np.asarray(theta, dtype=float)
-        except (TypeError, ValueError):
-            raise ParameterError(
-                f"theta must be a vector of real numbers (got {theta!r})"
-            ) from None
-        if a.ndim == 2 and 1 in a.shape:
-            a = a.reshape(-1)
-        if a.ndim != 1:
-            raise ParameterError(f"theta must be a vector of length {m} (got shape {a.shape})")
-        if a.size != m:
-            raise ParameterError(f"theta must have length {m} (got {a.size})")
-        if not np.all(np.isfinite(a)):
-            raise ParameterError(f"theta must be finite (got {a.tolist()})")
-        return a
-
-    @property
-    def basis(self) -> FuzzyBasis:
-        """The fuzzy basis functions."""
-        return self._basis
-
-    @property
-    def size(self) -> int:
-        """Number of parameters (= number of rules)."""
-        return self._basis.size
-
-    @property
-    def theta(self) -> np.ndarray | None:
-        """Default parameter vector (a copy), or None."""
-        return None if self._theta is None else self._theta.copy()
-
-    def _resolve(self, theta: Any) -> np.ndarray:
-        if theta is None:
-            if self._theta is None:
-                raise ParameterError(
-                    "theta must be given (got theta=None and no default theta was set)"
-                )
-            return self._theta
-        return self._check_theta(theta)
-
-    def __call__(self, x: Any, theta: Any = None) -> float | np.ndarray:
-        """Evaluate ``theta^T xi(x)``.
-
-        Parameters
-        ----------
-        x : array_like, shape (n,) or (N, n)
-            Point(s) of the input space.
-        theta : array_like, shape (size,), optional
-            Parameter vector; the default one if None.
-
-        Returns
-        -------
-        float or numpy.ndarray of shape (N,)
-        """
-        th = self._resolve(theta)
-        xi = self._basis(x)
-        out = xi @ th
-        return float(out) if np.ndim(out) == 0 else out
-
-    def symbolic(self, x: Any, theta: Any = None) -> Any:
-        """CasADi expression of ``theta^T xi(x)`` (1x1).
-
-        Parameters
-        ----------
-        x : casadi.SX or casadi.MX
-            Input vector with ``n`` elements.
-        theta : casadi.SX, casadi.MX or array_like, optional
-            Parameter vector with ``size`` elements (symbolic or numeric); the default one if None.
-        """
-        xi = self._basis.symbolic(x)
-        if isinstance(theta, (ca.SX, ca.MX)):
-            m = self._basis.size
-            if theta.numel() != m or not (theta.is_column() or theta.is_row()):
-                raise ParameterError(f"theta must have length {m} (got shape {theta.shape})")
-            return ca.dot(ca.vec(theta), xi)
-        th = self._resolve(theta)
-        return ca.dot(ca.DM(th.tolist()), xi)
-
-    def __repr__(self) -> str:
-        t = "None" if self._theta is None else f"<{self._theta.size} values>"
-        return f"FuzzyApproximator(basis={self._basis!r}, theta={t})"
