@@ -57,3 +57,22 @@ def test_sweep_verb_abc_c_reaches_the_run(tmp_path):
     for row, c in zip(rows, (5.0, 30.0), strict=True):
         direct = h.simulate(sc, sc.controller("abc").replace(c=c), mode="sampled", T=1.0).mse()
         assert np.isclose(float(row["mse"]), direct, rtol=1e-10)
+
+
+def test_sweep_verb_draw_seed_seeds_the_draws(tmp_path):
+    # --draw-seed is the seed of the random draws (the library's sweep(seed=...)); the old --seed is gone (#13)
+    def cli(seed: str, name: str) -> list[float]:
+        out = tmp_path / f"{name}.csv"
+        r = CliRunner().invoke(main, ["sweep", "example1", "--param", "plant.a", "--range", "0.5", "1.5", "--runs",
+                                      "2", "--random", "--draw-seed", seed, "--mode", "sampled", "--T", "0.05",
+                                      "--out", str(out), "--quiet"])
+        assert r.exit_code == 0, r.output
+        return [float(x["plant.a"]) for x in csv.DictReader(out.open())]
+
+    lib = h.sweep("example1", {"plant.a": h.sweeps.uniform(0.5, 1.5)}, runs=2, seed=3, mode="sampled", T=0.05,
+                  progress=False)
+    assert cli("3", "a") == lib.table["plant.a"].tolist()
+    assert cli("4", "b") != cli("3", "c")
+    r = CliRunner().invoke(main, ["sweep", "example1", "--param", "plant.a", "--range", "0.5", "1.5", "--random",
+                                  "--seed", "3", "--out", str(tmp_path / "d.csv")])
+    assert r.exit_code == 2 and "No such option '--seed'" in r.output

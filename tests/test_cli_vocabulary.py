@@ -55,11 +55,65 @@ def test_shared_options_mean_the_same_everywhere():
     seen: dict[str, set[tuple]] = {}
     for _path, cmd in COMMANDS:
         for p in cmd.params:
-            if isinstance(p, click.Option) and p.opts[0] in ("--json", "--force", "--quiet", "--T"):
+            if isinstance(p, click.Option) and p.opts[0] in ("--json", "--force", "--quiet", "--T", "--dt"):
                 seen.setdefault(p.opts[0], set()).add((p.is_flag, p.default if p.opts[0] != "--T" else None))
     for opt, kinds in seen.items():
         assert len(kinds) == 1, f"{opt} differs between verbs: {kinds}"
-    assert {"--json", "--force", "--T"} <= set(seen)
+    assert {"--json", "--force", "--T", "--dt"} <= set(seen)
+
+
+#: what each seed option seeds, told by its help text: the scenario's seed (example 1's random theta(0)) is
+#: ``--seed`` wherever it appears; the seed of a sweep's random draws is ``--draw-seed`` (#13)
+SEEDS = {"--seed": "example 1's random theta(0)", "--draw-seed": "Seed of the random draws"}
+
+
+def _seed_misuses(commands) -> list[str]:
+    bad = []
+    for path, cmd in commands:
+        for p in cmd.params:
+            opts = [o for o in (*p.opts, *getattr(p, "secondary_opts", [])) if o.startswith("--")]
+            for o in opts:
+                if "seed" not in o:
+                    continue
+                if o not in SEEDS:
+                    bad.append(f"{' '.join(path)} {o}: a seed option must be one of {sorted(SEEDS)}")
+                elif SEEDS[o] not in (p.help or ""):
+                    bad.append(f"{' '.join(path)} {o} does not say it is {SEEDS[o]!r}: {p.help!r}")
+    return bad
+
+
+def test_seed_means_the_same_everywhere():
+    assert not _seed_misuses(COMMANDS)
+    where = {o: [" ".join(path) for path, cmd in COMMANDS for p in cmd.params if o in p.opts] for o in SEEDS}
+    assert where == {"--seed": ["run"], "--draw-seed": ["sweep"]}
+
+
+def test_the_seed_check_can_fail():
+    # the old spelling of sweep's draw seed, and a --seed whose help says something else, are both caught
+    old = click.Command("sweep", params=[click.Option(["--seed", "draw_seed"], help="Seed of the random draws.")])
+    other = click.Command("x", params=[click.Option(["--rng-seed"], help="Seed of the random draws.")])
+    assert len(_seed_misuses([(("sweep",), old), (("x",), other)])) == 2
+
+
+@pytest.mark.parametrize("verb, module", [(["reproduce"], "hysfuzz.reproduction.runs"),
+                                          (["study", "hysteresis", "--no-compensation"], "hysfuzz.study.runs")])
+def test_dt_reaches_every_simulation(verb, module, tmp_path, monkeypatch):
+    # --dt of reproduce and study hysteresis is the dt of every run (the default would be 1e-3)
+    import importlib
+
+    mod = importlib.import_module(module)
+    seen = []
+    real = mod.simulate
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs.get("dt"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(mod, "simulate", spy)
+    r = invoke([*verb, "--out", str(tmp_path / "o"), "--mode", "sampled", "--T", "0.05", "--dt", "0.01", "--quiet",
+                "--json"])
+    assert r.exit_code == 0, r.output
+    assert seen and set(seen) == {0.01}
 
 
 def test_errors_in_the_cli_words(tmp_path):

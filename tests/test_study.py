@@ -63,6 +63,15 @@ def test_study_validation():
         hysteresis_study(models=["nope"])
     with pytest.raises(ParameterError, match="mode"):
         hysteresis_study(models=["backlash"], modes=("fast",))
+    with pytest.raises(ParameterError, match="whole number of dt steps"):  # before any run
+        hysteresis_study(models=["backlash"], T=1.0, dt=0.3)
+
+
+def test_study_dt_is_the_runs_sample_time():
+    res = hysteresis_study(models=["backlash"], modes=("sampled",), T=0.1, dt=0.01, compensate=False)
+    # T / dt = 10 steps: 11 samples from 0 to 0.1 s
+    assert res.dt == 0.01 and res.to_dict()["dt"] == 0.01
+    assert all(len(r.t) == 11 and r.t[1] == pytest.approx(0.01) for r in res.runs)
 
 
 def test_model_loop_figure():

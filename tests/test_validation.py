@@ -191,6 +191,8 @@ def test_cli_design_errors_are_one_line(args, fragments):
         (["sweep", "example1", "--param", "nope", "--range", "0", "1", "--runs", "3", "--out", "unused.csv"],
          ["cannot sweep 'nope'", "seed (or plant.seed)"]),
         (["study", "hysteresis", "--T", "-2"], ["--T must be positive", "T=-2"]),
+        (["study", "hysteresis", "--T", "1", "--dt", "0.3"], ["--T must be a whole number of dt steps"]),
+        (["reproduce", "--dt", "0"], ["--dt must be positive"]),
     ],
 )
 def test_cli_errors_of_the_other_verbs_are_one_line(args, fragments, tmp_path, monkeypatch):

@@ -42,11 +42,12 @@ from .._io import atomic_write, dumps
 from ..errors import HysfuzzError
 
 __all__ = ["main", "HysfuzzGroup", "HysfuzzCommand", "NumberListOption", "write_json", "echo_json", "cli_words",
-           "T_HELP", "QUIET_HELP", "load_scenario_arg", "SCENARIO_METAVAR"]
+           "T_HELP", "DT_HELP", "QUIET_HELP", "load_scenario_arg", "SCENARIO_METAVAR"]
 
 
 #: help texts of the options every verb spells alike
 T_HELP = "Horizon (s) [default: the example's, 20]."
+DT_HELP = "Sample time (sampled mode) or output grid step (continuous mode), s."
 QUIET_HELP = "No progress bar or progress lines on stderr."
 
 #: the metavar of a scenario argument

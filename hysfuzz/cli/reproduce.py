@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .base import QUIET_HELP, T_HELP, echo_json, main
+from .base import DT_HELP, QUIET_HELP, T_HELP, echo_json, main
 
 
 @main.command()
@@ -13,12 +13,13 @@ from .base import QUIET_HELP, T_HELP, echo_json, main
 @click.option("--mode", type=click.Choice(["continuous", "sampled"]), default="continuous", show_default=True,
               help="Simulation mode of every run.")
 @click.option("--T", "T", type=float, default=None, help=T_HELP)
+@click.option("--dt", type=float, default=1e-3, show_default=True, help=DT_HELP)
 @click.option("--force", is_flag=True, help="Replace an existing, non-empty --out folder as a whole.")
 @click.option("--docs", type=click.Path(), default=None,
               help="Also (re)generate DOCS/results.md and DOCS/img/results/ from this run.")
 @click.option("--quiet", is_flag=True, help=QUIET_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print the JSON summary instead of the table.")
-def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | None, quiet: bool,
+def reproduce(out: str, mode: str, T: float | None, dt: float, force: bool, docs: str | None, quiet: bool,
               as_json: bool) -> None:
     """Run the paper's three examples with every controller; print and write the MSE table and the figures.
 
@@ -33,7 +34,7 @@ def reproduce(out: str, mode: str, T: float | None, force: bool, docs: str | Non
         check_folder(docs, name="--docs")
         check_file(Path(docs) / "results.md", name="--docs", force=force)
         check_folder(Path(docs) / "img" / "results", name="--docs")
-    report = _rep.reproduce(mode=mode, out=out, force=force, progress=not quiet, T=T)
+    report = _rep.reproduce(mode=mode, out=out, force=force, progress=not quiet, T=T, dt=dt)
     page = None
     if docs is not None:
         cmd = f"hysfuzz reproduce --docs {docs}" + (f" --mode {mode}" if mode != "continuous" else "")

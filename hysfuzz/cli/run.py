@@ -6,7 +6,7 @@ from typing import Any
 
 import click
 
-from .base import SCENARIO_METAVAR, T_HELP, echo_json, main
+from .base import DT_HELP, SCENARIO_METAVAR, T_HELP, echo_json, main
 
 
 def _e(v: Any) -> str:
@@ -19,8 +19,7 @@ def _e(v: Any) -> str:
 @click.option("--mode", type=click.Choice(["continuous", "sampled"]), default="continuous", show_default=True,
               help="CVODES on the closed-loop ODE, or a zero-order hold with sample time --dt.")
 @click.option("--T", "T", type=float, default=None, help=T_HELP)
-@click.option("--dt", type=float, default=1e-3, show_default=True,
-              help="Sample time (sampled mode) or output grid step (continuous mode), s.")
+@click.option("--dt", type=float, default=1e-3, show_default=True, help=DT_HELP)
 @click.option("--seed", type=int, default=None,
               help="Seed of example 1's random theta(0) [default: 0]; examples 2 and 3 ignore it (with a note); "
                    "passed to your own build(seed=...) if it takes one.")

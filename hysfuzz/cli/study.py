@@ -4,7 +4,17 @@ from __future__ import annotations
 
 import click
 
-from .base import QUIET_HELP, SCENARIO_METAVAR, T_HELP, HysfuzzGroup, echo_json, load_scenario_arg, main, write_json
+from .base import (
+    DT_HELP,
+    QUIET_HELP,
+    SCENARIO_METAVAR,
+    T_HELP,
+    HysfuzzGroup,
+    echo_json,
+    load_scenario_arg,
+    main,
+    write_json,
+)
 
 
 @main.group(cls=HysfuzzGroup)
@@ -18,14 +28,15 @@ def study() -> None:
 @click.option("--mode", type=click.Choice(["continuous", "sampled", "both"]), default="both", show_default=True,
               help="Simulation mode(s).")
 @click.option("--T", "T", type=float, default=None, help=T_HELP)
+@click.option("--dt", type=float, default=1e-3, show_default=True, help=DT_HELP)
 @click.option("--scenario", "scenario", default="example1", show_default=True, metavar=SCENARIO_METAVAR,
               help="The scenario whose controllers are tried (its hysteresis must be backlash-like).")
 @click.option("--no-compensation", is_flag=True, help="Skip the PI-inverse feed-forward run (iafc_ff).")
 @click.option("--json", "as_json", is_flag=True, help="Print the table as one JSON object.")
 @click.option("--force", is_flag=True, help="Replace an existing, non-empty --out folder as a whole.")
 @click.option("--quiet", is_flag=True, help=QUIET_HELP)
-def study_hysteresis(out: str, mode: str, T: float | None, scenario: str, no_compensation: bool, as_json: bool,
-                     force: bool, quiet: bool) -> None:
+def study_hysteresis(out: str, mode: str, T: float | None, dt: float, scenario: str, no_compensation: bool,
+                     as_json: bool, force: bool, quiet: bool) -> None:
     """A scenario's controllers (default example 1's), designed for the backlash-like model, against other
     hysteresis models.
 
@@ -46,7 +57,7 @@ def study_hysteresis(out: str, mode: str, T: float | None, scenario: str, no_com
     with staged_folder(out, name="--out", force=force, replace=True) as st:
         paths = {k: st.folder / f"hysteresis_{k}" for k in ("models.png", "study.json")}
         paths.update({md: st.folder / f"hysteresis_study_{md}.png" for md in modes})
-        res = _study.hysteresis_study(sc, modes=modes, T=T, compensate=not no_compensation, progress=echo)
+        res = _study.hysteresis_study(sc, modes=modes, T=T, dt=dt, compensate=not no_compensation, progress=echo)
         for md in modes:
             _plots.save_figure(_plots.study_figure(res, mode=md), paths[md])
         _plots.save_figure(_plots.loops_figure(res.models, res.models.get("backlash_like")), paths["models.png"])

@@ -8,7 +8,7 @@ import click
 import numpy as np
 
 from .._io import atomic_write
-from .base import QUIET_HELP, SCENARIO_METAVAR, T_HELP, main
+from .base import DT_HELP, QUIET_HELP, SCENARIO_METAVAR, T_HELP, main
 
 
 @main.command()
@@ -21,14 +21,15 @@ from .base import QUIET_HELP, SCENARIO_METAVAR, T_HELP, main
               help="Range of the parameter: finite, LOW < HIGH (LOW = HIGH only with --runs 1).")
 @click.option("--runs", type=int, default=11, show_default=True, help="Number of runs.")
 @click.option("--random", "random_", is_flag=True, help="Uniform random draws in the range instead of a grid.")
-@click.option("--seed", "draw_seed", type=int, default=0, show_default=True, help="Seed of the random draws.")
+@click.option("--draw-seed", "draw_seed", type=int, default=0, show_default=True,
+              help="Seed of the random draws of --random (numpy.random.default_rng); not the scenario's seed, which "
+                   "is swept as --param seed.")
 @click.option("--controller", default="iafc", show_default=True, help="A controller of the example (iafc, abc).")
 @click.option("--mode", type=click.Choice(["continuous", "sampled"]), default="continuous", show_default=True,
               help="CVODES on the closed-loop ODE, or a zero-order hold with sample time --dt (the compiled fast "
                    "path); the same default as `hysfuzz run`.")
 @click.option("--T", "T", type=float, default=None, help=T_HELP)
-@click.option("--dt", type=float, default=1e-3, show_default=True,
-              help="Sample time (sampled mode) or output grid step (continuous mode), s.")
+@click.option("--dt", type=float, default=1e-3, show_default=True, help=DT_HELP)
 @click.option("--out", "out", type=click.Path(), required=True,
               help="Export of the runs: CSV, or Parquet for a .parquet name (needs pyarrow); the store of record "
                    "is OUT's name with .sweep.sqlite beside it (an existing store of the same sweep is resumed).")

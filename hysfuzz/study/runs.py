@@ -38,6 +38,7 @@ from ..hysteresis import (
 )
 from ..scenario import Scenario
 from ..simulation import MODES, check_size, simulate
+from ..simulation.run import check_horizon
 
 __all__ = ["study_models", "hysteresis_study", "HysteresisStudy", "StudyRun", "MODEL_NAMES"]
 
@@ -112,6 +113,8 @@ class HysteresisStudy:
     rho: float
     models: dict[str, HysteresisModel]
     runs: list[StudyRun]
+    #: Sample time (sampled mode) or output grid step (continuous mode) of every run, s.
+    dt: float = 1e-3
 
     def run(self, model: str, controller: str, mode: str) -> StudyRun:
         """The run of ``controller`` against ``model`` in ``mode``."""
@@ -150,7 +153,7 @@ class HysteresisStudy:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary: the nominal c and d, the models' parameters and every run's numbers."""
         return {
-            "scenario": self.scenario, "T": self.T, "c": self.c, "d": self.rho,
+            "scenario": self.scenario, "T": self.T, "dt": self.dt, "c": self.c, "d": self.rho,
             "models": {nm: {"class": type(m).__name__, "parameters": m.parameters, "slope": m.slope,
                             "displacement_bound": m.displacement_bound} for nm, m in self.models.items()},
             "runs": [r.to_dict() for r in self.runs],
@@ -180,6 +183,7 @@ def hysteresis_study(
     models: dict[str, HysteresisModel] | Iterable[str] | None = None,
     modes: Sequence[str] = MODES,
     T: float | None = None,
+    dt: float = 1e-3,
     compensate: bool = True,
     decimate: int = 1,
     progress: Any = None,
@@ -197,6 +201,9 @@ def hysteresis_study(
         Simulation modes (default both, ``"continuous"`` and ``"sampled"``).
     T : float, optional
         Horizon (s), default the scenario's.
+    dt : float
+        Sample time (sampled mode) or output grid step (continuous mode) of every run, s; ``0 < dt <= T``, with
+        T a whole number of dt steps (the rules of :func:`~hysfuzz.simulation.simulate`, checked before any run).
     compensate : bool
         Also run, against the Prandtl-Ishlinskii model, the IAFC (if the scenario has one) behind the model's
         analytic inverse (:class:`FeedForwardCompensated`), redesigned for the compensated input stage w = v
@@ -242,8 +249,9 @@ def hysteresis_study(
         raise ParameterError(f"decimate must be a positive integer (got {decimate!r})")
     if T is not None:
         T = positive("T", T)  # before any run
+    _, dt, _ = check_horizon(sc.T if T is None else T, dt)
     for cname in sc.controllers:
-        check_size(sc, cname, sc.T if T is None else T, 1e-3)
+        check_size(sc, cname, sc.T if T is None else T, dt)
     c, rho = nominal.slope, nominal.displacement_bound
     runs: list[StudyRun] = []
     for mname, model in chosen.items():
@@ -255,7 +263,7 @@ def hysteresis_study(
             for md in modes:
                 if progress is not None:
                     progress(f"{mname} / {cname} / {md}")
-                res = simulate(sc_m, ctrl, mode=md, T=T, raise_on_failure=False)
+                res = simulate(sc_m, ctrl, mode=md, T=T, dt=dt, raise_on_failure=False)
                 d_rms, agree = _assumption_measures(res.u, res.omega, c, rho)
                 sl = slice(None, None, decimate)
                 runs.append(StudyRun(
@@ -266,4 +274,4 @@ def hysteresis_study(
                     t=res.t[sl], u=res.u[sl], omega=res.omega[sl], e=res.e[sl],
                 ))
     return HysteresisStudy(scenario=sc.name, T=float(sc.T if T is None else T), c=c, rho=rho, models=chosen,
-                           runs=runs)
+                           runs=runs, dt=dt)
