@@ -23,14 +23,15 @@ T_STEPS = 2000  # 2 s at 1 kHz: cheap, and long enough for the adaptive laws to 
 def setup():
     spec = _Spec(source="example1", controller="iafc", mode="sampled", sim={}, after=0.0, threads=1,
                  trajectories=False)
-    tpl = _Template(spec, ["a"], [], {"seed": 1}, {}, {})
+    # without the actuator bound, so that a huge initial state overflows (the failing-lane test below)
+    tpl = _Template(spec, ["a"], [], {"seed": 1, "u_max": float("inf")}, {}, {})
     loop = compile_batched(tpl.runner.io)
     assert loop is not None
     rng = np.random.default_rng(5)
     X0, P = [], []
     for _ in range(loop.B - 1):  # one lane short of a full batch: the padding must not leak into results
         a, seed = rng.uniform(0.5, 1.5), int(rng.integers(0, 10_000))
-        run = SP.setup("example1", "iafc", {"a": a, "seed": seed})  # the sweep's construction path
+        run = SP.setup("example1", "iafc", {"a": a, "seed": seed, "u_max": float("inf")})  # the construction path
         sc, ctrl, x = run.scenario, run.controller, run.X0
         X0.append(np.concatenate([x, ctrl.initial_memory(x[sc.plant.n + sc.plant.hysteresis.n_states])]))
         P.append([a])

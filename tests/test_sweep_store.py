@@ -304,7 +304,8 @@ def test_store_location_and_exports(tmp_path):
     csv = pd.read_csv(tmp_path / "a.csv")
     np.testing.assert_array_equal(csv["mse"], res.table["mse"])
     resolved = json.loads(csv["resolved"][1])
-    assert resolved["build"] == {"seed": 1, "a": 1.0} and resolved["sim"] == {"T": 0.5}
+    # every argument of the builder, defaults included
+    assert resolved["build"] == {"seed": 1, "a": 1.0, "u_max": 10.0} and resolved["sim"] == {"T": 0.5}
     assert resolved["controller"]["gamma1"] == 35.0 and len(resolved["z0"]) == 34
     con = sqlite3.connect(tmp_path / "a.sweep.sqlite")
     assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"

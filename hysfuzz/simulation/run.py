@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -183,7 +184,9 @@ def simulate(
     settings = dict(settings)
     settings["T"] = T
     if scenario.limits is not None:
-        settings["limits"] = dict(zip(("u_max", "du_max", "adaptation"), scenario.limits.key(), strict=True))
+        # no limit is None (not inf): the result's metadata is strict JSON, and survives save/load unchanged
+        settings["limits"] = {k: (None if isinstance(v, float) and math.isinf(v) else v)
+                              for k, v in zip(("u_max", "du_max", "adaptation"), scenario.limits.key(), strict=True)}
     t_grid = dt * np.arange(N + 1)  # after every check: nothing is allocated for a bad call
     t0 = time.perf_counter()
     X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0, runner.initial_aux(scenario.u0)])
