@@ -227,17 +227,16 @@ class Frozen(metaclass=FrozenMeta):
             self.__dict__[_FROZEN_FLAG] = False
             self._freeze()  # arrays come back from a pickle writeable
 
-    def __copy__(self) -> Any:
-        """A shallow copy that is *not* frozen and has no value key.
+    def _template(self) -> Any:
+        """An unfrozen shallow copy without a value key, for :meth:`hysfuzz.Controller.parametric` only.
 
-        Private escape hatch, kept only for :mod:`hysfuzz.sweep`'s symbolic template, which assigns CasADi
-        symbols to a copy's attributes; it should call :meth:`hysfuzz.Controller.with_symbols` instead. Do not
-        rely on it: a changed copy's derived quantities are not recomputed.
+        The caller sets the attributes it substitutes, re-derives what depends on them and freezes the copy
+        again; the copy is a symbolic template, not a design value, so :attr:`key` refuses it.
         """
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
         new.__dict__[_FROZEN_FLAG] = False
-        new.__dict__["_hysfuzz_thawed"] = True
+        new.__dict__["_hysfuzz_template"] = True
         new.__dict__.pop("_value_key", None)
         return new
 
@@ -249,9 +248,10 @@ class Frozen(metaclass=FrozenMeta):
     @property
     def key(self) -> str:
         """Stable hash (SHA-256, hex) of the object's value: equal for equal constructor arguments."""
-        if self.__dict__.get("_hysfuzz_thawed"):
+        if self.__dict__.get("_hysfuzz_template"):
             raise ImmutableError(
-                f"this {type(self).__name__} is a mutable copy (copy.copy) and has no value key; use replace(...)"
+                f"this {type(self).__name__} is a symbolic template (Controller.parametric) and has no value key; "
+                "use replace(...) for a design value"
             )
         k = self.__dict__.get("_value_key")
         if k is None:

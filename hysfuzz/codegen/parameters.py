@@ -2,9 +2,9 @@
 
 The exported step and law take the design parameters as one input vector ``p`` (packed from the C struct
 ``<name>_params_t``), so that a controller can be retuned at run time (``<name>_set_params``) without
-regenerating the code. The law is not written again: :func:`parametric` makes a shallow copy of the controller
-whose numbers are CasADi symbols and calls the controller's own :meth:`~hysfuzz.controllers.Controller.step_expressions`
-on it.
+regenerating the code. The law is not written again: :func:`parametric` asks the controller for its symbolic template
+(:meth:`~hysfuzz.controllers.Controller.parametric`, which derives the feedback gains and the ABC's recursion
+from the symbols) and calls the template's own :meth:`~hysfuzz.controllers.Controller.step_expressions`.
 
 The fields (C names, in this order):
 
@@ -21,10 +21,8 @@ The fields (C names, in this order):
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Any
 
 import casadi as ca
@@ -109,44 +107,25 @@ def pack(ctrl: Controller, vals: dict[str, np.ndarray]) -> np.ndarray:
     return np.concatenate([np.asarray(vals[f.name], dtype=float).reshape(-1) for f in fields(ctrl)])
 
 
-def parametric(ctrl: Controller, p: ca.SX) -> Controller:
-    """A shallow copy of ``ctrl`` whose runtime parameters are the elements of the symbol ``p`` (except Ts).
+#: C field name -> the controller's parametric name (Controller.parametric_shapes), where they differ
+_CONTROLLER_NAMES = {"band": "direction_band", "eps": "projection.eps", "M_f": "projection.M_f",
+                     "M_g": "projection.M_g"}
 
-    Only for building expressions (:meth:`Controller.step_expressions`, :meth:`Controller.law`); the copy is
-    not a usable controller otherwise.
+
+def parametric(ctrl: Controller, p: ca.SX) -> Controller:
+    """The template :meth:`Controller.parametric` of ``ctrl`` whose runtime parameters are the elements of ``p``.
+
+    ``p`` is laid out as :func:`fields` (``Ts`` first, which the caller uses as the step's sample time); every
+    other field is handed to the controller under its parametric name, and the controller derives the rest
+    (the IAFC's feedback gains from k, the ABC's recursion from its gains).
     """
-    fl = fields(ctrl)
     sym: dict[str, ca.SX] = {}
     i = 0
-    for f in fl:
-        sym[f.name] = p[i : i + f.size] if f.vector else p[i]
+    for f in fields(ctrl):
+        if f.name != "Ts":
+            sym[_CONTROLLER_NAMES.get(f.name, f.name)] = p[i : i + f.size]
         i += f.size
-    cp = copy.copy(ctrl)
-
-    def put(attr: str, value: Any) -> None:
-        object.__setattr__(cp, attr, value)
-
-    if isinstance(ctrl, IAFC):
-        for a in ("gamma1", "gamma2", "c", "d", "beta"):
-            put(a, sym[a])
-        put("direction_band", sym["band"])
-        k = sym["k"]
-        put("_Kfb", ca.vertcat(*[k[j] for j in reversed(range(ctrl.n))]))  # design.feedback_gains: [kn..k1]
-        put("_Pb", sym["Pb"])
-        if ctrl.projection is not None:
-            pr = ctrl.projection
-            put("projection", SimpleNamespace(eps=sym["eps"], M_f=sym.get("M_f") if pr.M_f is not None else None,
-                                              M_g=sym.get("M_g") if pr.M_g is not None else None))
-    elif isinstance(ctrl, AdaptiveBackstepping):
-        put("c", sym["c"])
-        put("gamma", sym["gamma"])
-        put("eta", sym["eta"])
-        put("Gamma", sym["Gamma"])
-        if ctrl.robust == "tanh":
-            put("robust_eps", sym["robust_eps"])
-        core = cp._build_core(p)
-        put("_core", lambda x, r, th, dh: core(x, r, th, dh, p))
-    return cp
+    return ctrl.parametric(sym)
 
 
 def random_controllers(ctrl: Controller, sample_time: float, count: int, seed: int = 0

@@ -186,7 +186,23 @@ class AdaptiveBackstepping(Controller):
         self.robust = robust
         self.robust_eps = positive("robust_eps", robust_eps) if robust == "tanh" else nonnegative(
             "robust_eps", robust_eps)
-        self._core = self._build_core()
+        self._derive()
+
+    def _derive(self) -> None:
+        """The backstepping recursion from the gains: from numbers here, from symbols in a template
+        (:meth:`~hysfuzz.controllers.Controller.parametric`), whose symbols become the core's last input."""
+        params = self.__dict__.get("_template_params")
+        core = self._build_core(params)
+        self._core = core if params is None else (lambda x, r, th, dh: core(x, r, th, dh, params))
+
+    def parametric_shapes(self) -> dict[str, tuple[int, ...]]:
+        """``c`` (n), ``gamma``, ``eta``, ``Gamma`` (p), ``rho_hat0``, ``D_hat0`` and, with the tanh term,
+        ``robust_eps``; the recursion is rebuilt from the symbols."""
+        out: dict[str, tuple[int, ...]] = {"c": (self._n,), "gamma": (), "eta": (), "Gamma": (self.p,),
+                                           "rho_hat0": (), "D_hat0": ()}
+        if self.robust == "tanh":
+            out["robust_eps"] = ()
+        return out
 
     def _key_fields(self) -> dict[str, Any]:
         # phi is a user callable: keyed by the CasADi expression it built, not by identity

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from abc import abstractmethod
 from functools import cached_property
+from collections.abc import Mapping
 from typing import Any
 
 import casadi as ca
@@ -161,7 +162,8 @@ class Controller(Frozen):
         """The command without the hysteresis compensation, ``v = law(x, z, r, 0)`` (module docstring)."""
         return self.law(x, z, r, SX(0) if isinstance(x, SX) else 0.0)
 
-    #: parameters :meth:`with_symbols` may replace by CasADi symbols (read by the laws only, nothing derived)
+    #: parameters :meth:`with_symbols` may replace by CasADi symbols (read by the laws only, nothing derived);
+    #: :meth:`parametric` takes every name of :meth:`parametric_shapes`
     symbolic_parameters: tuple[str, ...] = ()
 
     #: dead band (units of u) of the direction detector, see :meth:`direction`; 0 for the bare sign rule
@@ -235,31 +237,87 @@ class Controller(Frozen):
         """Return ``z`` as a finite vector of :attr:`n_states`, or raise ParameterError."""
         return finite_vector(name, z, self.n_states)
 
-    def with_symbols(self, **attrs: Any) -> Controller:
-        """A copy whose numeric attributes ``attrs`` are replaced by CasADi symbols, for a parametric loop.
+    # -- parametric templates (the C export's runtime parameters, the sweep's compiled loop) ------------------
+    def parametric_shapes(self) -> dict[str, tuple[int, ...]]:
+        """The parameters :meth:`parametric` can make CasADi symbols: name -> shape (``()`` a scalar, ``(m,)``).
 
-        This is the non-mutating API for :mod:`hysfuzz.sweep`'s compiled template (which today assigns the
-        symbols to a ``copy.copy``): the copy's CasADi Functions are rebuilt from its laws, which read the
-        attributes; the copy is frozen again and has no value key (it is not a design value but a template).
-        Only the attributes listed in :attr:`symbolic_parameters` may be replaced: those the laws read directly
-        and that no quantity derived in the constructor depends on (the IAFC's ``gamma1``, ``gamma2``, ``c``,
-        ``d``, ``beta``; none for the ABC, whose recursion is built from its gains in the constructor, so a symbol
-        assigned to ``abc.c`` would never reach it). The original is unchanged.
+        Default: none. A controller that supports parametric templates lists here every design number its laws
+        read (directly or through a quantity its constructor derives from it).
         """
-        import copy
+        return {}
 
-        new = copy.copy(self)  # an unfrozen shallow copy (Frozen.__copy__)
-        for nm in ("law_function", "rate_function", "diagnostics_function"):
-            new.__dict__.pop(nm, None)
+    def parametric(self, symbols: Mapping[str, Any]) -> Controller:
+        """A symbolic template: this controller with the parameters ``symbols`` (name -> CasADi SX) as symbols.
+
+        The one way to turn a controller's design numbers into inputs of a parametric CasADi Function (the C
+        export's runtime parameters, :mod:`hysfuzz.codegen.parameters`; the sweep's compiled loop,
+        :mod:`hysfuzz.sweeps`). Every quantity the constructor derives from a substituted parameter is derived
+        again from the symbols by the constructor's own code (:meth:`_derive`), so none can be left stale.
+
+        Parameters
+        ----------
+        symbols : mapping of str to casadi.SX
+            Names from :meth:`parametric_shapes`, each an SX of that shape (a scalar, or a column of m).
+
+        Returns
+        -------
+        Controller
+            A frozen copy for building expressions only (:meth:`law`, :meth:`rate`, :meth:`step_expressions`,
+            the cached Functions, with the symbols as free variables); it has no value key and its numeric
+            conveniences (e.g. :meth:`initial_state`) are not meaningful. The original is unchanged.
+
+        Raises
+        ------
+        ParameterError
+            For a name this controller cannot take as a symbol, a value that is not a CasADi SX, or a wrong size.
+        """
+        shapes = self.parametric_shapes()
+        unknown = [k for k in symbols if k not in shapes]
+        if unknown:
+            raise ParameterError(
+                f"{type(self).__name__} cannot take {unknown} as CasADi symbols; parametric parameters: "
+                f"{list(shapes)}"
+            )
+        sym: dict[str, SX] = {}
+        for k, v in symbols.items():
+            if not isinstance(v, SX):
+                raise ParameterError(f"parametric {k} must be a casadi.SX (got {type(v).__name__})")
+            size = int(np.prod(shapes[k])) if shapes[k] else 1
+            if v.shape != (size, 1):
+                raise ParameterError(f"parametric {k} must be an SX of shape ({size}, 1) (got {v.shape})")
+            sym[k] = v
+        new = self._template()
+        for nm in [nm for nm in vars(new) if isinstance(getattr(type(new), nm, None), cached_property)]:
+            new.__dict__.pop(nm)
+        free = ca.symvar(ca.vertcat(*sym.values())) if sym else []
+        new.__dict__["_template_params"] = ca.vertcat(*free) if free else None
+        new._substitute(sym)
+        new._derive()
+        new._freeze()
+        return new
+
+    def _substitute(self, symbols: dict[str, SX]) -> None:
+        """Set the attributes of the parameters ``symbols`` (checked by :meth:`parametric`) on a template."""
+        for k, v in symbols.items():
+            self.__dict__[k] = v
+
+    def _derive(self) -> None:
+        """Compute the quantities derived from the parameters (the constructor's last step, and a template's)."""
+
+    def with_symbols(self, **attrs: Any) -> Controller:
+        """:meth:`parametric` restricted to :attr:`symbolic_parameters` (kept for existing callers).
+
+        Only the attributes the laws read directly and from which the constructor derives nothing may be given
+        here (the IAFC's ``gamma1``, ``gamma2``, ``c``, ``d``, ``beta``; none for the ABC); :meth:`parametric`
+        takes every parameter, derived quantities included.
+        """
         unknown = [k for k in attrs if k not in self.symbolic_parameters]
         if unknown:
             raise ParameterError(
                 f"{type(self).__name__} cannot take {unknown} as CasADi symbols (derived quantities depend on them); "
-                f"symbolic parameters: {list(self.symbolic_parameters)}; use replace(...) per value instead"
+                f"symbolic parameters: {list(self.symbolic_parameters)}; use parametric(...) instead"
             )
-        new.__dict__.update(attrs)
-        new._freeze()
-        return new
+        return self.parametric(attrs)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(n={self.n}, blocks={self.blocks})"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 import casadi as ca
@@ -185,7 +186,7 @@ class IAFC(Controller):
     """
 
     name = "iafc"
-    symbolic_parameters = ("gamma1", "gamma2", "c", "d", "beta")
+    symbolic_parameters = ("gamma1", "gamma2", "c", "d", "beta")  # those with_symbols takes
 
     def __init__(
         self,
@@ -260,8 +261,49 @@ class IAFC(Controller):
                 "theta_g0 gives g-hat <= 0 at x = 0, where the law (20) divides by c*g-hat; "
                 "use projection=Projection(eps=...) (example 3 starts from theta_g(0) = 0)"
             )
-        self._Kfb = feedback_gains(self.k)
-        self._Pb = self.P[:, -1].copy()  # P b with b = e_n
+        self._derive()
+
+    def _derive(self) -> None:
+        """The feedback gains ``[kn..k1]`` of k (15) and P b of (28): from numbers here, from symbols in a
+        template (:meth:`~hysfuzz.controllers.Controller.parametric`)."""
+        k = self.k
+        self._Kfb = feedback_gains(k) if isinstance(k, np.ndarray) else ca.vertcat(
+            *[k[j] for j in reversed(range(k.numel()))])  # design.feedback_gains: [kn..k1]
+        pb = self.__dict__.get("_Pb_symbol")
+        self._Pb = self.P[:, -1].copy() if pb is None else pb  # P b with b = e_n
+
+    def parametric_shapes(self) -> dict[str, tuple[int, ...]]:
+        """``gamma1``, ``gamma2``, ``c``, ``d``, ``beta``, ``direction_band``; ``k`` (n); ``Pb`` (n, P b of
+        (28), the last column of P); with a projection ``projection.eps`` and its set bounds ``projection.M_f``,
+        ``projection.M_g``.
+
+        P is not solved from (28) symbolically: a template with a symbolic ``k`` needs a symbolic ``Pb`` too
+        (whoever sets the values keeps them consistent, as the C export's ``set_params`` caller does).
+        """
+        n = self.n
+        out: dict[str, tuple[int, ...]] = {nm: () for nm in ("gamma1", "gamma2", "c", "d", "beta", "direction_band")}
+        out.update(k=(n,), Pb=(n,))
+        pr = self.projection
+        if pr is not None:
+            out["projection.eps"] = ()
+            if pr.M_f is not None:
+                out["projection.M_f"] = ()
+            if pr.M_g is not None:
+                out["projection.M_g"] = ()
+        return out
+
+    def _substitute(self, symbols: dict[str, SX]) -> None:
+        if "k" in symbols and "Pb" not in symbols:
+            raise ParameterError("a symbolic k needs a symbolic Pb: P of (28) depends on k (parametric(k=..., Pb=...))")
+        sym = dict(symbols)
+        if "Pb" in sym:
+            self.__dict__["_Pb_symbol"] = sym.pop("Pb")
+            self.__dict__["P"] = None  # only its last column is known (a symbol): no stale P is kept
+        proj = {nm.split(".", 1)[1]: sym.pop(nm) for nm in list(sym) if nm.startswith("projection.")}
+        if proj:
+            pr = self.projection
+            self.__dict__["projection"] = SimpleNamespace(**{f: proj.get(f, getattr(pr, f)) for f in ("eps", "M_g", "M_f")})
+        super()._substitute(sym)
 
     def replace(self, **changes: Any) -> IAFC:
         """A copy with some constructor arguments changed, built by the constructor again.
@@ -318,7 +360,7 @@ class IAFC(Controller):
     @property
     def n(self) -> int:
         """Order n of the plant: the number of gains in k."""
-        return int(self.k.size)
+        return int(self.k.size) if isinstance(self.k, np.ndarray) else int(self.k.numel())
 
     @property
     def blocks(self) -> dict[str, int]:
