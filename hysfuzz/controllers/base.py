@@ -29,8 +29,8 @@ sign, ``u_k - u_{k-1} = v_k - v_{k-1}`` has the sign ``s_k``; when it flips, ``u
 from __future__ import annotations
 
 from abc import abstractmethod
-from functools import cached_property
 from collections.abc import Mapping
+from functools import cached_property
 from typing import Any
 
 import casadi as ca

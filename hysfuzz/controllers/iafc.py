@@ -302,7 +302,8 @@ class IAFC(Controller):
         proj = {nm.split(".", 1)[1]: sym.pop(nm) for nm in list(sym) if nm.startswith("projection.")}
         if proj:
             pr = self.projection
-            self.__dict__["projection"] = SimpleNamespace(**{f: proj.get(f, getattr(pr, f)) for f in ("eps", "M_g", "M_f")})
+            self.__dict__["projection"] = SimpleNamespace(
+                **{f: proj.get(f, getattr(pr, f)) for f in ("eps", "M_g", "M_f")})
         super()._substitute(sym)
 
     def replace(self, **changes: Any) -> IAFC:

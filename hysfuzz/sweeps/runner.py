@@ -10,13 +10,15 @@ In the sampled mode with a C compiler, a run's metrics come from a compiled loop
 shared by every run whose closed loop is the same CasADi Function. Which names change that Function is decided
 by trial builds through the same construction path, once per sweep:
 
-* a builder keyword (or a controller argument) that the construction path accepts as a CasADi symbol (example
-  1's ``a``) becomes an input of one loop: the symbolic build IS the construction path, so every quantity the
-  builder derives from it is derived symbolically;
-* a controller argument that the constructor stores as it is and derives nothing from (the IAFC's ``gamma1``,
-  ``gamma2``, ``c``, ``d``, ``beta``; decided per sweep: two constructions through ``replace`` at two values
-  differ in that attribute only) becomes an input of one loop: the loop is the numeric construction with that
-  one attribute a symbol, so every other attribute is the construction path's own;
+* a builder keyword that the construction path accepts as a CasADi symbol (example 1's ``a``) becomes an input
+  of one loop: the symbolic build IS the construction path, so every quantity the builder derives from it is
+  derived symbolically;
+* a controller argument that the controller's :meth:`~hysfuzz.Controller.parametric` takes as a scalar symbol
+  (the IAFC's ``gamma1``, ``gamma2``, ``c``, ``d``, ``beta``, ``direction_band``; the ABC's ``gamma``, ``eta``,
+  ``robust_eps``, ``rho_hat0``, ``D_hat0``) becomes an input of one loop: the loop is the numeric construction
+  made a template by the controller itself, which derives again whatever depends on the symbol; the template is
+  checked against the construction path at two values before it is used (a vector argument given as one number,
+  the ABC's ``c`` or ``Gamma`` broadcast by the constructor, is not a template input);
 * a name whose change leaves the serialized closed loop unchanged (``seed``, ``iafc.theta_f0[i]``, the initial
   states) only changes the run's initial state, which comes from the run's numeric build;
 * every other name gives one compiled loop per distinct value (cached on disk).
@@ -27,7 +29,6 @@ general path (:func:`hysfuzz.simulate` of the objects built with the value) agre
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
 import time
@@ -80,18 +81,11 @@ class _Template:
         syms = {k: ca.SX.sym(k.replace(".", "_")) for k in [*sym_build, *sym_ctrl]}
         sc = P.build(spec.source, {**fixed_build, **{k: syms[k] for k in sym_build}}, spec.controller)
         ctrl = sc.controller(spec.controller)
-        try:  # arguments the constructor takes as symbols
-            ctrl = ctrl.replace(**{**fixed_changes, **{k: syms[k] for k in sym_ctrl}}) if fixed_changes or sym_ctrl \
-                else ctrl
-        except Exception:  # arguments stored verbatim (_stored_verbatim): the numeric construction, then the symbols
-            ctrl = ctrl.replace(**{**fixed_changes, **{k: first_ctrl[k] for k in sym_ctrl}})
-            if set(sym_ctrl) <= set(getattr(ctrl, "symbolic_parameters", ())):  # the class's own API for it
-                ctrl = ctrl.with_symbols(**{k: syms[k] for k in sym_ctrl})
-            else:  # found verbatim by _stored_verbatim; checked by _verify below
-                ctrl = copy.copy(ctrl)  # an unfrozen shallow copy
-                for k in _cached(ctrl):
-                    ctrl.__dict__.pop(k)
-                ctrl.__dict__.update({k: syms[k] for k in sym_ctrl})
+        numeric = {**fixed_changes, **{k: first_ctrl[k] for k in sym_ctrl}}
+        if numeric:  # the numeric construction (its derived quantities), then the controller's own template
+            ctrl = ctrl.replace(**numeric)
+        if sym_ctrl:  # Controller.parametric re-derives what depends on the symbols; checked by _verify below
+            ctrl = ctrl.parametric({k: syms[k] for k in sym_ctrl})
         if sym_build:
             sc.plant.allow_free_symbols()
         self.names = [*sym_build, *sym_ctrl]
@@ -174,55 +168,14 @@ def _io_source(spec: _Spec, build_kw: dict, changes: dict) -> str:
     return _Sampled(sc, ctrl, _settings(spec)).io.serialize()
 
 
-def _same_value(a: Any, b: Any) -> bool:
-    """Two attribute values are the same (numbers, arrays, CasADi objects by their text, else ==); unsure: False."""
-    if a is b:
-        return True
-    if isinstance(a, (ca.SX, ca.MX, ca.DM, ca.Function)) or isinstance(b, (ca.SX, ca.MX, ca.DM, ca.Function)):
-        return type(a) is type(b) and str(a) == str(b)
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        try:
-            return bool(np.array_equal(np.asarray(a), np.asarray(b)))
-        except Exception:
-            return False
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(_same_value(a[k], b[k]) for k in a)
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(_same_value(x, y) for x, y in zip(a, b, strict=True))
+def _parametric_scalar(spec: _Spec, build_kw: dict, changes: dict, k: str) -> bool:
+    """The controller's :meth:`~hysfuzz.Controller.parametric` takes the argument ``k`` as a scalar symbol."""
     try:
-        return bool(a == b)
+        ctrl = P.build(spec.source, build_kw, spec.controller).controller(spec.controller)
+        ctrl = ctrl.replace(**changes) if changes else ctrl
+        return ctrl.parametric_shapes().get(k) == ()
     except Exception:
         return False
-
-
-def _cached(obj: Any) -> set[str]:
-    """Names of the functools.cached_property values of ``obj`` (built lazily from the attributes)."""
-    import functools
-
-    return {k for k in vars(obj) if isinstance(getattr(type(obj), k, None), functools.cached_property)}
-
-
-def _stored_verbatim(ctrl: Any, changes: dict, arg: str, v: float) -> bool:
-    """True if the constructor stores ``arg`` as the attribute of that name and derives nothing else from it.
-
-    Two constructions through ``replace`` at two values must differ in the attribute ``arg`` only (and in its
-    entry of the constructor arguments); every other attribute must be the same.
-    """
-    try:
-        a = ctrl.replace(**{**changes, arg: v})
-        b = ctrl.replace(**{**changes, arg: v * 1.37 + 0.011})
-    except Exception:
-        return False
-    if not isinstance(vars(a).get(arg), float) or vars(a)[arg] == vars(b).get(arg):
-        return False
-    skip = _cached(a) | _cached(b) | {arg, "_init_args"}
-    da, db = vars(a), vars(b)
-    if da.keys() != db.keys():
-        return False
-    if not _same_value({k: x for k, x in a._init_args.items() if k != arg},
-                       {k: x for k, x in b._init_args.items() if k != arg}):
-        return False
-    return all(_same_value(da[k], db[k]) for k in da if k not in skip)
 
 
 def _loop_input_ok(spec: _Spec, build_kw: dict, changes: dict, k: str) -> bool:
@@ -250,24 +203,17 @@ def _classify(spec: _Spec, build_kw: dict, changes: dict) -> tuple[list[str], li
     for kind, kws in (("build", build_kw), ("ctrl", changes)):
         for k, v in kws.items():
             if _real(v):
-                try:
-                    if kind == "build":
+                if kind == "build":
+                    try:  # the builder takes the symbol: the symbolic build IS the construction path
                         sc = P.build(spec.source, {**build_kw, k: ca.SX.sym(k)}, spec.controller)
                         sc.controller(spec.controller).replace(**changes) if changes else None
                         sym_build.append(k)
-                    else:
-                        P.build(spec.source, build_kw, spec.controller).controller(spec.controller).replace(
-                            **{**changes, k: ca.SX.sym(k)})
-                        sym_ctrl.append(k)
-                    continue
-                except Exception:  # the construction path takes numbers only for k
-                    pass
-                if kind == "ctrl":
-                    base = P.build(spec.source, build_kw, spec.controller).controller(spec.controller)
-                    others = {x: y for x, y in changes.items() if x != k}
-                    if _stored_verbatim(base, others, k, float(v)) and _loop_input_ok(spec, build_kw, changes, k):
-                        sym_ctrl.append(k)
                         continue
+                    except Exception:  # the construction path takes numbers only for k
+                        pass
+                elif _parametric_scalar(spec, build_kw, changes, k) and _loop_input_ok(spec, build_kw, changes, k):
+                    sym_ctrl.append(k)
+                    continue
             try:
                 if base_src is None:
                     base_src = _io_source(spec, build_kw, changes)
