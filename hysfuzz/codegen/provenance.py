@@ -66,7 +66,7 @@ def scenario_hash(scenario: Any, plant_code: str = "") -> str | None:
 def _key(obj: Any) -> str | None:
     try:
         k = getattr(obj, "key", None)
-    except Exception:  # a thawed copy has no key
+    except Exception:  # a symbolic template (Controller.parametric) has no key
         return None
     return k if isinstance(k, str) else None
 

@@ -135,7 +135,7 @@ class _NoFastPath(Exception):
 
 
 class _Mismatch(Exception):
-    """A controller argument stored verbatim that is still not a valid loop input (see _Template._verify)."""
+    """A controller argument whose parametric template does not reproduce the construction path (_Template._verify)."""
 
 
 _TEMPLATES: OrderedDict[tuple, Any] = OrderedDict()
