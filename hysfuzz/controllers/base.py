@@ -250,8 +250,8 @@ class Controller(Frozen):
         """A symbolic template: this controller with the parameters ``symbols`` (name -> CasADi SX) as symbols.
 
         The one way to turn a controller's design numbers into inputs of a parametric CasADi Function (the C
-        export's runtime parameters, :mod:`hysfuzz.codegen.parameters`; the sweep's compiled loop,
-        :mod:`hysfuzz.sweeps`). Every quantity the constructor derives from a substituted parameter is derived
+        export's runtime parameters, ``hysfuzz.codegen.parameters``; the sweep's compiled loop,
+        ``hysfuzz.sweeps``). Every quantity the constructor derives from a substituted parameter is derived
         again from the symbols by the constructor's own code (:meth:`_derive`), so none can be left stale.
 
         Parameters
