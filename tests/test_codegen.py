@@ -47,11 +47,22 @@ def built(compiler, tmp_path_factory):
     return out
 
 
-def _compare_points(ctrl, compiled, n_points=300, seed=1):
-    """Largest relative difference C vs CasADi of law u, step u, z_next and m_next at random points."""
+def _py_step(ctrl, sc):
+    """The sampled mode's step under the scenario's limits, ``(z, x, r, m, u_prev) -> (z_next, u, m_next)``."""
+    if sc.limits is None:
+        f = ctrl.step_function(TS)
+        return lambda z, x, r, m, u_prev: f(z, x, r, m)
+    return ctrl.step_function(TS, sc.limits)
+
+
+def _compare_points(ctrl, compiled, sc, n_points=300, seed=1):
+    """Largest relative difference C vs CasADi of law u, step u, z_next and m_next at random points (the step
+    under the scenario's limits, from random held values u_prev)."""
     p = codegen.random_points(ctrl, n_points, seed)
     law = np.asarray(ctrl.law_function.map(n_points)(p["x"].T, p["z"].T, p["r"].T, p["s"].reshape(1, -1))).ravel()
-    zn, u, mn = ctrl.step_function(TS).map(n_points)(p["z"].T, p["x"].T, p["r"].T, p["m"].T)
+    f = ctrl.step_function(TS) if sc.limits is None else ctrl.step_function(TS, sc.limits)
+    ins = [p["z"].T, p["x"].T, p["r"].T, p["m"].T] + ([] if sc.limits is None else [p["u_prev"].reshape(1, -1)])
+    zn, u, mn = f.map(n_points)(*ins)
     zn, u, mn = np.asarray(zn).T, np.asarray(u).ravel(), np.asarray(mn).T
     worst = 0.0
     n_ok = 0
@@ -63,6 +74,7 @@ def _compare_points(ctrl, compiled, n_points=300, seed=1):
         rc, lc = compiled.law(p["x"][i], p["r"][i], p["s"][i])
         assert rc == 0
         compiled.m = p["m"][i]
+        compiled.u_prev = p["u_prev"][i]
         rc, uc = compiled.step(p["x"][i], p["r"][i])
         assert rc == 0
         for a, b in ((lc, law[i]), (uc, u[i]), (compiled.z, zn[i]), (compiled.m, mn[i])):
@@ -79,7 +91,7 @@ def _compare_points(ctrl, compiled, n_points=300, seed=1):
 def test_compiled_matches_casadi_at_random_points(built, pair):
     sc, ctrl, res, compiled = built[pair]
     # same expression graph, IEEE double both ways: agreement at the level of the last bit
-    assert _compare_points(ctrl, compiled) <= 4 * np.finfo(float).eps
+    assert _compare_points(ctrl, compiled, sc) <= 4 * np.finfo(float).eps
 
 
 @pytest.mark.parametrize("pair", PAIRS, ids=[f"{e}-{c}" for e, c in PAIRS])
@@ -87,15 +99,26 @@ def test_closed_loop_with_compiled_step_matches_sampled_mode(built, pair):
     sc, ctrl, res, compiled = built[pair]
     T = sc.T if pair[0] == "example1" else 2.0  # the whole run for example 1, the start of the others
     d, det = codegen.closed_loop_difference(sc, ctrl, compiled, TS, T, res.manifest)
-    if pair == ("example3", "abc"):
-        # known: the ABC at the paper's gains diverges on example 3 at Ts = 1e-3 in the sampled mode (within
-        # 5 ms); the compiled loop is compared over the samples the simulator produced before its failure
+    if pair == ("example3", "abc") and sc.limits is None:
+        # known: without a bound the ABC at the paper's gains diverges on example 3 at Ts = 1e-3 in the sampled
+        # mode (within 5 ms); the compiled loop is compared over the samples the simulator produced before its
+        # failure (with the examples' u_max = 10 it runs to the end)
         assert det["closed_loop_status"] == "failed" and "diverged" in det["closed_loop_message"]
         assert 1 < det["closed_loop_samples"] < 100
     else:
         assert det["closed_loop_status"] == "ok"
         assert det["closed_loop_samples"] == int(round(T / TS)) + 1
-    assert det["closed_loop_rejected"] == 0 and det["closed_loop_s_mismatch"] == 0
+    assert det["closed_loop_rejected"] == 0
+    # the C clamps to the scenario's bound (the examples: the paper's u_s = 10), as the sampled mode does
+    assert det["closed_loop_max_u_c"] <= sc.u_max and det["closed_loop_max_u_python"] <= sc.u_max
+    # the Python step at the C's inputs, at every sample: the whole step map along the C's trajectory
+    assert max(det["closed_loop_lockstep"].values()) <= 1e-12
+    if det["closed_loop_clamped"] and pair == ("example2", "abc"):
+        # a switching loop (u jumps between -10 and 10): rounding moves a switch by a sample, the trajectories
+        # part (codegen.verifier._judged); the lockstep above and the MSE are what is compared
+        assert det["closed_loop_mse_rel"] <= 1e-3
+        return
+    assert det["closed_loop_s_mismatch"] == 0
     # x, u, w and z at every sample; y, u and z also separately
     assert d <= 1e-9 and det["closed_loop_max_rel"] <= 1e-9
     assert max(det["closed_loop_max_abs_y"], det["closed_loop_max_abs_u"], det["closed_loop_max_abs_z"]) <= d
@@ -121,7 +144,7 @@ def test_invalid_measurement_holds_u_and_parameters(built, pair):
         np.testing.assert_array_equal(compiled.m, m1)
     assert compiled.state.n_rejected == 3 and compiled.state.n_steps == 1
     rc, u2 = compiled.step(sc.x0, r)  # a valid sample after the invalid ones continues from the held state
-    zn, u_ref, mn = ctrl.step_function(TS)(z1, sc.x0, r, m1)
+    zn, u_ref, mn = _py_step(ctrl, sc)(z1, sc.x0, r, m1, u1)
     assert rc == 0 and u2 == float(u_ref)
     np.testing.assert_array_equal(compiled.z, np.asarray(zn).ravel())
     np.testing.assert_array_equal(compiled.m, np.asarray(mn).ravel())
@@ -256,9 +279,10 @@ def test_cli_codegen_verify(compiler, tmp_path):
 
 
 def test_cli_codegen_verify_reports_a_diverging_closed_loop(compiler, tmp_path):
-    # the ABC on example 3 diverges at Ts = 1e-3 (the simulator's failure); verify compares up to it and says so
+    # without its bound the ABC on example 3 diverges at Ts = 1e-3 (the simulator's failure); verify compares up
+    # to it and says so
     r = CliRunner().invoke(main, ["codegen", "example3", "--controller", "abc", "--out", str(tmp_path / "g"),
-                                  "--verify", "--points", "50"])
+                                  "--verify", "--points", "50", "--u-max", "inf"])
     # C equals Python, but the closed loop did not run to the end: not OK (#13 item 5)
     assert r.exit_code == 1, r.output
     assert "closed loop: the sampled simulation failed at t = " in r.output and "diverged" in r.output
@@ -337,7 +361,8 @@ def test_templates_are_package_data_and_render_the_fixed_lines():
 
     shipped = {p.name for p in resources.files("hysfuzz.codegen").joinpath("templates").iterdir()}
     assert {"wrapper.c", "wrapper.h", "main.c", "Makefile", "README.md"} <= shipped
-    m = {"n": 2, "n_states": 3, "direction_band": 0.1, "sample_time": 0.001}
+    m = {"n": 2, "n_states": 3, "direction_band": 0.1, "sample_time": 0.001,
+         "limits": {"u_max": 10.0, "du_max": "inf", "adaptation_when_saturated": "applied"}}
     from hysfuzz.codegen.parameters import Field
 
     kw = dict(real="double", np=1, wr={"sz_arg": 5, "sz_res": 3, "sz_iw": 1, "sz_w": 9},

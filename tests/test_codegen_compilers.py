@@ -72,6 +72,11 @@ def test_float_closed_loop_tracks_like_double(exports, pair):
     rep = codegen.verify(ctrl, exports[(*pair, "float")], scenario=sc, n_points=100, T=2.0)
     d = rep.details
     assert rep.precision == "float" and rep.equal, "\n".join(rep.lines())
-    assert d["closed_loop_mse_rel"] <= 1e-3 and set(rep.closed_loop_signals) == {"y", "tracking MSE"}
+    # a loop that reaches the actuator bound (the examples' u_max = 10) is judged by its MSE alone: at the bound
+    # the command can switch between the limits, and a rounding moves a switch (codegen.verifier._judged)
+    judged = {"tracking MSE"} if d["closed_loop_clamped"] else {"y", "tracking MSE"}
+    assert d["closed_loop_mse_rel"] <= 1e-3 and set(rep.closed_loop_signals) == judged
+    assert d["closed_loop_max_u_c"] <= sc.u_max
     assert rep.max_rel > 1e-9  # really single precision
-    assert rep.ran_to_end is (pair != ("example3", "abc"))  # the one loop that diverges in Python too
+    # without a bound the ABC diverges on example 3 (in Python too); with the examples' u_max = 10 it does not
+    assert rep.ran_to_end is (pair != ("example3", "abc") or sc.limits is not None)

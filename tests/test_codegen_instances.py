@@ -35,7 +35,9 @@ def libs(compiler, tmp_path_factory):
         sc = hysfuzz.examples.get(ex)
         ctrl = sc.controller(cname)
         d = tmp_path_factory.mktemp(f"{ex}_{cname}")
-        res = codegen.export(ctrl, d / "gen", TS, scenario=sc)
+        # without actuator limits (u_max = inf): these tests follow the parameters and the state through
+        # the unclamped step; the limits have their own tests (tests/test_codegen_limits.py)
+        res = codegen.export(ctrl, d / "gen", TS, scenario=sc, u_max=float("inf"))
         lib = codegen.compile_library(res, d / "lib.so", cc=compiler)
         out[(ex, cname)] = (sc, ctrl, res, lib)
     return out
@@ -65,7 +67,8 @@ def test_set_params_then_step_equals_replace(libs, case):
     sc, ctrl, res, lib = libs[case]
     c = codegen.CompiledController(lib, res.name, res.manifest)
     np.testing.assert_array_equal(np.concatenate(list(c.params().values())),
-                                  parameters.pack(ctrl, parameters.values(ctrl, TS)))  # the defaults
+                                  np.r_[parameters.pack(ctrl, parameters.values(ctrl, TS)), np.inf, np.inf])  # the
+    # defaults: the controller's, then the limits u_max, du_max (inf: this export has none)
     xs, rs = _inputs(ctrl, sc, 40)
     for ck, Tk in parameters.random_controllers(ctrl, TS, 3, seed=5)[1:]:
         c.init()

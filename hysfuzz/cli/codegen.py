@@ -24,14 +24,15 @@ from .base import SCENARIO_METAVAR, echo_json, load_scenario_arg, main
 @click.option("--points", type=int, default=1000, show_default=True, help="Random points for --verify.")
 @click.option("--T", "horizon", type=float, default=None,
               help="Closed-loop horizon (s) of --verify [default: the example's, 20].")
-@click.option("--u-max", "u_max", type=float, default=float("inf"), show_default=True,
-              help="Actuator saturation of the exported step (units of u); only inf (none) on this version.")
+@click.option("--u-max", "u_max", type=float, default=None,
+              help="Actuator saturation of the exported step's default parameters (units of u; inf: none) "
+                   "[default: the example's u_max]; --verify compares with the example run with this bound.")
 @click.option("--target", "target", type=click.Choice(["cortex-m4f"]), default=None,
               help="With --verify: also run the closed loop on an emulated Cortex-M4F (QEMU mps2-an386).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def codegen(example: str, controller: str, sample_time: float, out: str, name: str | None, force: bool,
-            do_verify: bool, precision: str, points: int, horizon: float | None, u_max: float, target: str | None,
-            as_json: bool) -> None:
+            do_verify: bool, precision: str, points: int, horizon: float | None, u_max: float | None,
+            target: str | None, as_json: bool) -> None:
     """Export a controller of EXAMPLE as C code (CasADi code generator plus a plain C wrapper).
 
     EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION.
@@ -48,10 +49,14 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
     check_folder(out, name="--out")  # before any work (the export's own checks: hysfuzz.codegen)
     if points < 1:
         raise click.BadParameter(f"must be a positive integer (got {points})", param_hint="--points")
-    if u_max != float("inf"):
-        raise click.BadParameter("the C export does not clamp the input yet (#16): only inf (no bound); the "
-                                 "verification runs the example without its bound", param_hint="--u-max")
     sc = load_scenario_arg(example)
+    if u_max is not None:  # the example with this bound: the export's default and verify's reference
+        from ..errors import ParameterError
+
+        try:
+            sc = sc.replace(u_max=u_max)
+        except ParameterError as e:
+            raise click.BadParameter(str(e), param_hint="--u-max") from None
     ctrl = sc.controller(controller)
     if target is not None and not do_verify:
         raise click.BadParameter("needs --verify", param_hint="--target")

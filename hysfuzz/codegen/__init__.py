@@ -6,12 +6,14 @@ r"""Export a controller as C code (CasADi's code generator plus a small wrapper)
   (``hysfuzz.codegen.parameters``: gains, band, Ts... packed from ``<name>_params_t``),
 
   * ``<name>_cs_law``: ``(x, z, r, s, p) -> u``, the control law (:attr:`Controller.law_function`);
-  * ``<name>_cs_step``: ``(z, x, r, m, p) -> (z_next, u, m_next)``, one sample of the sampled controller
-    (:meth:`Controller.step_function`): the uncompensated command ``v = law(x, z, r, 0)``, the direction
-    ``s`` of the dead-band detector :meth:`Controller.direction` on v with its memory ``m = [v_ext, s_prev]``,
-    ``u = law(x, z, r, s)`` and the adaptive laws integrated over the sample by **explicit Euler**,
-    :math:`z_{k+1} = z_k + h\,\dot z(x_k, z_k, r_k, s_k)` with h the elapsed time dt (or Ts), exactly the
-    simulator's ``sampled`` mode;
+  * ``<name>_cs_step``: ``(z, x, r, m, u_prev, p) -> (z_next, u, m_next)``, one sample of the sampled
+    controller under actuator limits (:meth:`Controller.step_function` with limits,
+    :meth:`Controller.limited_step_expressions`): the uncompensated command ``v = law(x, z, r, 0)``, the
+    direction ``s`` of the dead-band detector :meth:`Controller.direction` on v with its memory
+    ``m = [v_ext, s_prev]``, ``u = law(x, z, r, s)`` clamped to the runtime limits ``u_max``, ``du_max``
+    (from the held ``u_prev``; ``INFINITY`` for none, :mod:`hysfuzz.controllers.limits`) and the adaptive laws
+    integrated over the sample by **explicit Euler**, :math:`z_{k+1} = z_k + h\,\dot z(x_k, z_k, r_k, s_k, u_k)`
+    with h the elapsed time dt (or Ts), exactly the simulator's ``sampled`` mode;
 
 - ``<name>.c/.h``: a readable wrapper with a plain API for embedded use (fixed-size arrays, no heap, no
   writable static data): an instance ``<name>_t`` owns state, direction memory, parameters and work arrays;

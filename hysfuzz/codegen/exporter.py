@@ -7,6 +7,7 @@ See :mod:`hysfuzz.codegen` for what the files hold; the C, Makefile and README t
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
@@ -23,6 +24,7 @@ import numpy as np
 
 from .._validate import positive
 from ..controllers.base import Controller
+from ..controllers.limits import ActuatorLimits
 from ..errors import OutputExistsError, ParameterError
 from ..scenario import Scenario
 from ..simulation import sampled_plant_step
@@ -32,7 +34,13 @@ from .postprocess import fix_casadi_source
 from .provenance import provenance
 from .render import c_comment, render
 
-__all__ = ["export", "ExportResult"]
+__all__ = ["export", "ExportResult", "LIMIT_FIELDS"]
+
+#: the actuator limits (hysfuzz.controllers.limits), runtime parameters after the controller's own; rule "limit":
+#: > 0, inf (INFINITY in C) for none
+LIMIT_FIELDS = [parameters.Field("u_max", 1, "limit", "actuator saturation |u| <= u_max (units of u); INFINITY: none"),
+                parameters.Field("du_max", 1, "limit",
+                                 "actuator rate limit |du/dt| <= du_max (units of u per s); INFINITY: none")]
 
 _C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if inline int long "
@@ -128,6 +136,11 @@ def _jsonable(v: Any) -> Any:
 
 
 
+def _inf_str(v: float) -> float | str:
+    """``v``, or the string ``"inf"`` / ``"-inf"`` (manifest.json stays strict JSON)."""
+    return v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
+
+
 def _work_sizes(f: ca.Function) -> dict[str, int]:
     return {"sz_arg": int(f.sz_arg()), "sz_res": int(f.sz_res()), "sz_iw": int(f.sz_iw()), "sz_w": int(f.sz_w())}
 
@@ -143,6 +156,8 @@ def export(
     force: bool = False,
     precision: str = "double",
     invocation: str | None = None,
+    u_max: float | None = None,
+    du_max: float | None = None,
 ) -> ExportResult:
     """Generate C code of ``controller``'s law and sampled step, a wrapper, an example program and a Makefile.
 
@@ -173,6 +188,13 @@ def export(
     invocation : str, optional
         The command line or call recorded in the provenance (the CLI passes its command line); default this
         call, ``hysfuzz.codegen.export(...)``.
+    u_max, du_max : float, optional
+        The default actuator limits of the exported step (``<name>_params_default.u_max``, ``.du_max``; runtime
+        parameters, ``docs/limits.md``): saturation (units of u) and rate limit (units of u per s), > 0,
+        ``inf`` for none. Default: the scenario's ``u_max``, ``du_max`` (none without a scenario). The step
+        clamps the held value with the same expressions as the ``sampled`` mode
+        (:meth:`~hysfuzz.controllers.Controller.limited_step_expressions`), its adaptation rule being the
+        scenario's ``adaptation_when_saturated`` (``"applied"`` without a scenario).
 
     Returns
     -------
@@ -203,6 +225,10 @@ def export(
             )
     if not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise ParameterError(f"substeps must be a positive integer (got {substeps!r})")
+    limits = ActuatorLimits(  # validated here (> 0 or inf) before anything is written
+        (scenario.u_max if scenario is not None else math.inf) if u_max is None else u_max,
+        (scenario.du_max if scenario is not None else math.inf) if du_max is None else du_max,
+        scenario.adaptation_when_saturated if scenario is not None else "applied")
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ParameterError(f"out_dir must be a directory (got the file {out})")
@@ -215,15 +241,26 @@ def export(
     n, nz = controller.n, controller.n_states
     x, z, r, s = (ca.SX.sym("x", n), ca.SX.sym("z", nz), ca.SX.sym("r", n + 1), ca.SX.sym("s"))
     flds = parameters.fields(controller)
+    nc = int(sum(f.size for f in flds))  # the controller's own parameters, then the limits
+    flds = flds + LIMIT_FIELDS
     defaults = parameters.values(controller, Ts)
-    p = ca.SX.sym("p", int(sum(f.size for f in flds)))
+    defaults.update(u_max=np.array([limits.u_max]), du_max=np.array([limits.du_max]))
+    p = ca.SX.sym("p", nc + len(LIMIT_FIELDS))
     pc = parameters.parametric(controller, p)  # the controller's own law, its numbers made symbols
     law = ca.Function(f"{name}_cs_law", [x, z, r, s, p], [ca.densify(pc.law(x, z, r, s))],
                       ["x", "z", "r", "s", "p"], ["u"])
-    mem = ca.SX.sym("m", 2)
-    z_next, u, m_next = (ca.densify(e) for e in pc.step_expressions(z, x, r, mem, p[0]))
-    step = ca.Function(f"{name}_cs_step", [z, x, r, mem, p], [z_next, u, m_next], ["z", "x", "r", "m", "p"],
-                       ["z_next", "u", "m_next"])
+    mem, u_prev = ca.SX.sym("m", 2), ca.SX.sym("u_prev")
+    # the sampled mode's step under limits (Controller.limited_step_expressions), the limits made symbols; with
+    # both limits INFINITY the sampled mode runs the step without limits (Controller.step_expressions: the same
+    # numbers to rounding, not bit for bit), so the C selects it then, at run time, and follows either loop exactly
+    lim = ActuatorLimits.symbolic(p[nc], p[nc + 1], limits.adaptation)
+    z_lim, u_lim, m_next = pc.limited_step_expressions(z, x, r, mem, p[0], lim, u_prev)
+    z_free, u_free, _ = pc.step_expressions(z, x, r, mem, p[0])
+    none = ca.logic_and(p[nc] == ca.inf, p[nc + 1] == ca.inf)
+    z_next, u, m_next = (ca.densify(e) for e in (ca.if_else(none, z_free, z_lim), ca.if_else(none, u_free, u_lim),
+                                                 m_next))
+    step = ca.Function(f"{name}_cs_step", [z, x, r, mem, u_prev, p], [z_next, u, m_next],
+                       ["z", "x", "r", "m", "u_prev", "p"], ["z_next", "u", "m_next"])
     sizes: dict[str, Any] = {"law": _work_sizes(law), "step": _work_sizes(step)}
     wr = {k: max(1, sizes["law"][k], sizes["step"][k]) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
     sizes["wrapper"] = wr
@@ -237,7 +274,8 @@ def export(
         invocation = (f"hysfuzz.codegen.export(<{type(controller).__name__} {controller.name!r}>, {str(out)!r}, "
                       f"sample_time={Ts!r}, name={name!r}, scenario="
                       f"{'<Scenario ' + repr(scenario.name) + '>' if scenario is not None else None}, "
-                      f"substeps={int(substeps)}, precision={real!r})")
+                      f"substeps={int(substeps)}, precision={real!r}, u_max={limits.u_max!r}, "
+                      f"du_max={limits.du_max!r})")
     elif not isinstance(invocation, str):
         raise ParameterError(f"invocation must be a string (got {type(invocation).__name__})")
     hv, cv = _version("hysfuzz", "0.1.0"), ca.__version__
@@ -257,8 +295,10 @@ def export(
                                                      "h0": scenario.initial_hysteresis_state().tolist(),
                                                      "T": scenario.T},
         "sizes": sizes, "precision": real,
+        "limits": {"u_max": _inf_str(limits.u_max), "du_max": _inf_str(limits.du_max),
+                   "adaptation_when_saturated": limits.adaptation},
         "runtime_parameters": [{"name": f.name, "size": f.size, "vector": f.vector, "rule": f.rule, "doc": f.doc,
-                                "default": defaults[f.name].tolist()} for f in flds],
+                                "default": [_inf_str(v) for v in defaults[f.name].tolist()]} for f in flds],
     }
 
     parent = out.parent if str(out.parent) else Path(".")
@@ -348,6 +388,9 @@ def _banner(m: dict[str, Any]) -> str:
         f"state z of {m['n_states']} = " + " + ".join(f"{k}[{v}]" for k, v in m["blocks"].items()),
         f"Sample time Ts = {m['sample_time']:.17g} s; {m['integration']}; {m['sign_rule']}",
         "Parameters: " + json.dumps(m["parameters"], separators=(", ", ": ")),
+        f"Actuator limits (defaults of the runtime parameters u_max, du_max; none = inf): u_max = "
+        f"{m['limits']['u_max']}, du_max = {m['limits']['du_max']}, adaptation while clamped: "
+        f"{m['limits']['adaptation_when_saturated']}",
     ]
     pv = m.get("provenance") or {}
     if pv:

@@ -10,7 +10,10 @@ with clang or in single precision. :func:`fix_casadi_source` rewrites, line by l
 3. single precision only: the double literals (``1.0000000000000001e-01``) become float literals of the same
    float value (``0.100000001F``), and the libm calls (``exp``, ``tanh``, ``fabs``, ``fmax``...) their float
    versions (``expf``...), so that nothing is promoted to double (``-Wdouble-promotion``, ``-Wconversion``) and
-   no special compiler flag is needed.
+   no special compiler flag is needed;
+4. CasADi's ``#define casadi_inf INFINITY`` (an infinity in the expressions, e.g. the test "no actuator limit"
+   of the step) becomes ``((casadi_real)INFINITY)``: math.h's INFINITY is a float, which a double export
+   would otherwise promote implicitly (clang's ``-Wdouble-promotion``).
 
 Each rewrite is checked by compiling every exported file with gcc and clang under those flags (the tests).
 """
@@ -50,6 +53,7 @@ def fix_casadi_source(text: str, precision: str = "double") -> str:
     """CasADi's generated ``.c`` text with the rewrites of the module docstring (``precision`` "double"/"float")."""
     text = _SIG.sub(r"\1  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n", text)
     text = _RELEASE.sub(r"\1  (void)mem;\n", text)
+    text = text.replace("#define casadi_inf INFINITY\n", "#define casadi_inf ((casadi_real)INFINITY)\n")
     out = []
     for line in text.splitlines(keepends=True):
         code = line.lstrip()

@@ -22,18 +22,33 @@ def c_comment(text: str) -> str:
     return text.replace("*/", "* /").replace("/*", "/ *")
 
 
+def _c_inf(v: float, real: str) -> str | None:
+    """``INFINITY`` of math.h for an infinite ``v`` (a float constant: cast for double, so that
+    ``-Wdouble-promotion`` stays quiet), else None; NaN is refused (no silent wrong constant)."""
+    if np.isnan(v):
+        raise ValueError("a NaN has no C literal here")
+    if np.isfinite(v):
+        return None
+    lit = "INFINITY" if real == "float" else "((double)INFINITY)"
+    return lit if v > 0 else "-" + lit
+
+
 def c_array(values: Any, per_line: int = 4) -> str:
-    """The reals of ``values`` as a C initializer list (``%.17g``, so they round-trip; ``per_line`` a row)."""
-    items = [f"{float(v):.17g}" for v in np.asarray(values, dtype=float).ravel()]
-    items = [s if any(ch in s for ch in ".eninf") else s + ".0" for s in items]
+    """The reals of ``values`` as a C initializer list (``%.17g``, so they round-trip; ``per_line`` a row;
+    ``inf`` as math.h's ``INFINITY``)."""
+    items = [_c_inf(float(v), "double") or f"{float(v):.17g}" for v in np.asarray(values, dtype=float).ravel()]
+    items = [s if any(ch in s for ch in ".eninf") or "INF" in s else s + ".0" for s in items]
     rows = [", ".join(items[i : i + per_line]) for i in range(0, len(items), per_line)]
     return ",\n    ".join(rows)
 
 
 def c_real(value: Any, real: str = "double") -> str:
     """One real as a C literal of type ``real``: ``%.17g`` for double, the float's ``%.9g`` with ``F`` for float
-    (both round-trip), so that no double constant appears in a float build."""
+    (both round-trip), so that no double constant appears in a float build; ``inf`` is math.h's ``INFINITY``."""
     v = float(value)
+    inf = _c_inf(v, real)
+    if inf is not None:
+        return inf
     if real == "float":
         s = f"{float(np.float32(v)):.9g}"
         suffix = "F"

@@ -41,6 +41,10 @@ class VerifyReport:
         the simulator evaluates the step inside one larger CasADi graph (step, plant and reference composed), whose
         rounding can differ from the standalone step in the last bit, and a closed loop amplifies such
         differences over thousands of samples (see ``docs/codegen.md``).
+    saturated_mse_tolerance : float
+        In double, the bound on the relative difference of the tracking MSE of a closed loop whose input sits on
+        an actuator limit (``details["closed_loop_clamped"] > 0``; such a loop is judged by its lockstep comparison
+        and its MSE, see ``hysfuzz.codegen.verifier._judged`` and ``docs/codegen.md``).
     """
 
     precision: str
@@ -56,6 +60,7 @@ class VerifyReport:
     invalid_input_ok: bool
     tolerance: float
     closed_loop_tolerance: float = 1e-9
+    saturated_mse_tolerance: float = 1e-3
     compiler: str = ""
     details: dict[str, Any] = field(default_factory=dict)
     signals: dict[str, float] = field(default_factory=dict)
@@ -76,8 +81,12 @@ class VerifyReport:
         if self.closed_loop_max_rel is not None and not self.closed_loop_signals \
                 and not self.closed_loop_max_rel <= self.closed_loop_tolerance:
             bad.append("closed loop")
-        if self.precision == "double" and self.details.get("closed_loop_s_mismatch", 0):
-            bad.append("closed loop direction s")
+        clamped = bool(self.details.get("closed_loop_clamped", 0))
+        if self.precision == "double" and self.details.get("closed_loop_s_mismatch", 0) and not clamped:
+            bad.append("closed loop direction s")  # a clamped loop: s is judged in lockstep (m_next)
+        if self.precision == "double" and clamped and self.closed_loop_signals \
+                and not self.details.get("closed_loop_mse_rel", 0.0) <= self.saturated_mse_tolerance:
+            bad.append("closed loop tracking MSE")
         if not self.invalid_input_ok:
             bad.append("invalid-input handling")
         p = self.details.get("pil")
@@ -141,6 +150,13 @@ class VerifyReport:
                        f"(relative {self.closed_loop_max_rel:.3e}; y {d.get('closed_loop_max_abs_y', 0.0):.3e}, "
                        f"u {d.get('closed_loop_max_abs_u', 0.0):.3e}, z {d.get('closed_loop_max_abs_z', 0.0):.3e}); "
                        f"samples with another direction s: {d.get('closed_loop_s_mismatch', 0)}")
+        if "closed_loop_clamped" in self.details:
+            d = self.details
+            lk = d.get("closed_loop_lockstep") or {}
+            out.append(f"closed loop max |u|: C {d['closed_loop_max_u_c']:.6g}, Python "
+                       f"{d['closed_loop_max_u_python']:.6g}; samples on an actuator limit: {d['closed_loop_clamped']}"
+                       + ("" if not lk else "; lockstep (the Python step at the C's inputs) relative u "
+                          f"{lk['u']:.1e}, z_next {lk['z_next']:.1e}, m_next {lk['m_next']:.1e}"))
         if d_mse := self.details.get("closed_loop_mse_c"):
             out.append(f"tracking MSE of the closed loop: C ({self.precision}) {d_mse:.6e}, Python (double) "
                        f"{self.details['closed_loop_mse_python']:.6e}, relative difference "

@@ -14,6 +14,7 @@ import numpy as np
 
 from .._validate import positive
 from ..controllers.base import Controller
+from ..controllers.limits import ActuatorLimits
 from ..errors import HysfuzzError, ParameterError
 from ..scenario import Scenario
 from ..simulation import sampled_plant_step, simulate
@@ -31,7 +32,8 @@ def random_points(controller: Controller, n_points: int, seed: int = 0) -> dict[
     """Random inputs for the comparison.
 
     x, r in [-2, 2]; z = z0 + U(-1, 1)(1 + |z0|); the direction memory m = [v_ext, s_prev] with v_ext in [-5, 5]
-    and s_prev in {-1, 0, 1}; s in {-1, 0, 1} for the law alone. Returns arrays of n_points rows.
+    and s_prev in {-1, 0, 1}; s in {-1, 0, 1} for the law alone; the held value u_prev in [-5, 5] (the rate
+    limit's reference). Returns arrays of n_points rows.
     """
     rng = np.random.default_rng(seed)
     n, nz = controller.n, controller.n_states
@@ -41,7 +43,25 @@ def random_points(controller: Controller, n_points: int, seed: int = 0) -> dict[
         "z": z0 + rng.uniform(-1, 1, (n_points, nz)) * (1 + np.abs(z0)),
         "m": np.column_stack([rng.uniform(-5, 5, n_points), rng.choice([-1.0, 0.0, 1.0], n_points)]),
         "s": rng.choice([-1.0, 0.0, 1.0], n_points),
+        "u_prev": rng.uniform(-5, 5, n_points),
     }
+
+
+def _limits(scenario: Scenario | None, manifest: dict[str, Any]) -> ActuatorLimits:
+    """The limits the C is compared against: the scenario's, or without one the export's defaults."""
+    if scenario is not None:
+        return ActuatorLimits(scenario.u_max, scenario.du_max, scenario.adaptation_when_saturated)
+    lim = manifest.get("limits") or {}
+    return ActuatorLimits(float(lim.get("u_max", "inf")), float(lim.get("du_max", "inf")),
+                          lim.get("adaptation_when_saturated", "applied"))
+
+
+def _step_ref(ctrl: Controller, Ts: float, lim: ActuatorLimits, cnt: int, z: np.ndarray, x: np.ndarray,
+              r: np.ndarray, m: np.ndarray, u_prev: np.ndarray) -> tuple[Any, Any, Any]:
+    """The sampled mode's step (Controller.step_function with the limits) at ``cnt`` points (columns)."""
+    if lim.active:
+        return ctrl.step_function(Ts, lim).map(cnt)(z, x, r, m, u_prev.reshape(1, -1))
+    return ctrl.step_function(Ts).map(cnt)(z, x, r, m)
 
 
 def check_verify(
@@ -205,8 +225,14 @@ def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, sc
     # inputs rounded to the C type first, so that only the evaluation differs
     cast = {k: v.astype(c.dtype).astype(float) for k, v in pts.items()}
     # parameter sets: the design's, then random ones built with replace(...) (parameters.random_controllers);
-    # point i uses set i % K, loaded into the C instance with <name>_set_params
+    # point i uses set i % K, loaded into the C instance with <name>_set_params; set 0 with the limits of the
+    # reference (the scenario's; the C's defaults must equal them), the others with random finite limits that
+    # clamp often at these points (|u_prev| <= 5)
     sets = parameters.random_controllers(ctrl, Ts, min(n_points, n_param_sets), seed)
+    ref_lim = _limits(scenario, exported.manifest)
+    lrng = np.random.default_rng(seed + 1)
+    lims = [ref_lim] + [ActuatorLimits(float(lrng.uniform(0.5, 5.0)), float(lrng.uniform(100.0, 5000.0)),
+                                       ref_lim.adaptation) for _ in sets[1:]]
     law_ref = np.empty(n_points)
     u_ref = np.empty(n_points)
     zn_ref = np.empty((n_points, ctrl.n_states))
@@ -218,11 +244,12 @@ def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, sc
         cnt = idx.size
         law_ref[idx] = np.asarray(ck.law_function.map(cnt)(cast["x"][idx].T, cast["z"][idx].T, cast["r"][idx].T,
                                                             cast["s"][idx].reshape(1, -1))).ravel()
-        zr, ur, mr = ck.step_function(Tk).map(cnt)(cast["z"][idx].T, cast["x"][idx].T, cast["r"][idx].T,
-                                                   cast["m"][idx].T)
+        zr, ur, mr = _step_ref(ck, Tk, lims[k], cnt, cast["z"][idx].T, cast["x"][idx].T, cast["r"][idx].T,
+                               cast["m"][idx].T, cast["u_prev"][idx])
         zn_ref[idx], u_ref[idx], mn_ref[idx] = np.asarray(zr).T, np.asarray(ur).ravel(), np.asarray(mr).T
         c.init()  # set 0: the parameters <name>_init sets (params_default), compared below too
-        rc = 0 if k == 0 else c.set_params(parameters.values(ck, Tk))
+        rc = 0 if k == 0 else c.set_params({**parameters.values(ck, Tk), "u_max": lims[k].u_max,
+                                            "du_max": lims[k].du_max})
         if rc != 0:
             raise HysfuzzError(f"{exported.name}_set_params refused the parameter set {k} (code {rc})")
         for i in idx:
@@ -231,13 +258,15 @@ def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, sc
             if rc not in (0, 3):
                 raise HysfuzzError(f"{exported.name}_law returned {rc} at a finite random point")
             c.m = cast["m"][i]
+            c.u_prev = cast["u_prev"][i]
             rc, u_c[i] = c.step(cast["x"][i], cast["r"][i])
             zn_c[i] = c.z if rc == 0 else np.nan
             mn_c[i] = c.m if rc == 0 else np.nan
     c.init()
-    want = parameters.pack(ctrl, parameters.values(ctrl, Ts))
+    want = np.r_[parameters.pack(ctrl, parameters.values(ctrl, Ts)), ref_lim.u_max, ref_lim.du_max]
     got = np.concatenate(list(c.params().values()))
-    pr = float(np.max(np.abs(got - want) / np.maximum(1.0, np.abs(want))))
+    with np.errstate(invalid="ignore"):  # inf - inf: equal limits "none" give 0 below
+        pr = float(np.max(np.where(got == want, 0.0, np.abs(got - want) / np.maximum(1.0, np.abs(want)))))
     fin = (np.isfinite(law_ref) & np.isfinite(u_ref) & np.all(np.isfinite(zn_ref), axis=1)
            & np.all(np.isfinite(mn_ref), axis=1))
 
@@ -281,9 +310,25 @@ def _judged(details: dict[str, Any], precision: str) -> dict[str, float]:
     """The closed-loop signals :attr:`VerifyReport.ok` bounds: every signal at every sample in double; in float the
     output y and the tracking MSE (a float rounding can move a flip of the direction detector, or of the ABC's
     robust term, by a sample: u then jumps a sample early or late and the velocity with it, while y and the MSE
-    stay; the pointwise x, u, w, z are still reported in ``details["closed_loop_pointwise"]``)."""
+    stay; the pointwise x, u, w, z are still reported in ``details["closed_loop_pointwise"]``).
+
+    A loop whose input sits on an actuator limit (``details["closed_loop_clamped"] > 0``) is a switching map:
+    at the bound the command can jump from one limit to the other between samples (example 2's ABC at
+    u_max = 10 does so at almost every sample), and a difference in the last bit moves a switch by a sample, after
+    which the two trajectories part (measured there: 2e-16 at 0.22 s, 1e-8 at 0.25 s). Such a loop is judged
+    by the lockstep comparison (the Python step at the C's own inputs at every sample, which checks the whole
+    step map along the C's trajectory; double only) and by the tracking MSE (``VerifyReport.saturated_mse_tolerance``
+    in double); the pointwise trajectory differences are reported in ``details["closed_loop_pointwise"]``."""
     sig = details.pop("closed_loop_signals", {})
-    if not sig or precision == "double":
+    if not sig:
+        return sig
+    lock = details.get("closed_loop_lockstep") or {}
+    if details.get("closed_loop_clamped", 0):
+        details["closed_loop_pointwise"] = sig
+        if precision == "double":
+            return {f"lockstep {k}": v for k, v in lock.items()}
+        return {"tracking MSE": details["closed_loop_mse_rel"]}
+    if precision == "double":
         return sig
     details["closed_loop_pointwise"] = sig
     return {"y": sig["y"], "tracking MSE": details["closed_loop_mse_rel"]}
@@ -296,11 +341,14 @@ def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: Compi
     The loop: at each sample t_k, ``(z_{k+1}, u_k, m_{k+1}) = <name>_step(z_k, x_k, r(t_k), m_k)`` in C
     (``m`` the direction memory, started at :meth:`Controller.initial_memory` of the scenario's u0), then
     ``(x_{k+1}, h_{k+1}, w_k) = sampled_plant_step(x_k, h_k, u_{k-1}, u_k, t_k)`` in CasADi, the same map the
-    ``sampled`` mode runs (``u_{-1} = u0``). Returns the largest absolute difference of
+    ``sampled`` mode runs (``u_{-1} = u0``). The C step clamps u to its runtime limits (``params.u_max``,
+    ``du_max``), :func:`hysfuzz.simulate` to the scenario's (its own bounded loop): an export whose limits differ
+    from the scenario's differs here. Returns the largest absolute difference of
     ``[x_k, u_k, w_k, z_k]`` over every sample, and details: samples, rejected steps, the largest differences of
     y, u and z, the largest difference relative to ``max(1, |value|)``, the number of samples where the
     direction s_k differs (a discrete signal, compared apart: 0 in double; in float a rounding can move a flip
-    of the dead-band detector by a sample), and the status of the Python run.
+    of the dead-band detector by a sample), the status of the Python run, and max |u| of either loop
+    (``closed_loop_max_u_c``, ``closed_loop_max_u_python``).
 
     If the sampled simulation fails (the closed loop diverges, e.g. the ABC of example 3 at Ts = 1e-3), the
     comparison covers the samples it produced before the failure, ``details["closed_loop_status"]`` is
@@ -308,8 +356,6 @@ def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: Compi
     """
     demo = (manifest or {}).get("demo_plant") or {}
     substeps = int(demo.get("substeps", 4))
-    # the exported step does not clamp its output yet (#16): compare with the loop without actuator limits
-    scenario = scenario.replace(u_max=float("inf"), du_max=float("inf"))
     res = simulate(scenario, ctrl, mode="sampled", T=T, dt=Ts, substeps=substeps, raise_on_failure=False)
     plant = sampled_plant_step(scenario, Ts, substeps)
     N = res.t.size
@@ -321,11 +367,18 @@ def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: Compi
     compiled.m = ctrl.initial_memory(scenario.u0)
     nx, nz = x.size, ctrl.n_states
     X = np.full((N, nx + 3 + nz), np.nan)
+    # the C step's inputs and outputs at every sample, for the lockstep comparison
+    lin = {"z": np.empty((N, nz)), "x": np.empty((N, nx)), "m": np.empty((N, 2)), "u_prev": np.empty(N)}
+    lout = {"u": np.empty(N), "z": np.empty((N, nz)), "m": np.empty((N, 2))}
+    ok_k = np.zeros(N, dtype=bool)
     rejected = 0
     for k in range(N):
         z_k, u_prev = compiled.z, compiled.u_prev
+        lin["z"][k], lin["x"][k], lin["m"][k], lin["u_prev"][k] = z_k, x, compiled.m, u_prev
         rc, u = compiled.step(x, refs[k])
         rejected += rc != 0
+        ok_k[k] = rc == 0
+        lout["u"][k], lout["z"][k], lout["m"][k] = u, compiled.z, compiled.m
         xn, hn, w = plant(x, h, u_prev, u, res.t[k])
         X[k] = np.concatenate([x, [u, float(w)], z_k, [compiled.m[1]]])
         x, h = np.asarray(xn).ravel(), np.asarray(hn).ravel()
@@ -336,7 +389,24 @@ def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: Compi
     mse_c = float(np.mean(e_c**2)) if e_c.size else float("nan")
     mse_py = float(np.mean(e_py**2)) if e_py.size else float("nan")
     s_mismatch = int(np.sum(X[keep, -1] != Xpy[keep, -1]))
+    u_c_max = float(np.max(np.abs(X[keep, nx]))) if np.any(keep) else float("nan")
+    u_py_max = float(np.max(np.abs(Xpy[keep, nx]))) if np.any(keep) else float("nan")
     X, Xpy = X[keep, :-1], Xpy[keep, :-1]
+    # lockstep: the sampled mode's step (Controller.step_function with the scenario's limits) at the C's own inputs
+    lim = _limits(scenario, manifest or {})
+    use = ok_k & np.all(np.isfinite(lin["z"]), axis=1) & np.all(np.isfinite(lin["x"]), axis=1)
+    lock: dict[str, float] = {"u": 0.0, "z_next": 0.0, "m_next": 0.0}
+    if np.any(use):
+        zr, ur, mr = _step_ref(ctrl, Ts, lim, int(np.sum(use)), lin["z"][use].T, lin["x"][use].T, refs[use].T,
+                               lin["m"][use].T, lin["u_prev"][use])
+        for nm, ref, got in (("u", np.asarray(ur).ravel(), lout["u"][use]), ("z_next", np.asarray(zr).T,
+                                                                              lout["z"][use]),
+                             ("m_next", np.asarray(mr).T, lout["m"][use])):
+            lock[nm] = float(np.max(np.abs(got - ref) / np.maximum(1.0, np.abs(ref))))
+    # samples at which the C's held value sits on a limit (the saturation or the rate limit)
+    uc, upc = lout["u"][use], lin["u_prev"][use]
+    on_limit = (np.abs(uc) >= lim.u_max * (1 - 1e-12)) | (
+        np.abs(uc - upc) >= lim.du_max * Ts * (1 - 1e-12))
     d = np.abs(X - Xpy)
     rel = d / np.maximum(1.0, np.abs(Xpy))
 
@@ -350,6 +420,9 @@ def closed_loop_difference(scenario: Scenario, ctrl: Controller, compiled: Compi
         "closed_loop_max_abs_y": worst(d[:, 0]), "closed_loop_max_abs_u": worst(d[:, nx]),
         "closed_loop_max_abs_z": worst(d[:, nx + 2 :]), "closed_loop_max_rel": worst(rel),
         "closed_loop_s_mismatch": s_mismatch,
+        "closed_loop_max_u_c": u_c_max, "closed_loop_max_u_python": u_py_max,
+        "closed_loop_clamped": int(np.sum(on_limit)),
+        "closed_loop_lockstep": lock,
         "closed_loop_mse_c": mse_c, "closed_loop_mse_python": mse_py,
         "closed_loop_mse_rel": abs(mse_c - mse_py) / mse_py if mse_py > 0 else abs(mse_c - mse_py),
         "closed_loop_signals": {"y": worst(rel[:, 0]), "x": worst(rel[:, :nx]), "u": worst(rel[:, nx]),

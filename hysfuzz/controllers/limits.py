@@ -9,7 +9,10 @@ modes, to every controller (``docs/limits.md``):
   :math:`u_k = \min(\max(u^{cmd}_k,\ \ell_k),\ h_k)` with
   :math:`\ell_k = \max(-u_{max},\ u_{k-1} - \dot u_{max} T_s)` and
   :math:`h_k = \min(u_{max},\ u_{k-1} + \dot u_{max} T_s)`; the hysteresis is driven by the clamped
-  :math:`u_k` (its exact update over :math:`u_k - u_{k-1}`);
+  :math:`u_k` (its exact update over :math:`u_k - u_{k-1}`). It is computed as the rate clamp followed by the
+  saturation clamp, which is the same value whenever :math:`|u_{k-1}| \le u_{max}` (always in a simulation)
+  and keeps :math:`|u_k| \le u_{max}` when the held value lies outside the bound (the exported C's
+  ``u_max`` lowered at run time below it: the saturation wins over the rate limit);
 - continuous mode: an exact clamp of the actuator's target and of its rate,
   :math:`\dot u_a = \mathrm{clip}((\mathrm{clip}(u^{cmd}, \pm u_{max}) - u_a)/\tau,\ \pm\dot u_{max})`: the
   right-hand side stays Lipschitz (a ``fmin``/``fmax`` of smooth terms, no discontinuity), so CVODES integrates
@@ -53,6 +56,11 @@ def _limit(name: str, value: Any) -> float:
     return v
 
 
+def _maybe_finite(v: Any) -> bool:
+    """False only for a numeric ``inf`` (a CasADi symbol may hold any value)."""
+    return not isinstance(v, (int, float)) or math.isfinite(v)
+
+
 @dataclass(frozen=True)
 class ActuatorLimits:
     """Saturation and rate limit of the actuator (module docstring).
@@ -86,15 +94,32 @@ class ActuatorLimits:
         """A hashable summary (for caches and reports)."""
         return (self.u_max, self.du_max, self.adaptation)
 
-    def clamp_sampled(self, u_cmd: Any, u_prev: Any, Ts: float) -> tuple[Any, Any]:
-        """The held value ``u_k`` and a flag "clamped" (CasADi expressions) for one sample (module docstring)."""
-        lo, hi = -self.u_max, self.u_max
-        if math.isfinite(self.du_max):
-            lo = ca.fmax(lo, u_prev - self.du_max * Ts)
-            hi = ca.fmin(hi, u_prev + self.du_max * Ts)
+    @classmethod
+    def symbolic(cls, u_max: Any, du_max: Any, adaptation: str = "applied") -> ActuatorLimits:
+        """Limits whose ``u_max`` and ``du_max`` are CasADi symbols (runtime parameters of the exported C).
+
+        Only for building expressions (:meth:`clamp_sampled` then always writes the general clamp, which is the
+        identity for a limit of ``inf``); the values are not validated here (the C ``set_params`` does).
+        """
+        if adaptation not in ADAPTATION_RULES:
+            raise ParameterError(f"adaptation must be one of {ADAPTATION_RULES} (got {adaptation!r})")
+        obj = object.__new__(cls)
+        for k, v in (("u_max", u_max), ("du_max", du_max), ("adaptation", adaptation)):
+            object.__setattr__(obj, k, v)
+        return obj
+
+    def clamp_sampled(self, u_cmd: Any, u_prev: Any, Ts: Any) -> tuple[Any, Any]:
+        """The held value ``u_k`` and a flag "clamped" (CasADi expressions) for one sample (module docstring).
+
+        A numeric limit of ``inf`` is left out of the expressions; a symbolic one (:meth:`symbolic`) is always
+        written, ``fmin``/``fmax`` with ``inf`` being the identity (``u_prev -+ inf * Ts`` is ``-+inf`` for
+        ``Ts > 0``), so both give the same numbers.
+        """
         u = u_cmd
-        if math.isfinite(self.u_max) or math.isfinite(self.du_max):
-            u = ca.fmin(ca.fmax(u_cmd, lo), hi)
+        if _maybe_finite(self.du_max):
+            u = ca.fmin(ca.fmax(u, u_prev - self.du_max * Ts), u_prev + self.du_max * Ts)
+        if _maybe_finite(self.u_max):  # last: |u_k| <= u_max holds even from a u_prev outside the bound
+            u = ca.fmin(ca.fmax(u, -self.u_max), self.u_max)
         return u, u != u_cmd
 
     def clamp_target(self, u_cmd: Any) -> tuple[Any, Any]:

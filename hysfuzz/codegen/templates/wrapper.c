@@ -62,6 +62,8 @@ static int {{ name }}_bad_field(const {{ name }}_params_t* p) {
 {% set v = "p->" ~ f.name %}
 {% if f.vector %}
   if (!{{ name }}_all_finite({{ v }}, {{ f.size }}){% if f.rule == "positive" %}{% for i in range(f.size) %} || !({{ v }}[{{ i }}] > 0){% endfor %}{% elif f.rule == "nonnegative" %}{% for i in range(f.size) %} || !({{ v }}[{{ i }}] >= 0){% endfor %}{% elif f.rule == "hurwitz" %} || !{{ name }}_hurwitz({{ v }}, {{ f.size }}){% elif f.rule == "last_positive" %} || !({{ v }}[{{ f.size - 1 }}] > 0){% endif %}) return {{ N }}_P_{{ f.name }};
+{% elif f.rule == "limit" %}
+  if (isnan({{ v }}) || !({{ v }} > 0)) return {{ N }}_P_{{ f.name }};  /* > 0, INFINITY for none */
 {% else %}
   if (!isfinite({{ v }}){% if f.rule == "positive" %} || !({{ v }} > 0){% elif f.rule == "nonnegative" %} || !({{ v }} >= 0){% endif %}) return {{ N }}_P_{{ f.name }};
 {% endif %}
@@ -83,12 +85,6 @@ static void {{ name }}_pack({{ name }}_t* c) {
 {% set ns.i = ns.i + 1 %}
 {% endif %}
 {% endfor %}
-}
-
-/* Every command leaves through here: the place for an output clamp (actuator limits). */
-static {{ name }}_real {{ name }}_output(const {{ name }}_t* c, {{ name }}_real u) {
-  (void)c;
-  return u;
 }
 
 void {{ name }}_init({{ name }}_t* c) {
@@ -132,7 +128,8 @@ int {{ name }}_step({{ name }}_t* c, const {{ name }}_real x[{{ N }}_N], const {
   c->arg[1] = x;
   c->arg[2] = r;
   c->arg[3] = c->m;
-  c->arg[4] = c->p;
+  c->arg[4] = &c->u_prev;  /* the held value: the rate limit's reference */
+  c->arg[5] = c->p;
   c->res[0] = c->z_next;
   c->res[1] = &u_new;
   c->res[2] = c->m_next;
@@ -146,7 +143,6 @@ int {{ name }}_step({{ name }}_t* c, const {{ name }}_real x[{{ N }}_N], const {
     c->n_rejected++;
     return {{ N }}_ERR_OUTPUT;
   }
-  u_new = {{ name }}_output(c, u_new);
   memcpy(c->z, c->z_next, sizeof(c->z_next));
   memcpy(c->m, c->m_next, sizeof(c->m_next));
   c->u_prev = u_new;
@@ -168,7 +164,7 @@ int {{ name }}_law({{ name }}_t* c, const {{ name }}_real x[{{ N }}_N], const {{
   c->res[0] = &u_new;
   if ({{ name }}_cs_law(c->arg, c->res, c->iw, c->w, 0) != 0) return {{ N }}_ERR_EVAL;
   if (!isfinite(u_new)) return {{ N }}_ERR_OUTPUT;
-  *u = {{ name }}_output(c, u_new);
+  *u = u_new;  /* the law's command, not clamped (the limits act in {{ name }}_step) */
   return {{ N }}_OK;
 }
 

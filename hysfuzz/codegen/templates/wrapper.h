@@ -65,7 +65,7 @@ extern const {{ name }}_params_t {{ name }}_params_default;
 typedef struct {
   {{ name }}_real z[{{ N }}_NZ];   /* controller state z */
   {{ name }}_real m[2];        /* direction memory [v_ext, s_prev] */
-  {{ name }}_real u_prev;      /* last command returned (held on a rejected step) */
+  {{ name }}_real u_prev;      /* last (clamped) command returned, held on a rejected step */
   uint64_t n_steps;      /* successful steps */
   uint64_t n_rejected;   /* steps that returned an error and held u, z and m */
   uint64_t n_off_rate;   /* steps whose dt was off Ts (STATUS_RATE) */
@@ -86,21 +86,25 @@ typedef struct {
  * u_prev = u0, counters and status 0, dt_tol 0.5. */
 void {{ name }}_init({{ name }}_t* c);
 
-/* Check p (every value finite, Ts > 0, the sign rules of the fields above, k Hurwitz) and use it from the next
+/* Check p (every value finite except u_max and du_max, which are > 0 or INFINITY for none; Ts > 0, the sign
+ * rules of the fields above, k Hurwitz) and use it from the next
  * step on; z, m and u_prev are kept. Returns {{ N }}_OK, {{ N }}_ERR_NULL, or {{ N }}_ERR_PARAM + the field's index
  * ({{ N }}_P_...), and then leaves the parameters unchanged. */
 int {{ name }}_set_params({{ name }}_t* c, const {{ name }}_params_t* p);
 
-/* One sample: from (z, x, r, m) compute u, advance z by one explicit-Euler step of dt (dt = 0: params.Ts) and
- * update m. On success c->z, c->m and c->u_prev are updated, *u is the new command and {{ N }}_OK is returned;
+/* One sample: from (z, x, r, m) compute the command, clamp it to the actuator limits (|u| <= params.u_max and
+ * |u - u_prev| <= params.du_max * dt, the clamp of the sampled simulation, hysfuzz.controllers.limits), advance z
+ * by one explicit-Euler step of dt (dt = 0: params.Ts; the adaptation while clamped: "{{ m['limits']['adaptation_when_saturated'] }}")
+ * and update m. On success c->z, c->m and c->u_prev are updated, *u is the new (clamped) command and
+ * {{ N }}_OK is returned;
  * c->status has {{ N }}_STATUS_RATE set when dt is off params.Ts by more than c->dt_tol (relative).
  * On invalid input or a non-finite result, *u = c->u_prev (the held command), z and m are unchanged and an
  * error code is returned. */
 int {{ name }}_step({{ name }}_t* c, const {{ name }}_real x[{{ N }}_N], const {{ name }}_real r[{{ N }}_N + 1], {{ name }}_real dt,
                {{ name }}_real* u);
 
-/* The control law alone, u = law(x, z, r, s) for a given sgn(du/dt) s in {-1, 0, 1}; only the work arrays of
- * c are written. */
+/* The control law alone, u = law(x, z, r, s) for a given sgn(du/dt) s in {-1, 0, 1}, not clamped to the
+ * actuator limits; only the work arrays of c are written. */
 int {{ name }}_law({{ name }}_t* c, const {{ name }}_real x[{{ N }}_N], const {{ name }}_real r[{{ N }}_N + 1], {{ name }}_real s,
                {{ name }}_real* u);
 
