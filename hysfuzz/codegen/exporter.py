@@ -260,7 +260,8 @@ def export(
     z_next, u, m_next = (ca.densify(e) for e in (ca.if_else(none, z_free, z_lim), ca.if_else(none, u_free, u_lim),
                                                  m_next))
     step = ca.Function(f"{name}_cs_step", [z, x, r, mem, u_prev, p], [z_next, u, m_next],
-                       ["z", "x", "r", "m", "u_prev", "p"], ["z_next", "u", "m_next"])
+                       ["z", "x", "r", "m", "u_prev", "p"], ["z_next", "u", "m_next"],
+                       {"cse": True})  # the two branches share their subexpressions (direction, law, pieces)
     sizes: dict[str, Any] = {"law": _work_sizes(law), "step": _work_sizes(step)}
     wr = {k: max(1, sizes["law"][k], sizes["step"][k]) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
     sizes["wrapper"] = wr

@@ -107,10 +107,16 @@ def run_pil(exported: Any, scenario: Any, build_dir: Path, T: float, cc: str | N
     same = a.shape == b.shape and a.size > 0
     diff = np.nonzero(np.any(a != b, axis=1))[0] if same else np.array([0])
     rel_y = float(np.max(np.abs(a[:, 1] - b[:, 1]) / np.maximum(1.0, np.abs(b[:, 1])))) if same else float("inf")
+    mse_rel = float("inf")
+    if same:  # the tracking MSE of either run (y against y_m at t = k Ts), for loops judged by their MSE
+        ts = a[:, 0] * float(exported.manifest["sample_time"])
+        ym = np.asarray(scenario.reference.function(scenario.plant.n).map(ts.size)(ts.reshape(1, -1)))[0]
+        mse_a, mse_b = float(np.mean((a[:, 1] - ym) ** 2)), float(np.mean((b[:, 1] - ym) ** 2))
+        mse_rel = abs(mse_a - mse_b) / mse_b if mse_b > 0 else abs(mse_a - mse_b)
     return {
         "target": "cortex-m4f (qemu-system-arm -M mps2-an386)", "samples": int(a.shape[0]),
         "host_samples": int(b.shape[0]), "bit_equal": bool(same and diff.size == 0),
-        "first_difference": int(diff[0]) if diff.size else None, "max_rel_y": rel_y,
+        "first_difference": int(diff[0]) if diff.size else None, "max_rel_y": rel_y, "mse_rel": mse_rel,
         "max_abs_y": float(np.max(np.abs(a[:, 1] - b[:, 1]))) if same else None,
         "max_abs_u": float(np.max(np.abs(a[:, 2] - b[:, 2]))) if same else None,
         "code_bytes": object_sizes([bdir / f"{name}.arm.o", bdir / f"{name}_casadi.arm.o"], "arm-none-eabi-size"),

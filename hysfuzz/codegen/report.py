@@ -90,7 +90,12 @@ class VerifyReport:
         if not self.invalid_input_ok:
             bad.append("invalid-input handling")
         p = self.details.get("pil")
-        if p is not None and not (p["samples"] == p["host_samples"] and p["max_rel_y"] <= self.closed_loop_tolerance):
+        if p is not None and clamped:  # a loop on its bound: the target's tracking MSE (see _judged)
+            if not (p["samples"] == p["host_samples"] and p.get("mse_rel", float("inf"))
+                    <= max(self.closed_loop_tolerance, self.saturated_mse_tolerance)):
+                bad.append("target tracking MSE")
+        elif p is not None and not (p["samples"] == p["host_samples"]
+                                    and p["max_rel_y"] <= self.closed_loop_tolerance):
             bad.append("target y")
         return bad
 
