@@ -57,8 +57,9 @@ def test_page_table_agrees_with_the_exporter(exporter_figures):
     assert _disagreements(text, exporter_figures) == []
     table = _table(text)
     assert len(table) == len(exporter_figures) == 12
-    for key, row in table.items():  # every controller passes in double and float, except the diverging ABC
-        assert row[-1] == ("FAILED (did not run to the end)" if key[:2] == ("example3", "abc") else "OK"), key
+    for key, row in table.items():  # every controller passes in double and float
+        # with the examples' bound u_max = 10 every loop runs to the end (unbounded, example 3's ABC diverges)
+        assert row[-1] == "OK", key
 
 
 def test_a_page_that_disagrees_is_caught(exporter_figures):
