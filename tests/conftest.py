@@ -20,3 +20,14 @@ def executed_notebooks(tmp_path_factory) -> tuple[Path, dict]:
 
     root = tmp_path_factory.mktemp("executed")
     return root, execute_all(root / "notebooks")
+
+
+@pytest.fixture(scope="session")
+def compiler() -> str:
+    """The host C compiler the code-generation tests build with; the test is skipped (saying so) without one."""
+    from hysfuzz import codegen
+
+    cc = codegen.find_compiler()
+    if cc is None:
+        pytest.skip("no C compiler found (gcc/cc/$CC)")
+    return cc

@@ -26,14 +26,6 @@ TS = 1e-3
 
 
 @pytest.fixture(scope="module")
-def compiler():
-    cc = codegen.find_compiler()
-    if cc is None:
-        pytest.skip("no C compiler found (gcc/cc/$CC)")
-    return cc
-
-
-@pytest.fixture(scope="module")
 def built(compiler, tmp_path_factory):
     """(scenario, controller, export result, compiled double-precision wrapper) per (example, controller)."""
     out = {}

@@ -21,14 +21,6 @@ CASES = [("example1", "iafc"), ("example1", "abc"), ("example3", "iafc")]
 
 
 @pytest.fixture(scope="module")
-def compiler():
-    cc = codegen.find_compiler()
-    if cc is None:
-        pytest.skip("no C compiler found (gcc/cc/$CC)")
-    return cc
-
-
-@pytest.fixture(scope="module")
 def libs(compiler, tmp_path_factory):
     out = {}
     for ex, cname in CASES:

@@ -25,14 +25,6 @@ TS = 1e-3
 
 
 @pytest.fixture(scope="module")
-def compiler():
-    cc = codegen.find_compiler()
-    if cc is None:
-        pytest.skip("no C compiler found (gcc/cc/$CC)")
-    return cc
-
-
-@pytest.fixture(scope="module")
 def ex2_abc(compiler, tmp_path_factory):
     """Example 2's ABC exported with the scenario's limits (u_max = 10) and without (u_max = inf), compiled."""
     sc = hysfuzz.examples.get("example2")
