@@ -180,3 +180,19 @@ def test_the_issue_case_abc_c_reaches_the_run():
     direct = [h.simulate(sc, sc.controller("abc").replace(c=c), mode="sampled", T=2.0).mse() for c in (5, 15, 30)]
     np.testing.assert_allclose(res.table["mse"], direct, rtol=1e-10)
     assert len(set(np.round(direct, 12))) == 3  # the values differ: a sweep ignoring c must fail here
+
+
+def test_an_infinite_actuator_limit_means_none_and_reaches_the_run():
+    # `hysfuzz sweep --u-max inf` sends u_max = inf to every run: allowed (inf means "no bound"), and the run is the
+    # unbounded one, not the example's default bound of 10
+    import math
+
+    import hysfuzz as h
+
+    sc = h.examples.get("example2", u_max=math.inf)
+    ref = h.simulate(sc, "abc", mode="sampled", T=0.2)
+    got = SW.sweep("example2", {"u_max": [math.inf]}, controller="abc", mode="sampled", T=0.2, progress=False)
+    assert got.table["max_abs_u"].iloc[0] == pytest.approx(float(np.max(np.abs(ref.u_cmd))), rel=1e-12)
+    assert got.table["max_abs_u"].iloc[0] > 10  # the bound of 10 did not apply
+    with pytest.raises(h.ParameterError, match="must be finite"):
+        SW.sweep("example2", {"plant.a": [math.inf]}, controller="abc", mode="sampled", T=0.2, progress=False)

@@ -68,6 +68,13 @@ def _value(draw, base, name):
     return base * draw(st.floats(0.8, 1.25))
 
 
+def ref_scenario_limit(example, name, kind, value):
+    """The saturation u_max of the run's scenario (None without one)."""
+    bkw = {name.removeprefix("plant."): value} if kind == "build" else {}
+    lim = h.examples.get(example, **bkw).limits
+    return None if lim is None or not np.isfinite(lim.u_max) else float(lim.u_max)
+
+
 def direct(example, controller, name, kind, index, value):
     """simulate() of the objects built with ``value``, by hand."""
     bkw = {}
@@ -146,10 +153,18 @@ def test_every_name_reaches_the_run(example, controller, data):
         for g in got.values():
             assert isinstance(g, Exception) or g["status"] == "failed", (name, v, exc)
         return
+    # A loop that rides the actuator bound (example 2's ABC sits on |u| = u_max most of the time) turns a rounding
+    # difference between the compiled parametric loop and the numeric build into flips of u across the bound:
+    # measured 4.7e-7 and 2.0e-6 relative on the MSE there (abc.eta), while the same runs without the bound agree to
+    # 1e-15. Elsewhere the two agree to 1e-9. A value that does not reach the run moves the MSE far more
+    # (test_a_value_that_changes_the_run_changes_the_metric).
+    lim = ref_scenario_limit(example, name, kind, v)
+    on_bound = lim is not None and float(np.max(np.abs(ref.u_cmd))) >= lim * (1 - 1e-12)
+    rel = 1e-4 if on_bound else 1e-9
     for fast, g in got.items():
         assert not isinstance(g, Exception), (name, v, fast, g)
         assert g["status"] == "ok", (name, v, fast, g["error"])
-        assert g["mse"] == pytest.approx(ref.mse(), rel=1e-9, abs=0), (name, v, fast)
+        assert g["mse"] == pytest.approx(ref.mse(), rel=rel, abs=0), (name, v, fast)
         assert g["max_abs_u"] == pytest.approx(float(np.max(np.abs(ref.u_cmd))), rel=1e-9), (name, v, fast)
 
 

@@ -126,7 +126,13 @@ def _describe(parameters: Any) -> Any:
     return out
 
 
+#: parameters for which +inf means "none" (the actuator limits of hysfuzz.controllers.limits)
+_INF_MEANS_NONE = ("u_max", "du_max")
+
+
 def _check_value(name: str, v: Any) -> None:
+    if name.rsplit(".", 1)[-1] in _INF_MEANS_NONE and isinstance(v, (float, np.floating)) and v == np.inf:
+        return
     if isinstance(v, (float, np.floating)) and not np.isfinite(v):
         raise ParameterError(f"parameters[{name!r}] must be finite (got {float(v)})")
     if isinstance(v, (list, tuple, np.ndarray)):
