@@ -34,6 +34,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ._setting import Setting, _Restore
 from .compiled import N_ACC_FIXED, cache_dir, compiler
 
 __all__ = ["BatchedLoop", "compile_batched", "batched_source", "LANES", "flags", "use_batched_loop",
@@ -48,19 +49,7 @@ _BASE_FLAGS = ("-O3", "-fPIC", "-shared", "-fno-plt", "-fopenmp-simd", "-fno-mat
 _VECTOR_MATH = ("exp", "sin", "cos", "log", "tanh", "pow", "atan", "sqrt")
 _lock = threading.Lock()
 #: None: batch sweep runs whenever the batched loop compiles; False: never (the scalar loop, one run at a time)
-_BATCHED: bool | None = None
-
-
-class _Restore:
-    def __init__(self, previous: bool | None) -> None:
-        self.previous = previous
-
-    def __enter__(self) -> _Restore:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        global _BATCHED
-        _BATCHED = self.previous
+_BATCHED = Setting()
 
 
 def use_batched_loop(flag: bool | None) -> _Restore:
@@ -69,18 +58,12 @@ def use_batched_loop(flag: bool | None) -> _Restore:
     The setting is read when a sweep starts (its worker processes follow it). Used in a ``with`` statement, the
     previous setting is restored at its end.
     """
-    global _BATCHED
-    if flag is not None and not isinstance(flag, bool):
-        from ..errors import ParameterError
-
-        raise ParameterError(f"flag must be True, False or None (got {flag!r})")
-    previous, _BATCHED = _BATCHED, flag
-    return _Restore(previous)
+    return _BATCHED.set(flag)
 
 
 def batched_loop_setting() -> bool | None:
     """The current setting of :func:`use_batched_loop`."""
-    return _BATCHED
+    return _BATCHED.value
 
 
 def _cpu_has(flag: str) -> bool:

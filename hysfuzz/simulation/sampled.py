@@ -12,6 +12,7 @@ from ..controllers.base import Controller
 from ..errors import ParameterError
 from ..scenario import Scenario
 from . import compiled as _compiled
+from ._setting import Setting, _Restore
 from .loop import SX, _Loop
 
 __all__ = ["sampled_plant_step", "use_compiled_loop", "compiled_loop_setting"]
@@ -19,21 +20,7 @@ __all__ = ["sampled_plant_step", "use_compiled_loop", "compiled_loop_setting"]
 #: Compile the sampled loop to C (see :mod:`hysfuzz.simulation.compiled`): None = whenever a C compiler is found,
 #: False = always the CasADi virtual machine, True = compile (falls back to the VM if compilation fails).
 #: Set it with :func:`use_compiled_loop`.
-_COMPILE: bool | None = None
-
-
-class _Restore:
-    """Returned by :func:`use_compiled_loop`: as a context manager, restores the previous setting on exit."""
-
-    def __init__(self, previous: bool | None) -> None:
-        self.previous = previous
-
-    def __enter__(self) -> _Restore:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        global _COMPILE
-        _COMPILE = self.previous
+_COMPILE = Setting()
 
 
 def use_compiled_loop(flag: bool | None) -> _Restore:
@@ -61,16 +48,12 @@ def use_compiled_loop(flag: bool | None) -> _Restore:
     >>> with sim.use_compiled_loop(False):  # doctest: +SKIP
     ...     res = hysfuzz.simulate(sc, mode="sampled")  # the CasADi virtual machine
     """
-    global _COMPILE
-    if flag is not None and not isinstance(flag, bool):
-        raise ParameterError(f"flag must be True, False or None (got {flag!r})")
-    previous, _COMPILE = _COMPILE, flag
-    return _Restore(previous)
+    return _COMPILE.set(flag)
 
 
 def compiled_loop_setting() -> bool | None:
     """The current setting of :func:`use_compiled_loop` (None, True or False)."""
-    return _COMPILE
+    return _COMPILE.value
 
 
 def sampled_plant_step(scenario: Scenario, sample_time: float, substeps: int = 4) -> ca.Function:
@@ -169,7 +152,7 @@ class _Sampled(_Loop):
 
     def compiled(self) -> _compiled.CompiledLoop | None:
         """The compiled loop (built or loaded on first use), or None for the virtual machine (see use_compiled_loop)."""
-        if _COMPILE is False:
+        if _COMPILE.value is False:
             return None
         if self._loop is False:
             self._loop = _compiled.compile_loop(self.io)
