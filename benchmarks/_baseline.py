@@ -5,7 +5,8 @@ hysteresis (2) driven by the actuator state ``tau u' = u_cmd - u``, the IAFC (20
 (26)-(27). The controller's sgn(du/dt) is the documented continuous direction detector (``hysfuzz.simulation``,
 ``hysfuzz.controllers.base``): with ``v`` the uncompensated command (the law with s = 0), a play operator p of
 half-width ``band`` on v, relaxed with time constant ``tau_s``,
-``p' = (clip(p, v - band, v + band) - p) / tau_s``, and ``s = tanh((v - p) / sign_eps)``.
+``p' = (clip(p, v - band, v + band) - p) / tau_s``, and ``s = sat((v - p) / width)`` (the controller's
+``direction_width``, by default the band).
 
 State: ``[x1, x2, omega, u, theta_f (25), theta_g (9), p]`` (the layout of hysfuzz's continuous mode; p(0) = u0 = 0).
 """
@@ -38,12 +39,12 @@ def basis(x: np.ndarray, centres: np.ndarray) -> np.ndarray:
 N_STATES = 39
 
 
-def make_rhs(a: float = 1.0, tau: float = 1e-3, sign_eps: float = 0.03, tau_s: float | None = None,
+def make_rhs(a: float = 1.0, tau: float = 1e-3, width: float = 0.1, tau_s: float | None = None,
              band: float = 0.1):
     """``rhs(t, X) -> Xdot`` of the continuous closed loop of example 1 (numpy, 39 states).
 
-    Defaults are hysfuzz's: ``tau = 1e-3``, ``tau_s = tau``, ``sign_eps = 0.03``, ``band`` the IAFC's
-    ``direction_band`` (0.1).
+    Defaults are hysfuzz's: ``tau = 1e-3``, ``tau_s = tau``, ``band`` and ``width`` the IAFC's
+    ``direction_band`` and ``direction_width`` (0.1 both).
     """
     tau_s = tau if tau_s is None else tau_s
 
@@ -59,7 +60,7 @@ def make_rhs(a: float = 1.0, tau: float = 1e-3, sign_eps: float = 0.03, tau_s: f
         p = e @ PB
         base = (-f_hat + r[2] + KFB @ e) / (C * g_hat)
         v = base + BETA * r[0]  # the law with s = 0
-        s = np.tanh((v - pv) / sign_eps)
+        s = min(max((v - pv) / width, -1.0), 1.0) if width > 0 else float(np.sign(v - pv))
         u_iafc = base + s * D / C
         u = u_iafc + BETA * r[0]
         uadot = (u - ua) / tau

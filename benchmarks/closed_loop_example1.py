@@ -4,7 +4,7 @@ Run:  python benchmarks/closed_loop_example1.py [--repeats 10] [--baseline-repea
 
 All solvers integrate the same continuous closed loop with the simulator's defaults (actuator tau = 1e-3,
 direction detector: play operator of half-width 0.1 on the uncompensated command relaxed with tau_s = tau,
-smooth sign tanh((v - p) / sign_eps) with sign_eps = 0.03), the same tolerances rtol = 1e-8, atol = 1e-10 and
+boundary-layer sign sat((v - p) / width) with width = band), the same tolerances rtol = 1e-8, atol = 1e-10 and
 the 1 ms output grid: hysfuzz's CasADi model, and a numpy transcription of it (``_baseline.py``) for the others.
 The transcription is checked against hysfuzz's CasADi right-hand side at random states before anything is
 timed. A comparison counts only when both MSEs agree to 3 significant digits. The sampled mode (1 kHz,
@@ -39,7 +39,8 @@ from hysfuzz.simulation.continuous import _Continuous  # noqa: E402
 # the simulator's defaults, read from its signature so the baselines cannot drift from them
 _DEFAULTS = inspect.signature(hf.simulate).parameters
 RTOL, ATOL, T_END, DT = _DEFAULTS["rtol"].default, _DEFAULTS["atol"].default, 20.0, 1e-3
-TAU, EPS = _DEFAULTS["tau"].default, _DEFAULTS["sign_eps"].default
+TAU = _DEFAULTS["tau"].default
+WIDTH = float(hf.examples.example1().controller("iafc").direction_width)
 TAU_S = TAU if _DEFAULTS["tau_s"].default is None else _DEFAULTS["tau_s"].default
 
 
@@ -47,10 +48,10 @@ def check_baseline(sc, rhs, n: int = 200, seed: int = 1) -> float:
     """Largest relative difference between the numpy rhs and hysfuzz's CasADi rhs (``_Continuous.rhs``).
 
     States are drawn at random, with p placed within +-2 band of the uncompensated command v so that both
-    sides of the clip and the steep part of the tanh are exercised; raises if the difference exceeds 1e-12.
+    sides of the clip and the boundary layer of the sign are exercised; raises if the difference exceeds 1e-12.
     """
     ctrl = sc.controller("iafc")
-    settings = dict(dt=DT, tau=TAU, tau_s=TAU_S, sign_eps=EPS, rtol=RTOL, atol=ATOL, max_num_steps=200_000,
+    settings = dict(dt=DT, tau=TAU, tau_s=TAU_S, rtol=RTOL, atol=ATOL, max_num_steps=200_000,
                     max_step=None, chunk=1.0)
     loop = _Continuous(sc, ctrl, settings)
     assert loop.nX == bl.N_STATES, (loop.nX, bl.N_STATES)
@@ -126,7 +127,8 @@ def main(argv: list[str] | None = None, rows_out: list | None = None) -> int:
     RESULT["machine"] = {"text": machine()}
     sc = hf.examples.example1()
     te = DT * np.arange(int(round(T_END / DT)) + 1)
-    rhs = bl.make_rhs(tau=TAU, sign_eps=EPS, tau_s=TAU_S, band=float(sc.controller("iafc").direction_band))
+    ctrl = sc.controller("iafc")
+    rhs = bl.make_rhs(tau=TAU, width=float(ctrl.direction_width), tau_s=TAU_S, band=float(ctrl.direction_band))
     X0 = bl.initial_state()
     worst = check_baseline(sc, rhs)
     print(f"numpy baseline rhs vs hysfuzz's CasADi rhs at 200 random states: max relative difference {worst:.2e}")
@@ -134,7 +136,7 @@ def main(argv: list[str] | None = None, rows_out: list | None = None) -> int:
 
     # -- hysfuzz
     t0 = time.perf_counter()
-    kw = dict(mode="continuous", tau=TAU, tau_s=TAU_S, sign_eps=EPS, rtol=RTOL, atol=ATOL)
+    kw = dict(mode="continuous", tau=TAU, tau_s=TAU_S, rtol=RTOL, atol=ATOL)
     r = hf.simulate(sc, **kw)
     cold_c = time.perf_counter() - t0
     med_c, ts_c, r = timed(lambda: hf.simulate(sc, **kw), args.repeats, "hysfuzz continuous (CVODES)")
@@ -208,7 +210,7 @@ def main(argv: list[str] | None = None, rows_out: list | None = None) -> int:
 
     # -- report
     print(f"\nexample 1, IAFC, T = {T_END:g} s, rtol = {RTOL:g}, atol = {ATOL:g}, tau = {TAU:g}, "
-          f"tau_s = {TAU_S:g}, sign_eps = {EPS:g}; medians of {args.repeats} (hysfuzz) / "
+          f"tau_s = {TAU_S:g}, band = width = {WIDTH:g}; medians of {args.repeats} (hysfuzz) / "
           f"{args.baseline_repeats} (baselines) runs\n")
     print(f"{'solver':52s} {'wall (s)':>10s} {'CPU (s)':>10s} {'MSE':>12s} {'vs hysfuzz cont.':>17s}  notes")
     cpu_c = CPU["hysfuzz continuous (CVODES)"]

@@ -62,7 +62,7 @@ def page(res: dict, rows: list[tuple], tab: tuple, sweeps: dict, args) -> str:
                "time, measured call by call.\n")
     out.append("## One run: example 1, IAFC, 20 s\n")
     out.append(f"Same closed loop for every solver, at the simulator's defaults (tau = {cl.TAU:g}, tau_s = "
-               f"{cl.TAU_S:g}, sign_eps = {cl.EPS:g}), the same tolerances rtol = {cl.RTOL:g}, "
+               f"{cl.TAU_S:g}, direction band = width = {cl.WIDTH:g}), the same tolerances rtol = {cl.RTOL:g}, "
                f"atol = {cl.ATOL:g} and a 1 ms output grid; the baselines integrate a numpy transcription "
                "(`benchmarks/_baseline.py`) checked against hysfuzz's CasADi right-hand side before anything "
                "is timed.\n")

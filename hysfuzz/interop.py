@@ -27,14 +27,13 @@ from .simulation.run import _resolve
 __all__ = ["closed_loop_nlsys", "closed_loop_initial_state", "reference_inputs"]
 
 
-def _settings(tau: float, tau_s: float | None, sign_eps: float) -> dict[str, Any]:
-    from ._validate import nonnegative, positive
+def _settings(tau: float, tau_s: float | None) -> dict[str, Any]:
+    from ._validate import positive
 
     tau = positive("tau", tau)
     tau_s = tau if tau_s is None else positive("tau_s", tau_s)
-    sign_eps = nonnegative("sign_eps", sign_eps)
     # the integrator options are not used here (python-control integrates), only the ODE's shape
-    return dict(dt=1e-3, tau=tau, tau_s=tau_s, sign_eps=sign_eps, rtol=1e-8, atol=1e-10, max_num_steps=1,
+    return dict(dt=1e-3, tau=tau, tau_s=tau_s, rtol=1e-8, atol=1e-10, max_num_steps=1,
                 max_step=None, chunk=1.0)
 
 
@@ -44,13 +43,12 @@ def closed_loop_nlsys(
     *,
     tau: float = 1e-3,
     tau_s: float | None = None,
-    sign_eps: float = 0.03,
     name: str | None = None,
 ) -> control.NonlinearIOSystem:
     r"""The closed loop of ``scenario`` with ``controller`` as a python-control ``NonlinearIOSystem``.
 
-    It is the ODE of the ``continuous`` mode of :func:`hysfuzz.simulate` with the same ``tau``, ``tau_s`` and
-    ``sign_eps`` (the same CasADi expressions: :meth:`_Continuous.closed_loop`), except that the reference is an
+    It is the ODE of the ``continuous`` mode of :func:`hysfuzz.simulate` with the same ``tau`` and ``tau_s``
+    (the same CasADi expressions: :meth:`_Continuous.closed_loop`), except that the reference is an
     input instead of the scenario's y_m(t).
 
     Parameters
@@ -59,9 +57,9 @@ def closed_loop_nlsys(
         Plant (with hysteresis) and controllers; its reference is not used (give it as the input).
     controller : str or Controller
         A name in ``scenario.controllers`` or a Controller for the plant's order.
-    tau, tau_s, sign_eps : float
-        As in :func:`hysfuzz.simulate` (actuator time constant, direction detector's time constant, width of
-        the smooth sign).
+    tau, tau_s : float
+        As in :func:`hysfuzz.simulate` (actuator time constant, direction detector's time constant; the
+        detector's band and boundary layer are the controller's).
     name : str, optional
         System name (default ``<scenario>_<controller>``).
 
@@ -92,7 +90,7 @@ def closed_loop_nlsys(
     ...     hysfuzz.interop.closed_loop_initial_state(sc, "abc"), solve_ivp_method="LSODA")  # doctest: +SKIP
     """
     ctrl = _resolve(scenario, controller)
-    loop = _Continuous(scenario, ctrl, _settings(tau, tau_s, sign_eps))
+    loop = _Continuous(scenario, ctrl, _settings(tau, tau_s))
     n = scenario.plant.n
     t = ca.SX.sym("t")
     r = ca.SX.sym("r", n + 1)

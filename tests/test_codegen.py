@@ -187,7 +187,7 @@ def test_generated_files_say_what_made_them(built):
     assert m["initial_memory"] == [sc.u0, 0.0] and m["direction_band"] == ctrl.direction_band
     assert "direction" in m["sign_rule"] and "u_prev" not in m["sign_rule"]
     h = (res.out_dir / f"{res.name}.h").read_text()
-    assert f"{res.name}_real m[2];" in h and "[v_ext, s_prev]" in h
+    assert f"{res.name}_real m[2];" in h and "[p, s_prev]" in h
     assert res.name == f"{sc.name}_{ctrl.name}"  # the default name says example and controller (#14 item 8)
     assert set(res.files) == {p.name for p in res.out_dir.iterdir()}
 
@@ -353,7 +353,7 @@ def test_templates_are_package_data_and_render_the_fixed_lines():
 
     shipped = {p.name for p in resources.files("hysfuzz.codegen").joinpath("templates").iterdir()}
     assert {"wrapper.c", "wrapper.h", "main.c", "Makefile", "README.md"} <= shipped
-    m = {"n": 2, "n_states": 3, "direction_band": 0.1, "sample_time": 0.001,
+    m = {"n": 2, "n_states": 3, "direction_band": 0.1, "direction_width": 0.1, "sample_time": 0.001,
          "limits": {"u_max": 10.0, "du_max": "inf", "adaptation_when_saturated": "applied"}}
     from hysfuzz.codegen.parameters import Field
 

@@ -83,7 +83,8 @@ def test_set_params_refuses_each_broken_rule_and_keeps_the_old_parameters(libs, 
     for i, f in enumerate(fields):
         good = before[f.name]
         bad = {"positive": [0.0, -1.0], "nonnegative": [-1e-9], "finite": [np.nan, np.inf],
-               "hurwitz": [-1.0], "last_positive": [0.0]}[f.rule] + [np.nan]
+               "hurwitz": [-1.0], "last_positive": [0.0],
+               "width": [-1e-9, float(before.get("band", [0.0])[0]) + 1e-6]}[f.rule] + [np.nan]  # width <= band
         for b in bad:
             v = good.copy()
             v[-1 if f.rule == "last_positive" else 0] = b

@@ -75,19 +75,21 @@ def test_step_function_is_euler_with_the_direction_memory(ctrl):
     z = np.concatenate([rng.uniform(0, 1, 25), rng.uniform(0.5, 1, 9)])
     u0, _, _ = _iafc_np(x, z[:25], z[25:], r, 0.0)
     v = u0  # uncompensated command (s = 0)
-    for v_ext, s_prev, s_expected in [
-        (v - 1.0, 1.0, 1.0),   # moving up and still rising: keep +1
-        (v + 0.05, 1.0, 1.0),  # retreated by 0.05 < band 0.1: keep +1
-        (v + 0.2, 1.0, -1.0),  # retreated by 0.2 > band: flip to -1
+    # memory [p, s_prev]: s = sat((v - p) / width), band = width = 0.1 (docs/direction.md)
+    for p_prev, s_prev, s_expected in [
+        (v - 1.0, 1.0, 1.0),    # moving up, v well above the play: +1
+        (v - 0.05, 1.0, 0.5),   # in the boundary layer: linear
+        (v + 0.03, 1.0, -0.3),  # retreated past the play output, still in the layer
+        (v + 0.2, 1.0, -1.0),   # retreated by more than the layer: -1
         (v + 1.0, -1.0, -1.0),  # moving down, still falling
-        (v - 0.2, -1.0, 1.0),  # rose by more than the band: flip to +1
-        (v, 0.0, 0.0),  # at rest and not moved beyond the band: no compensation
+        (v - 0.2, -1.0, 1.0),   # rose by more than the layer: +1
+        (v, 0.0, 0.0),          # at the play output: no compensation
     ]:
-        z_next, u, m_next = step(z, x, r, [v_ext, s_prev])
+        z_next, u, m_next = step(z, x, r, [p_prev, s_prev])
         u_ref, rate_ref, _ = _iafc_np(x, z[:25], z[25:], r, s_expected)
         assert float(u) == pytest.approx(u_ref, rel=1e-12)
         np.testing.assert_allclose(np.asarray(z_next).ravel(), z + Ts * rate_ref, rtol=1e-12, atol=1e-14)
-        assert float(m_next[1]) == s_expected
+        assert float(m_next[1]) == pytest.approx(s_expected, abs=1e-12)
 
 
 def test_the_other_reading_of_k_is_not_the_paper_P():

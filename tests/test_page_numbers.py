@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
+
 import hysfuzz
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,3 +45,32 @@ def test_getting_started_sample_rows_are_the_generated_results_page_rows():
     first_table = results.split("\n\n| example |", 1)[1].split("\n\n", 1)[0]
     for row in rows[1:]:
         assert row in first_table, f"getting-started shows {row!r}, not a row of docs/results.md's bounded table"
+
+
+def test_cli_guide_sample_outputs_are_current():
+    """docs/guide/cli.md's sample output of ``hysfuzz run example1 --mode sampled`` (MSE, max |u|, reversals) is
+    what the run gives, and its ``hysfuzz reproduce`` row is a row of the generated results page."""
+    from hysfuzz.reproduction.metrics import reversals
+
+    cli = (ROOT / "docs" / "guide" / "cli.md").read_text()
+    res = hysfuzz.simulate(hysfuzz.examples.example1(), "iafc", mode="sampled")
+    assert f"MSE (0-20 s):  {res.mse():.4e}" in cli
+    assert f"MSE (1-20 s):  {res.mse(after=1.0):.4e}" in cli
+    line = f"max |u|:  {float(np.max(np.abs(res.u))):.4g} (u_max = 10)   reversals of u per 20 s: {reversals(res.u)}"
+    assert line in cli
+    results = (ROOT / "docs" / "results.md").read_text()
+    first_table = results.split("\n\n| example |", 1)[1].split("\n\n", 1)[0]
+    rows = [ln for ln in cli.split("## `hysfuzz reproduce`", 1)[1].splitlines() if ln.startswith("| example1 |")]
+    assert rows and all(r in first_table for r in rows), rows
+
+
+def test_hysteresis_study_page_nominal_rows_are_current():
+    """docs/hysteresis/study.md's pasted ``hysfuzz study hysteresis --mode both`` output: its nominal-model rows
+    (the backlash-like model the controllers were designed for, i.e. example 1 itself) are today's MSEs."""
+    page = (ROOT / "docs" / "hysteresis" / "study.md").read_text()
+    sc = hysfuzz.examples.example1()
+    for ctrl in ("iafc", "abc"):
+        for mode in ("continuous", "sampled"):
+            mse = hysfuzz.simulate(sc, ctrl, mode=mode).mse()
+            row = re.search(rf"^backlash_like\s+{ctrl}\s+{mode}\s+(\S+)", page, re.M)
+            assert row is not None and row.group(1) == f"{mse:.4e}", (ctrl, mode, row and row.group(1), mse)

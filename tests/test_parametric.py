@@ -60,7 +60,8 @@ def _iafc_point(ctrl: IAFC, rng):
             "gamma2": ctrl.gamma2 * rng.uniform(0.5, 2),
             "c": ctrl.c * rng.uniform(0.8, 1.25), "d": ctrl.d * rng.uniform(0.5, 2), "beta": rng.uniform(0.5, 1.5),
             "direction_band": rng.uniform(0.0, 0.3)}
-    ch = {nm: vals[nm] for nm in ("k", "gamma1", "gamma2", "c", "d", "beta", "direction_band")}
+    vals["direction_width"] = vals["direction_band"] * rng.uniform(0.0, 1.0)  # 0 <= width <= band
+    ch = {nm: vals[nm] for nm in ("k", "gamma1", "gamma2", "c", "d", "beta", "direction_band", "direction_width")}
     ch.update(P=P, Q=None)
     pr = ctrl.projection
     if pr is not None:

@@ -159,7 +159,7 @@ def test_iafc_law_finite_where_ghat_at_least_eps(x, r, tf, tg, s, eps):
     for m in ([0.0, 0.0], [float(u) + 1.0, 1.0], [float(u) - 1.0, -1.0]):
         z_next, u_cmd, m_next = STEP(z, x, r, m)
         assert np.isfinite(float(u_cmd)) and np.all(np.isfinite(np.asarray(z_next)))
-        assert float(m_next[1]) in (-1.0, 0.0, 1.0)
+        assert -1.0 <= float(m_next[1]) <= 1.0  # the detector's s: sat((v - p) / width)
 
 
 STEP = CTRL.step_function(1e-3)

@@ -106,7 +106,10 @@ CASES = {
     "mode": (_sim(mode="euler"), ParameterError, ["mode must be one of", "'euler'"]),
     "controller": (_sim(controller="nope"), ParameterError, ["controller must be one of", "'nope'"]),
     "tau=0": (_sim(tau=0.0), ParameterError, ["tau must be positive", "tau=0"]),
-    "sign_eps<0": (_sim(sign_eps=-1.0), ParameterError, ["sign_eps must be non-negative", "sign_eps=-1"]),
+    # the width of the sign is the controller's (IAFC(direction_width=)) now: the old keyword is refused, not ignored
+    "sign_eps removed": (_sim(sign_eps=0.03), ParameterError, ["sign_eps was removed", "direction_width"]),
+    "direction_width<0": (lambda: SC.controller("iafc").replace(direction_width=-1.0), ParameterError,
+                          ["direction_width must be non-negative", "direction_width=-1"]),
     "max_num_steps": (_sim(max_num_steps=0), ParameterError, ["max_num_steps must be a positive integer", "0"]),
     "substeps": (_sim(mode="sampled", substeps=0), ParameterError, ["substeps must be a positive integer", "0"]),
     "state_bound": (_sim(state_bound=-1.0), ParameterError, ["state_bound must be positive", "-1"]),

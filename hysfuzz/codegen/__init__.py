@@ -9,8 +9,9 @@ r"""Export a controller as C code (CasADi's code generator plus a small wrapper)
   * ``<name>_cs_step``: ``(z, x, r, m, u_prev, p) -> (z_next, u, m_next)``, one sample of the sampled
     controller under actuator limits (:meth:`Controller.step_function` with limits,
     :meth:`Controller.limited_step_expressions`): the uncompensated command ``v = law(x, z, r, 0)``, the
-    direction ``s`` of the dead-band detector :meth:`Controller.direction` on v with its memory
-    ``m = [v_ext, s_prev]``, ``u = law(x, z, r, s)`` clamped to the runtime limits ``u_max``, ``du_max``
+    direction ``s`` of the detector :meth:`Controller.direction` on v (a play operator of half-width ``band``
+    and a boundary layer of ``width``) with its memory ``m = [p, s_prev]``, ``u = law(x, z, r, s)`` clamped to
+    the runtime limits ``u_max``, ``du_max``
     (from the held ``u_prev``; ``INFINITY`` for none, :mod:`hysfuzz.controllers.limits`) and the adaptive laws
     integrated over the sample by **explicit Euler**, :math:`z_{k+1} = z_k + h\,\dot z(x_k, z_k, r_k, s_k, u_k)`
     with h the elapsed time dt (or Ts), exactly the simulator's ``sampled`` mode;

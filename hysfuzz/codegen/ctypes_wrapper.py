@@ -40,7 +40,7 @@ class CompiledController:
     """One ``<name>_t`` instance of the compiled wrapper, loaded with ctypes.
 
     ``init()``, ``set_params(values)``, ``step(x, r, dt=0)``, ``law(x, r, s)``, and the instance's fields: ``z``
-    (controller state), ``m`` (direction memory ``[v_ext, s_prev]``), ``u_prev`` (the held command),
+    (controller state), ``m`` (direction memory ``[p, s_prev]``), ``u_prev`` (the held command),
     ``state.n_steps``, ``state.n_rejected``, ``state.status``... The layout of ``<name>_t`` is rebuilt from the
     manifest and checked against the library's ``<name>_sizeof()``.
     """
@@ -114,7 +114,7 @@ class CompiledController:
 
     @property
     def m(self) -> np.ndarray:
-        """The direction memory ``[v_ext, s_prev]``."""
+        """The direction memory ``[p, s_prev]`` (:meth:`hysfuzz.Controller.direction`)."""
         return np.array(self.state.m[:], dtype=float)
 
     @m.setter

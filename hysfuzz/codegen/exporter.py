@@ -285,10 +285,12 @@ def export(
         "hysfuzz_version": hv, "casadi_version": cv, "name": name, "controller": controller.name,
         "controller_class": type(controller).__name__, "n": n, "n_states": nz, "blocks": dict(controller.blocks),
         "sample_time": Ts, "integration": "explicit Euler of the adaptive laws over one sample",
-        "sign_rule": (f"s = direction(v, m): dead-band detector of sgn(du/dt) on v = law(x, z, r, 0) with band "
-                      f"{float(controller.direction_band):g} and memory m = [v_ext, s_prev] "
+        "sign_rule": (f"s = direction(v, m): sgn(du/dt) on v = law(x, z, r, 0), s = sat((v - p_prev) / width) "
+                      f"with p a play operator of half-width band = {float(controller.direction_band):g}, width "
+                      f"{float(controller.direction_width):g} and memory m = [p, s_prev] "
                       f"(hysfuzz.controllers.base.Controller.direction); u = law(x, z, r, s)"),
-        "direction_band": float(controller.direction_band), "initial_memory": m0.tolist(),
+        "direction_band": float(controller.direction_band), "direction_width": float(controller.direction_width),
+        "initial_memory": m0.tolist(),
         "parameters": _jsonable(controller.parameters), "initial_state": z0.tolist(), "u0": u0,
         "scenario": scenario.name if scenario is not None else None,
         "scenario_description": scenario.description if scenario is not None else None,

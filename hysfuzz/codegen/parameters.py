@@ -11,7 +11,8 @@ The fields (C names, in this order):
 - every controller: ``Ts`` (s), the sample time the adaptive laws are integrated over when the caller passes
   ``dt = 0`` to ``<name>_step``;
 - :class:`~hysfuzz.controllers.IAFC`: ``gamma1``, ``gamma2`` (> 0, (26)-(27)), ``c`` (> 0), ``d`` (>= 0),
-  ``beta``, ``band`` (>= 0, the direction detector's dead band), ``k[n]`` (Hurwitz, (15)), ``Pb[n]`` (the last
+  ``beta``, ``band`` (>= 0, the direction detector's dead band), ``width`` (its boundary layer,
+  ``0 <= width <= band``), ``k[n]`` (Hurwitz, (15)), ``Pb[n]`` (the last
   column P b of P, (28): its last element > 0), and with a projection ``eps`` (> 0), ``M_f``, ``M_g`` (> 0, when
   set);
 - :class:`~hysfuzz.controllers.AdaptiveBackstepping`: ``c[n]``, ``gamma``, ``eta``, ``Gamma[p]`` (> 0) and
@@ -35,7 +36,7 @@ from ..design import lyapunov_P
 
 __all__ = ["Field", "fields", "values", "pack", "parametric", "random_controllers"]
 
-RULES = ("finite", "positive", "nonnegative", "hurwitz", "last_positive")
+RULES = ("finite", "positive", "nonnegative", "width", "hurwitz", "last_positive")
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,8 @@ def _iafc_fields(ctrl: IAFC) -> list[Field]:
            Field("d", 1, "nonnegative", "bound d of the hysteresis displacement (Lemma 1)"),
            Field("beta", 1, "finite", "feed-forward gain of (21)"),
            Field("band", 1, "nonnegative", "dead band of the direction detector (units of u)"),
+           Field("width", 1, "width", "boundary layer of the direction detector's sign, 0 <= width <= band "
+                 "(units of u; 0: the exact sign)"),
            Field("k", n, "hurwitz", "gains k1..kn of the error polynomial (15), Hurwitz", True),
            Field("Pb", n, "last_positive", "P b, the last column of P of (28) (its last element > 0)", True)]
     proj = ctrl.projection
@@ -94,7 +97,7 @@ def values(ctrl: Controller, sample_time: float) -> dict[str, np.ndarray]:
     v: dict[str, Any] = {"Ts": sample_time}
     if isinstance(ctrl, IAFC):
         v.update(gamma1=ctrl.gamma1, gamma2=ctrl.gamma2, c=ctrl.c, d=ctrl.d, beta=ctrl.beta,
-                 band=ctrl.direction_band, k=ctrl.k, Pb=ctrl.P[:, -1])
+                 band=ctrl.direction_band, width=ctrl.direction_width, k=ctrl.k, Pb=ctrl.P[:, -1])
         if ctrl.projection is not None:
             v.update(eps=ctrl.projection.eps, M_f=ctrl.projection.M_f, M_g=ctrl.projection.M_g)
     elif isinstance(ctrl, AdaptiveBackstepping):
@@ -108,8 +111,8 @@ def pack(ctrl: Controller, vals: dict[str, np.ndarray]) -> np.ndarray:
 
 
 #: C field name -> the controller's parametric name (Controller.parametric_shapes), where they differ
-_CONTROLLER_NAMES = {"band": "direction_band", "eps": "projection.eps", "M_f": "projection.M_f",
-                     "M_g": "projection.M_g"}
+_CONTROLLER_NAMES = {"band": "direction_band", "width": "direction_width", "eps": "projection.eps",
+                     "M_f": "projection.M_f", "M_g": "projection.M_g"}
 
 
 def parametric(ctrl: Controller, p: ca.SX) -> Controller:
@@ -150,6 +153,8 @@ def random_controllers(ctrl: Controller, sample_time: float, count: int, seed: i
             ch: dict[str, Any] = dict(k=k, Q=None, P=P, gamma1=ctrl.gamma1 * f(), gamma2=ctrl.gamma2 * f(),
                                       c=ctrl.c * f(0.8, 1.25), d=ctrl.d * f(), beta=ctrl.beta * f(),
                                       direction_band=ctrl.direction_band * f())
+            ch["direction_width"] = ch["direction_band"] * (ctrl.direction_width / ctrl.direction_band if
+                                                            ctrl.direction_band > 0 else 0.0) * f(0.5, 1.0)
             pr = ctrl.projection
             if pr is not None:
                 ch["projection"] = dataclasses.replace(pr, eps=pr.eps * f(),

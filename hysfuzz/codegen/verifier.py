@@ -10,6 +10,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from .._validate import positive
@@ -31,17 +32,28 @@ __all__ = ["verify", "check_verify", "random_points", "closed_loop_difference"]
 def random_points(controller: Controller, n_points: int, seed: int = 0) -> dict[str, np.ndarray]:
     """Random inputs for the comparison.
 
-    x, r in [-2, 2]; z = z0 + U(-1, 1)(1 + |z0|); the direction memory m = [v_ext, s_prev] with v_ext in [-5, 5]
-    and s_prev in {-1, 0, 1}; s in {-1, 0, 1} for the law alone; the held value u_prev in [-5, 5] (the rate
-    limit's reference). Returns arrays of n_points rows.
+    x, r in [-2, 2]; z = z0 + U(-1, 1)(1 + |z0|); the direction memory m = [p, s_prev] with p within
+    2 max(band, 0.05) of the point's uncompensated command v where |v| <= 10 (so that about a quarter of those
+    points fall in the detector's boundary layer, the rest on either side), p in [-5, 5] elsewhere (a v of
+    random z can be huge, and the layer's slope 1 / width amplifies its rounding: not a difference of the code)
+    and s_prev in {-1, 0, 1}; s in {-1, 0, 1} for the law alone; the held value u_prev in [-5, 5] (the rate limit's
+    reference). Returns arrays of n_points rows.
     """
     rng = np.random.default_rng(seed)
     n, nz = controller.n, controller.n_states
     z0 = np.asarray(controller.initial_state(), dtype=float)
+    x, r = rng.uniform(-2, 2, (n_points, n)), rng.uniform(-2, 2, (n_points, n + 1))
+    z = z0 + rng.uniform(-1, 1, (n_points, nz)) * (1 + np.abs(z0))
+    xs, zs, rs = ca.SX.sym("x", n), ca.SX.sym("z", nz), ca.SX.sym("r", n + 1)
+    vf = ca.Function("v", [xs, zs, rs], [controller.direction_signal(xs, zs, rs)]).map(n_points)
+    with np.errstate(all="ignore"):
+        v = np.asarray(vf(x.T, z.T, r.T), dtype=float).ravel()
+    reach = 2 * max(float(controller.direction_band), 0.05)
+    near = np.isfinite(v) & (np.abs(v) <= 10.0)
+    p = np.where(near, np.where(near, v, 0.0) + rng.uniform(-reach, reach, n_points), rng.uniform(-5, 5, n_points))
     return {
-        "x": rng.uniform(-2, 2, (n_points, n)), "r": rng.uniform(-2, 2, (n_points, n + 1)),
-        "z": z0 + rng.uniform(-1, 1, (n_points, nz)) * (1 + np.abs(z0)),
-        "m": np.column_stack([rng.uniform(-5, 5, n_points), rng.choice([-1.0, 0.0, 1.0], n_points)]),
+        "x": x, "r": r, "z": z,
+        "m": np.column_stack([p, rng.choice([-1.0, 0.0, 1.0], n_points)]),
         "s": rng.choice([-1.0, 0.0, 1.0], n_points),
         "u_prev": rng.uniform(-5, 5, n_points),
     }

@@ -12,18 +12,27 @@ The simulator (continuous and sampled modes) and the C code generator use only t
 
 How sgn(du/dt) is resolved (``docs/direction.md``): the law depends on ``s`` and ``s`` on the motion of
 the law's output (an algebraic loop). hysfuzz breaks it with the *uncompensated command* ``v = law(x, z, r, 0)``,
-which does not depend on ``s``: the controller's ``s`` is the direction in which ``v`` moves,
+which does not depend on ``s``: ``s`` tells on which side of a play operator p on v the command is,
 
-- sampled: ``s_k = sgn(v_k - v_{k-1})`` (and ``s_k = s_{k-1}`` when ``v`` does not move) in the bare form; with a
-  dead band the direction flips only when v retreats from its last extreme by more than the band, see
-  :meth:`Controller.direction`; the controller keeps ``m = [v_ext, s_prev]`` as a small memory;
-- continuous: ``s = tanh((v - p) / sign_eps)`` with p a play operator of half-width ``direction_band`` on v
-  (p lags v by the band in the direction v moves, so ``v - p`` changes sign when v retreats by the band).
+    p = play(v; band),    s = sat((v - p) / width) = min(max((v - p) / width, -1), 1)
 
-For laws of the paper's form ``u = v + s d / c`` with ``d >= 0`` this is self-consistent: when ``s`` keeps its
-sign, ``u_k - u_{k-1} = v_k - v_{k-1}`` has the sign ``s_k``; when it flips, ``u_k - u_{k-1} = (v_k - v_{k-1}) +
-2 s_k d / c`` has it too. So ``s_k`` is exactly the sign of the increment the hysteresis sees. (Taking instead
-``s = sgn(v_k - u_{k-1})`` makes the compensation flip every sample: a limit cycle of amplitude 2 d / c.)
+with ``band`` = :attr:`Controller.direction_band` (p lags v by the band in the direction v moves, so ``v - p``
+changes sign when v retreats by the band) and ``width`` = :attr:`Controller.direction_width` <= band (a boundary
+layer of the sign, the standard smoothing of a relay; 0 for the exact sign). While v moves on in one direction,
+``|v - p| >= band >= width`` and ``s = +-1`` exactly, the paper's sgn(du/dt); only a reversal passes through the
+layer. The same detector runs in both simulation modes and in the generated C:
+
+- continuous: ``tau_s p' = clip(p, v - band, v + band) - p`` (a play relaxed with time constant ``tau_s``) and
+  ``s = sat((v - p) / width)``;
+- sampled: ``s_k = sat((v_k - p_{k-1}) / width)``, ``p_k = clip(p_{k-1}, v_k - band, v_k + band)`` (the exact
+  play, the limit tau_s -> 0); the controller keeps ``m = [p, s_prev]`` as a small memory
+  (:meth:`Controller.direction`).
+
+Why a width: with the exact sign, the sampled compensation ``+- d / c`` is a relay in a feedback loop. A flip
+moves u by 2 d / c at once, the measured state reacts within a sample, v retreats by more than the band and s
+flips back: a limit cycle of a few samples (7631 reversals of u in 20 s on example 2, ``docs/limits.md``). In
+the boundary layer the loop gain from v to u is finite, and the loop settles at an intermediate s instead, as
+the continuous mode does.
 """
 
 from __future__ import annotations
@@ -41,9 +50,22 @@ from .._validate import finite_vector, positive
 from ..errors import ParameterError
 from .limits import ActuatorLimits
 
-__all__ = ["Controller", "smooth_sign"]
+__all__ = ["Controller", "smooth_sign", "saturated_sign"]
 
 SX = ca.SX
+
+
+
+def saturated_sign(v: Any, width: Any) -> Any:
+    """``sat(v / width) = min(max(v / width, -1), 1)`` for ``width > 0``, ``sign(v)`` for ``width == 0`` (CasADi).
+
+    The boundary-layer sign of the direction detector (module docstring), in the continuous mode.
+    """
+    if isinstance(width, SX):
+        return ca.if_else(width > 0, ca.fmin(ca.fmax(v / ca.if_else(width > 0, width, 1), -1), 1), ca.sign(v))
+    if float(width) == 0:
+        return ca.sign(v)
+    return ca.fmin(ca.fmax(v / float(width), -1), 1)
 
 
 def smooth_sign(v: Any, eps: float) -> Any:
@@ -170,6 +192,10 @@ class Controller(Frozen):
     #: dead band (units of u) of the direction detector, see :meth:`direction`; 0 for the bare sign rule
     direction_band: float = 0.0
 
+    #: width (units of u, at most the band) of the direction detector's boundary layer
+    #: ``s = sat((v - p) / width)``, see :meth:`direction`; 0 for the exact sign
+    direction_width: float = 0.0
+
     #: the signal the direction detector follows: "command" (the uncompensated command v at the measured state)
     #: or "reference" (v evaluated on the reference, x = [y_m, ..., y_m^(n-1)]), see :meth:`direction_signal`
     direction_source: str = "command"
@@ -180,43 +206,53 @@ class Controller(Frozen):
         ``"command"``: :meth:`uncompensated` ``v = law(x, z, r, 0)``. ``"reference"``: the same law on the
         reference, ``law([y_m, ..., y_m^(n-1)], z, r, 0)``: what the command would be with zero tracking
         error. It does not depend on the measured state, so the closed loop's reaction to a flip of the
-        compensation cannot flip it back (no chattering in the sampled loop, ``docs/limits.md``), and it
-        moves with the command where the tracking error is small.
+        compensation cannot flip it back, and it moves with the command where the tracking error is small
+        (``docs/limits.md``).
         """
         if self.direction_source == "reference":
             return self.uncompensated(r[: self.n], z, r)
         return self.uncompensated(x, z, r)
 
     def direction(self, v: SX, m: SX) -> tuple[SX, SX]:
-        """Sampled sgn(du/dt) from the uncompensated command ``v`` and the memory ``m = [v_ext, s_prev]``.
+        r"""Sampled sgn(du/dt) from the uncompensated command ``v`` and the memory ``m = [p, s_prev]``.
 
-        ``s`` keeps its sign while ``v`` moves on in that direction (``v_ext`` follows the running extreme) and
-        flips when ``v`` retreats from ``v_ext`` by more than :attr:`direction_band` (a play operator of width
-        2 * band on v, so the compensation does not chatter on reversals the closed loop itself causes).
-        With a zero band and a monotone v this is ``sgn(v_k - v_{k-1})``. At start (``s_prev = 0``) ``s`` becomes
-        +-1 once ``v`` leaves ``v_ext +- band``.
+        The continuous mode's detector (module docstring) at the sample times, with the exact play operator of
+        half-width :math:`b` = :attr:`direction_band` and the boundary layer :math:`\varepsilon` =
+        :attr:`direction_width` (:math:`0 \le \varepsilon \le b`):
+
+        .. math:: s_k = \mathrm{sat}\big((v_k - p_{k-1}) / \varepsilon\big), \qquad
+                  p_k = \min(\max(p_{k-1},\, v_k - b),\, v_k + b).
+
+        While v moves on in one direction, :math:`|v_k - p_{k-1}| \ge b \ge \varepsilon` and ``s = +-1``; s
+        passes through the layer when v retreats by about the band. With :math:`\varepsilon = 0` the sign is
+        exact, ``s_k = sgn(v_k - p_{k-1})`` (``s_k = s_{k-1}`` when ``v_k = p_{k-1}``), which with a zero band is
+        ``sgn(v_k - v_{k-1})``. At start ``m = [u0, 0]`` (:meth:`initial_memory`).
+
+        ``band`` and ``width`` may be CasADi symbols (the exported C's runtime parameters); a width of 0 then
+        selects the exact sign at run time.
 
         Returns
         -------
         (s, m_next)
         """
-        band = self.direction_band  # a float, or a CasADi symbol in the exported C (runtime parameter)
-        v_ext, s_prev = m[0], m[1]
-        flip_down = v < v_ext - band
-        flip_up = v > v_ext + band
-        s_up = ca.if_else(flip_down, -1, 1)
-        e_up = ca.if_else(flip_down, v, ca.fmax(v_ext, v))
-        s_dn = ca.if_else(flip_up, 1, -1)
-        e_dn = ca.if_else(flip_up, v, ca.fmin(v_ext, v))
-        s_0 = ca.if_else(flip_up, 1, ca.if_else(flip_down, -1, 0))
-        e_0 = ca.if_else(ca.logic_or(flip_up, flip_down), v, v_ext)
-        s = ca.if_else(s_prev > 0, s_up, ca.if_else(s_prev < 0, s_dn, s_0))
-        e = ca.if_else(s_prev > 0, e_up, ca.if_else(s_prev < 0, e_dn, e_0))
-        return s, ca.vertcat(e, s)
+        band, width = self.direction_band, self.direction_width
+        p_prev, s_prev = m[0], m[1]
+        gap = v - p_prev
+        exact = ca.if_else(gap > 0, 1, ca.if_else(gap < 0, -1, s_prev))
+        if isinstance(width, SX):
+            # both branches are evaluated: the divisor is kept nonzero where the exact sign is selected
+            layer = ca.fmin(ca.fmax(gap / ca.if_else(width > 0, width, 1), -1), 1)
+            s = ca.if_else(width > 0, layer, exact)
+        elif float(width) > 0:
+            s = ca.fmin(ca.fmax(gap / float(width), -1), 1)
+        else:
+            s = exact
+        p = ca.fmin(ca.fmax(p_prev, v - band), v + band)
+        return s, ca.vertcat(p, s)
 
     @staticmethod
     def initial_memory(u0: float = 0.0) -> np.ndarray:
-        """The sampled controller's memory ``m = [v_ext, s_prev]`` at start: the input at rest at ``u0``."""
+        """The sampled controller's memory ``m = [p, s_prev]`` at start: the play at the input at rest, ``u0``."""
         return np.array([float(u0), 0.0])
 
     def rate_with_input(self, x: SX, z: SX, r: SX, s: SX, u: SX) -> SX:
@@ -237,7 +273,7 @@ class Controller(Frozen):
     def step_function(self, sample_time: float, limits: ActuatorLimits | None = None) -> ca.Function:
         r"""The sampled controller: ``(z, x, r, m) -> (z_next, u, m_next)`` for one sample period.
 
-        ``m = [v_ext, s_prev]`` is the direction memory; the command is ``u_k = law(x_k, z_k, r_k, s_k)`` with
+        ``m = [p, s_prev]`` is the direction memory; the command is ``u_k = law(x_k, z_k, r_k, s_k)`` with
         ``s_k`` from :meth:`direction`; the adaptation law is integrated over the period by explicit Euler,
         :math:`z_{k+1} = \Pi(z_k + T_s\,\dot z(x_k, z_k, r_k, s_k))` with :math:`\Pi` = :meth:`project` (the
         identity unless the controller bounds its state): the scheme of the simulator's ``sampled`` mode and of

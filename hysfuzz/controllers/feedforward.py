@@ -107,6 +107,11 @@ class FeedForwardCompensated(Controller):
         return self.inner.direction_band
 
     @property
+    def direction_width(self) -> float:  # type: ignore[override]
+        """The inner controller's boundary layer of its sgn(du/dt) detector."""
+        return self.inner.direction_width
+
+    @property
     def direction_source(self) -> str:  # type: ignore[override]
         """The inner controller's direction source."""
         return self.inner.direction_source

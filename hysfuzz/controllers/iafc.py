@@ -19,6 +19,9 @@ __all__ = ["IAFC", "Projection", "Modification"]
 
 SX = ca.SX
 
+#: ``IAFC(direction_width=None)`` is this fraction of ``direction_band`` (the choice: ``docs/limits.md``)
+DEFAULT_WIDTH_RATIO = 1.0
+
 
 @dataclass(frozen=True)
 class Projection:
@@ -159,15 +162,25 @@ class IAFC(Controller):
     modification : Modification, optional
         Robust modifications of the adaptive laws (off by default).
     direction_band : float
-        Dead band (units of u) of the detector of sgn(du/dt) (:meth:`Controller.direction`): the
-        compensation's direction flips only when the uncompensated command retreats by more than this from its
-        last extreme. The paper says nothing of how sgn(du/dt) is obtained; without a band the sampled
-        compensation +-d/c flips almost every sample (the closed loop's own reaction to each flip reverses the
-        command), a chattering of amplitude 2 d / c. Default 0.1.
+        Half-width (units of u) of the play operator p on the uncompensated command v of the detector of
+        sgn(du/dt) (:meth:`Controller.direction`): the compensation's direction changes side when v retreats
+        by about this from its last extreme. The paper says nothing of how sgn(du/dt) is obtained; without a
+        band the compensation +-d/c follows every wiggle of v the loop's own reaction causes. Default 0.1.
+    direction_width : float, optional
+        Boundary layer (units of u, ``0 <= direction_width <= direction_band``) of the detector's sign,
+        ``s = sat((v - p) / width)`` (:meth:`Controller.direction`): s = +-1 while the command moves on in one
+        direction, the paper's sgn(du/dt), and passes linearly through the layer at a reversal; 0 for the exact
+        sign. It is what keeps the sampled loop (and the exported C) from chattering: a hard flip of the
+        compensation in a sampled loop is a relay that the loop's own reaction flips back. The same value
+        serves both simulation modes and the C code. Default ``direction_band`` (0.1), the widest layer that
+        keeps s = +-1 in steady motion: of the width/band ratios 0, 0.2, ..., 1 measured on examples 1-3, with
+        and without the input bound, the only one whose sampled loops reverse u at most twice as often as the
+        least-reversing continuous loop, with a sampled MSE within 5 % of the exact sign's
+        (:mod:`hysfuzz.reproduction.detector`, ``docs/limits.md``).
     direction_source : {"command", "reference"}
         What the detector follows (:meth:`Controller.direction_signal`): the uncompensated command at the
-        measured state, or the same law on the reference (no feedback through the plant, so no chattering in
-        the sampled loop; ``docs/limits.md`` compares the two).
+        measured state, or the same law on the reference (no feedback through the plant: the loop's reaction
+        to a flip cannot flip it back).
 
     Notes
     -----
@@ -210,6 +223,7 @@ class IAFC(Controller):
         projection: Projection | None = None,
         modification: Modification | None = None,
         direction_band: float = 0.1,
+        direction_width: float | None = None,
         direction_source: str = "command",
     ) -> None:
         for nm, b in (("basis_f", basis_f), ("basis_g", basis_g)):
@@ -258,6 +272,15 @@ class IAFC(Controller):
         self.projection = projection
         self.modification = modification
         self.direction_band = nonnegative("direction_band", direction_band)
+        self._width_from_band = direction_width is None  # then derived from the band by _derive
+        if direction_width is not None:
+            self.direction_width = nonnegative("direction_width", direction_width)
+            if self.direction_width > self.direction_band:
+                raise ParameterError(
+                    f"direction_width must not exceed direction_band (got direction_width={direction_width!r} > "
+                    f"direction_band={direction_band!r}): s = sat((v - p) / width) reaches +-1 only when "
+                    "width <= band"
+                )
         if direction_source not in ("command", "reference"):
             raise ParameterError(f"direction_source must be 'command' or 'reference' (got {direction_source!r})")
         self.direction_source = direction_source
@@ -274,6 +297,10 @@ class IAFC(Controller):
     def _derive(self) -> None:
         """The feedback gains ``[kn..k1]`` of k (15) and P b of (28): from numbers here, from symbols in a
         template (:meth:`~hysfuzz.controllers.Controller.parametric`)."""
+        if self._width_from_band and not self.__dict__.get("_width_symbol"):
+            # the default layer follows the band, also when a template makes the band a symbol (a sweep of
+            # iafc.direction_band); a width given (or substituted) stays
+            self.direction_width = DEFAULT_WIDTH_RATIO * self.direction_band
         k = self.k
         self._Kfb = feedback_gains(k) if isinstance(k, np.ndarray) else ca.vertcat(
             *[k[j] for j in reversed(range(k.numel()))])  # design.feedback_gains: [kn..k1]
@@ -281,15 +308,16 @@ class IAFC(Controller):
         self._Pb = self.P[:, -1].copy() if pb is None else pb  # P b with b = e_n
 
     def parametric_shapes(self) -> dict[str, tuple[int, ...]]:
-        """``gamma1``, ``gamma2``, ``c``, ``d``, ``beta``, ``direction_band``; ``k`` (n); ``Pb`` (n, P b of
-        (28), the last column of P); with a projection ``projection.eps`` and its set bounds ``projection.M_f``,
-        ``projection.M_g``.
+        """``gamma1``, ``gamma2``, ``c``, ``d``, ``beta``, ``direction_band``, ``direction_width``; ``k`` (n);
+        ``Pb`` (n, P b of (28), the last column of P); with a projection ``projection.eps`` and its set bounds
+        ``projection.M_f``, ``projection.M_g``.
 
         P is not solved from (28) symbolically: a template with a symbolic ``k`` needs a symbolic ``Pb`` too
         (whoever sets the values keeps them consistent, as the C export's ``set_params`` caller does).
         """
         n = self.n
-        out: dict[str, tuple[int, ...]] = {nm: () for nm in ("gamma1", "gamma2", "c", "d", "beta", "direction_band")}
+        names = ("gamma1", "gamma2", "c", "d", "beta", "direction_band", "direction_width")
+        out: dict[str, tuple[int, ...]] = {nm: () for nm in names}
         out.update(k=(n,), Pb=(n,))
         pr = self.projection
         if pr is not None:
@@ -304,6 +332,8 @@ class IAFC(Controller):
         if "k" in symbols and "Pb" not in symbols:
             raise ParameterError("a symbolic k needs a symbolic Pb: P of (28) depends on k (parametric(k=..., Pb=...))")
         sym = dict(symbols)
+        if "direction_width" in sym:
+            self.__dict__["_width_symbol"] = True
         if "Pb" in sym:
             self.__dict__["_Pb_symbol"] = sym.pop("Pb")
             self.__dict__["P"] = None  # only its last column is known (a symbol): no stale P is kept
@@ -351,11 +381,12 @@ class IAFC(Controller):
             return False
 
     def _key_fields(self) -> dict[str, Any]:
+        # every constructor argument (so none can be left out of the key), with the derived values where the
+        # constructor completes them (P solved from (28), theta_g0 raised to the projection's floor, the width)
         return {
-            "basis_f": self.basis_f, "basis_g": self.basis_g, "k": self.k, "c": self.c, "d": self.d,
-            "gamma1": self.gamma1, "gamma2": self.gamma2, "theta_f0": self.theta_f0, "theta_g0": self.theta_g0,
-            "Q": self.Q, "P": self.P, "beta": self.beta, "projection": self.projection,
-            "modification": self.modification, "direction_band": self.direction_band,
+            **self._init_args, "k": self.k, "c": self.c, "d": self.d, "gamma1": self.gamma1, "gamma2": self.gamma2,
+            "theta_f0": self.theta_f0, "theta_g0": self.theta_g0, "Q": self.Q, "P": self.P, "beta": self.beta,
+            "direction_band": self.direction_band, "direction_width": self.direction_width,
         }
 
     @classmethod
@@ -386,7 +417,8 @@ class IAFC(Controller):
             "basis_g": [c.tolist() for c in self.basis_g.centres],
             "projection": None if self.projection is None else vars(self.projection),
             "modification": None if self.modification is None else vars(self.modification),
-            "direction_band": self.direction_band, "direction_source": self.direction_source,
+            "direction_band": self.direction_band, "direction_width": self.direction_width,
+            "direction_source": self.direction_source,
         }
 
     def initial_state(self) -> np.ndarray:

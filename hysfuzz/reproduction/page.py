@@ -319,15 +319,14 @@ def _discussion(
         txt = " Measured IAFC MSE: " + "; ".join(pairs) + "."
     L.append(
         "- **The u' handling.** (2), (20) and (27) need sgn(du/dt), and the paper never says how it is obtained. "
-        "hysfuzz takes it from the motion of the uncompensated command v (the law with the compensation term "
-        "off), with a dead band (`IAFC(direction_band=0.1)`): the direction flips only when v retreats by more "
-        "than the band. Without the band the sampled compensation +-d/c flips almost every sample (the loop's "
-        "own reaction to each flip reverses v). In continuous mode u is an actuator state (tau = 1 ms) and the "
-        "detector is a play operator on v with a smooth sign; in sampled mode (1 ms zero-order hold) it runs on "
-        "the samples. Even with the band the sampled u still chatters in places (see a sampled run's "
-        "control input); the continuous mode's is smooth. The reversal counts of both modes and the detectors "
-        "tried against the chattering (none meets 'sampled within 2x of continuous' on all three examples): "
-        "[actuator limits](limits.md#reversals-of-u)." + txt
+        "hysfuzz takes it from a play operator of half-width 0.1 on the uncompensated command v (the law with "
+        "the compensation term off), through a boundary layer: s = sat((v - p) / width), +-1 while v moves on "
+        "in one direction (`IAFC(direction_band=0.1)`, `direction_width` equal to the band by default). With an "
+        "exact sign the sampled compensation +-d/c flips almost every sample (the loop's own reaction to each "
+        "flip reverses v); the layer lets the loop settle instead. In continuous mode u is an actuator state "
+        "(tau = 1 ms) and the play is relaxed with tau_s; in sampled mode (1 ms zero-order hold) the same "
+        "detector runs on the samples, as in the exported C. The reversal counts of both modes for several "
+        "widths, and the rule the default was chosen by: [actuator limits](limits.md#reversals-of-u)." + txt
     )
     L.append(
         "- **The ABC reconstruction.** The adaptive backstepping controller of the paper's reference [20] is "

@@ -5,11 +5,11 @@ Both modes are honest about du/dt, which (2), (20) and (27) need (``docs/directi
 - ``continuous``: the hysteresis input is an actuator state, ``tau du/dt = u_cmd - u``, so du/dt is a function
   of the state. The controller's sgn(du/dt) is the continuous form of the sampled direction detector: a play
   operator p of half-width ``direction_band`` on the uncompensated command v, relaxed with time constant
-  ``tau_s`` (``tau_s p' = clip(p, v - band, v + band) - p``), and ``s = tanh((v - p) / sign_eps)`` (see
-  :mod:`hysfuzz.controllers.base`). Plant, hysteresis state, actuator, adaptive parameters and the filter form
-  one CasADi ODE integrated by CVODES (BDF, Newton) on an output grid.
-- ``sampled``: the controller runs every Ts with a zero-order hold; sgn(du/dt) is the sign of the increment
-  v_k - v_{k-1} of the uncompensated command, which is also the sign of u_k - u_{k-1}; the hysteresis jumps by
+  ``tau_s`` (``tau_s p' = clip(p, v - band, v + band) - p``), and ``s = sat((v - p) / width)`` with the
+  controller's ``direction_width`` (see :mod:`hysfuzz.controllers.base`). Plant, hysteresis state, actuator,
+  adaptive parameters and the filter form one CasADi ODE integrated by CVODES (BDF, Newton) on an output grid.
+- ``sampled``: the controller runs every Ts with a zero-order hold; sgn(du/dt) is the same detector at the
+  sample times (the exact play, :meth:`hysfuzz.Controller.direction`); the hysteresis jumps by
   its exact update over that increment; the plant is integrated between samples by fixed-step RK4 with the
   hysteresis output held; the adaptive laws advance by explicit Euler. The whole run is one CasADi
   ``mapaccum`` of the step; this is exactly what the exported C code runs.

@@ -13,6 +13,7 @@ C compiler is found.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import tempfile
@@ -23,7 +24,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..controllers.base import Controller, smooth_sign
+from ..controllers.base import Controller, saturated_sign
 from ..scenario import Scenario
 from . import compiled as _compiled
 from . import sampled as _sampled
@@ -101,9 +102,10 @@ class _Continuous(_Loop):
         x, h, ua, z, vf = self.split(X)
         v = ctrl.direction_signal(x, z, r)
         band = float(ctrl.direction_band)
-        # play operator of half-width `band` on v, relaxed with time constant tau_s; s is the side v is on
+        # play operator of half-width `band` on v, relaxed with time constant tau_s; s is the side v is on,
+        # through the controller's boundary layer (hysfuzz.controllers.base)
         pdot = (ca.fmin(ca.fmax(vf, v - band), v + band) - vf) / settings["tau_s"]
-        s = smooth_sign(v - vf, settings["sign_eps"])
+        s = saturated_sign(v - vf, float(ctrl.direction_width))
         u = ctrl.law(x, z, r, s)
         lim = self.sc.limits
         if lim is None:
@@ -244,7 +246,7 @@ class _Continuous(_Loop):
                     "CVODES could not advance "
                     f"between t = {t_grid[k]:g} and {t_grid[k + m]:g} s ({msg}); the loop may be diverging "
                     "(see the state), or stiff beyond the step limit: raise max_num_steps, loosen rtol/atol, "
-                    "increase tau or sign_eps, or try mode='sampled'"
+                    "increase tau or the controller's direction_width, or try mode='sampled'"
                 )
                 return out[: k + 1], (k + 1, "the integrator failed", hint), None, None
             Xs = out[k + 1 : k + m + 1]
@@ -278,27 +280,24 @@ def _load_or_build(kind: str, parts: list[str], build) -> ca.Function | None:
     """
     key = hashlib.sha256("\0".join([_JIT_VERSION, ca.__version__, kind, *parts]).encode()).hexdigest()
     path = _compiled.cache_dir() / f"{kind}_{key[:24]}.casadi"
-    with _jit_lock:
+    with _jit_lock, _jit_dir_lock():
         try:
             if path.exists():
-                return ca.Function.load(str(path))
+                return _load_jit(path)
         except (OSError, RuntimeError):
             pass  # a damaged or foreign cache file: build afresh below
         # CasADi's integrator writes a copy of its generated C into the working directory whatever its jit
-        # "directory" option says: build with the jit folder as the working directory (under the lock, once per
-        # model and setting; the cached Function carries its binary), then remove the sources it left there
-        cwd, jit_dir = os.getcwd(), _jit_dir()
-        before = set(os.listdir(jit_dir))
+        # "directory" option says: build with the jit folder as the working directory (under the locks, once
+        # per model and setting; the cached Function carries its binary). CasADi removes its own temporaries
+        # (at the latest when the process ends): they are not touched here, or it warns that it cannot
+        cwd = os.getcwd()
         try:
-            os.chdir(jit_dir)
+            os.chdir(_jit_dir())
             F = build()
         except RuntimeError:
             return None  # compilation failed: the caller falls back to the virtual machine
         finally:
             os.chdir(cwd)
-            for name in set(os.listdir(jit_dir)) - before:
-                if name.startswith("hysfuzz_jit") and name.endswith(".c"):
-                    Path(jit_dir, name).unlink(missing_ok=True)
         tmp: str | None = None
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -311,3 +310,37 @@ def _load_or_build(kind: str, parts: list[str], build) -> ca.Function | None:
             if tmp is not None:
                 Path(tmp).unlink(missing_ok=True)
         return F
+
+
+def _load_jit(path: Path) -> ca.Function:
+    """``Function.load`` of a cached jit Function, without the copy of its binary it leaves behind.
+
+    CasADi writes the embedded binary to a ``tmp_casadi_compiler_shell*.so`` in the jit folder and opens it,
+    but never removes that file: it would pile up, one per process and Function. Once opened it is not needed
+    (the library stays mapped), so the copies this load made are removed; the caller holds
+    :func:`_jit_dir_lock`, so they are this process's.
+    """
+    jit_dir = _jit_dir()
+    before = set(os.listdir(jit_dir))
+    F = ca.Function.load(str(path))
+    for name in set(os.listdir(jit_dir)) - before:
+        if name.startswith("tmp_casadi_compiler_shell") and name.endswith(".so"):
+            Path(jit_dir, name).unlink(missing_ok=True)
+    return F
+
+
+@contextlib.contextmanager
+def _jit_dir_lock():
+    """An exclusive lock of the jit folder across processes (``flock`` of ``jit/.lock``; none where the OS has
+    no ``fcntl``): one process at a time builds into it or loads from it."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    with open(Path(_jit_dir(), ".lock"), "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)

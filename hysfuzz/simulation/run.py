@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .._preflight import check_samples
-from .._validate import nonnegative, positive, positive_integer
+from .._validate import positive, positive_integer
 from ..controllers.base import Controller
 from ..errors import ParameterError, SimulationError
 from ..scenario import Scenario
@@ -93,7 +93,6 @@ def simulate(
     z0: Any = None,
     tau: float = 1e-3,
     tau_s: float | None = None,
-    sign_eps: float = 0.03,
     rtol: float = 1e-8,
     atol: float = 1e-10,
     max_num_steps: int = 200_000,
@@ -102,6 +101,7 @@ def simulate(
     substeps: int = 4,
     state_bound: float = 1e8,
     raise_on_failure: bool = True,
+    sign_eps: Any = None,
 ) -> SimulationResult:
     """Simulate the closed loop of ``scenario`` with one of its controllers.
 
@@ -123,10 +123,8 @@ def simulate(
         Continuous mode: actuator time constant (s), ``tau du/dt = u_cmd - u``.
     tau_s : float, optional
         Continuous mode: time constant (s) with which the direction detector's play operator follows the
-        uncompensated command; default ``tau``.
-    sign_eps : float
-        Continuous mode: width (units of u) of the smooth sign ``tanh((v - p) / sign_eps)``; 0 for the exact
-        sign (hard for CVODES). Keep it below the controller's ``direction_band``.
+        uncompensated command; default ``tau``. (The detector's band and boundary layer are the controller's,
+        ``direction_band`` and ``direction_width``: the same in both modes and in the exported C.)
     rtol, atol : float
         Continuous mode: CVODES tolerances.
     max_num_steps : int
@@ -142,6 +140,9 @@ def simulate(
         A state whose magnitude exceeds this is a failure (blow-up).
     raise_on_failure : bool
         When False, a failed run returns its partial result with ``status = "failed"`` instead of raising.
+    sign_eps : None
+        Removed: the width of the direction detector's sign is the controller's ``direction_width`` now (the
+        same in both modes and in the exported C); any value is refused with a ParameterError saying so.
 
     Returns
     -------
@@ -155,6 +156,12 @@ def simulate(
         The run failed; ``err.time``, ``err.state``, ``err.hint`` say when, where and why, and
         ``err.partial`` holds the result up to the failure.
     """
+    if sign_eps is not None:
+        raise ParameterError(
+            f"sign_eps was removed (got sign_eps={sign_eps!r}): the width of the direction detector's sign is the "
+            "controller's, e.g. scenario.controller('iafc').replace(direction_width=...), the same in both modes "
+            "and in the exported C"
+        )
     ctrl = _resolve(scenario, controller)
     if mode not in MODES:
         raise ParameterError(f"mode must be one of {MODES} (got {mode!r})")
@@ -165,14 +172,13 @@ def simulate(
     if mode == "continuous":
         tau = positive("tau", tau)
         tau_s = tau if tau_s is None else positive("tau_s", tau_s)
-        sign_eps = nonnegative("sign_eps", sign_eps)
         positive("rtol", rtol)
         positive("atol", atol)
         chunk = positive("chunk", chunk)
         max_num_steps = positive_integer("max_num_steps", max_num_steps)
         if max_step is not None:
             positive("max_step", max_step)
-        settings = dict(dt=dt, tau=tau, tau_s=tau_s, sign_eps=sign_eps, rtol=rtol, atol=atol,
+        settings = dict(dt=dt, tau=tau, tau_s=tau_s, rtol=rtol, atol=atol,
                         max_num_steps=max_num_steps, max_step=max_step, chunk=chunk)
         cls: type[_Loop] = _Continuous
     else:

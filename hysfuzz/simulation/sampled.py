@@ -103,7 +103,7 @@ def _plant_sample_expressions(scenario: Scenario, Ts: float, M: int, x: SX, h: S
 
 class _Sampled(_Loop):
     mode = "sampled"
-    n_aux = 2  # the controller's direction memory m = [v_ext, s_prev]
+    n_aux = 2  # the controller's direction memory m = [p, s_prev]
 
     @staticmethod
     def initial_aux(u0: float) -> np.ndarray:

@@ -62,6 +62,8 @@ static int {{ name }}_bad_field(const {{ name }}_params_t* p) {
 {% set v = "p->" ~ f.name %}
 {% if f.vector %}
   if (!{{ name }}_all_finite({{ v }}, {{ f.size }}){% if f.rule == "positive" %}{% for i in range(f.size) %} || !({{ v }}[{{ i }}] > 0){% endfor %}{% elif f.rule == "nonnegative" %}{% for i in range(f.size) %} || !({{ v }}[{{ i }}] >= 0){% endfor %}{% elif f.rule == "hurwitz" %} || !{{ name }}_hurwitz({{ v }}, {{ f.size }}){% elif f.rule == "last_positive" %} || !({{ v }}[{{ f.size - 1 }}] > 0){% endif %}) return {{ N }}_P_{{ f.name }};
+{% elif f.rule == "width" %}
+  if (!isfinite({{ v }}) || !({{ v }} >= 0) || !({{ v }} <= p->band)) return {{ N }}_P_{{ f.name }};  /* 0 <= width <= band */
 {% elif f.rule == "limit" %}
   if (isnan({{ v }}) || !({{ v }} > 0)) return {{ N }}_P_{{ f.name }};  /* > 0, INFINITY for none */
 {% else %}

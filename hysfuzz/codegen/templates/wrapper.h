@@ -14,9 +14,10 @@
  *   z[{{ first }}..{{ last }}]: {{ blk|comment }}
 {% endfor %}
  *
- * Direction memory m = [v_ext, s_prev], 2 values: sgn(du/dt) is estimated by a dead-band detector (band
- * params.band, default {{ m['direction_band']|fmt('g') }}) on the uncompensated command v = law(x, z, r, 0); v_ext is the
- * running extreme of v in the current direction s_prev (+1, -1, or 0 before v has moved).
+ * Direction memory m = [p, s_prev], 2 values: sgn(du/dt) is estimated on the uncompensated command
+ * v = law(x, z, r, 0) by a play operator p of half-width params.band (default {{ m['direction_band']|fmt('g') }}) and a boundary
+ * layer of width params.width (default {{ m['direction_width']|fmt('g') }}): s = sat((v - p_prev) / width), +-1 while v moves
+ * on in one direction; s_prev is the last s (0 before v has moved).
  * Precision: {{ real }} ({{ name }}_real).
  */
 
@@ -64,7 +65,7 @@ extern const {{ name }}_params_t {{ name }}_params_default;
 
 typedef struct {
   {{ name }}_real z[{{ N }}_NZ];   /* controller state z */
-  {{ name }}_real m[2];        /* direction memory [v_ext, s_prev] */
+  {{ name }}_real m[2];        /* direction memory [p, s_prev] */
   {{ name }}_real u_prev;      /* last (clamped) command returned, held on a rejected step */
   uint64_t n_steps;      /* successful steps */
   uint64_t n_rejected;   /* steps that returned an error and held u, z and m */
