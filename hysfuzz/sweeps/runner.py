@@ -17,8 +17,8 @@ by trial builds through the same construction path, once per sweep:
   (the IAFC's ``gamma1``, ``gamma2``, ``c``, ``d``, ``beta``, ``direction_band``, ``direction_width``; the ABC's
   ``gamma``, ``eta``, ``robust_eps``, ``rho_hat0``, ``D_hat0``) becomes an input of one loop: the loop is the numeric
   construction made a template by the controller itself, which derives again whatever depends on the symbol; the
-  template is checked against the construction path at two values before it is used (a vector argument given as one number,
-  the ABC's ``c`` or ``Gamma`` broadcast by the constructor, is not a template input);
+  template is checked against the construction path at two values before it is used (a vector argument given as
+  one number, the ABC's ``c`` or ``Gamma`` broadcast by the constructor, is not a template input);
 * a name whose change leaves the serialized closed loop unchanged (``seed``, ``iafc.theta_f0[i]``, the initial
   states) only changes the run's initial state, which comes from the run's numeric build;
 * every other name gives one compiled loop per distinct value (cached on disk).
