@@ -7,6 +7,7 @@ arguments with documented defaults; ``docs/modelling-choices.md`` lists them and
 
 from __future__ import annotations
 
+import functools
 import inspect
 
 import casadi as ca
@@ -20,7 +21,7 @@ from .fuzzy import FuzzyBasis
 from .hysteresis import BacklashLike
 from .plant import Plant
 from .reference import sinusoid
-from .scenario import Scenario
+from .scenario import Deferred, Scenario
 
 __all__ = ["example1", "example2", "example3", "EXAMPLES", "get", "paper_hysteresis"]
 
@@ -40,6 +41,15 @@ TABLE3_ROW = (0.126, 0.136, 0.146, 0.136, 0.126)
 def paper_hysteresis() -> BacklashLike:
     """The backlash-like hysteresis of all three examples: alpha = 1, B = 0.345, c = 3.1635."""
     return BacklashLike(**PAPER_HYSTERESIS)
+
+
+@functools.lru_cache(maxsize=1)
+def _example1_parts() -> tuple[FuzzyBasis, FuzzyBasis, object]:
+    """Example 1's pieces that no argument changes: the f and g bases and the reference (frozen values, so one
+    instance serves every build; a sweep builds example 1 once per run)."""
+    cf = [-10.0, -5.0, 0.0, 5.0, 10.0]
+    cg = [1.0, 1.5, 3.0]
+    return FuzzyBasis([cf, cf], name="xi"), FuzzyBasis([cg, cg], name="eta"), sinusoid(0.5, 2.3)
 
 
 def example1(seed: int = 0, *, a: float = 1.0, u_max: float = PAPER_U_S) -> Scenario:
@@ -77,15 +87,14 @@ def example1(seed: int = 0, *, a: float = 1.0, u_max: float = PAPER_U_S) -> Scen
     rng = np.random.default_rng(seed)
     theta_f0 = rng.uniform(0.0, 1.0, 25)
     theta_g0 = rng.uniform(0.0, 1.0, 9)
-    cf = [-10.0, -5.0, 0.0, 5.0, 10.0]
-    cg = [1.0, 1.5, 3.0]
+    basis_f, basis_g, reference = _example1_parts()
     iafc = IAFC.for_plant(
-        plant, FuzzyBasis([cf, cf], name="xi"), FuzzyBasis([cg, cg], name="eta"), PAPER_K,
+        plant, basis_f, basis_g, PAPER_K,
         gamma1=35.0, gamma2=1.0, Q=50.0, P=PAPER_P, theta_f0=theta_f0, theta_g0=theta_g0,
     )
-    return Scenario(
-        name="example1", u_max=u_max, plant=plant, reference=sinusoid(0.5, 2.3), x0=[0.3, 0.0],
-        controllers={"iafc": iafc, "abc": _abc_example1(plant)}, T=20.0,
+    return Scenario(  # the ABC is built when it is first read (a run or sweep of the IAFC does not build it)
+        name="example1", u_max=u_max, plant=plant, reference=reference, x0=[0.3, 0.0],
+        controllers={"iafc": iafc, "abc": Deferred(_abc_example1, plant)}, T=20.0,
         paper={"mse": {"iafc": 3.4384e-4, "abc": 7.5602e-4}, "table": "Table 1", "figures": "Figs 5-7"},
         description=(
             "Paper (31): a = 1, g = 2 + sin(x1 x2), x(0) = [0.3, 0], y_m = 0.5 sin(2.3 t). "
@@ -147,7 +156,7 @@ def example2(theta_f0: str | np.ndarray = "zeros", seed: int = 0, *, u_max: floa
     )
     return Scenario(
         name="example2", u_max=u_max, plant=plant, reference=sinusoid(np.pi / 30, 1.0), x0=[np.pi / 12, 0.0],
-        controllers={"iafc": iafc, "abc": _abc_example2(plant)}, T=20.0,
+        controllers={"iafc": iafc, "abc": Deferred(_abc_example2, plant)}, T=20.0,
         paper={"mse": {"iafc": 8.5397e-5, "abc": 1.697e-4}, "table": "Table 4", "figures": "Figs 8-9"},
         description=(
             "Paper (35): inverted pendulum, g = 9.8, m_c = 1, m = 0.1, l = 0.5, x(0) = [pi/12, 0], "
@@ -214,7 +223,7 @@ def example3(projection_eps: float = 0.1, friction_eps: float = 1e-3, g_v: float
     )
     return Scenario(
         name="example3", u_max=u_max, plant=plant, reference=sinusoid(1.0, 1.0), x0=[np.pi / 6, 0.0],
-        controllers={"iafc": iafc, "abc": _abc_example3(plant, sgn)}, T=20.0,
+        controllers={"iafc": iafc, "abc": Deferred(_abc_example3, plant, sgn)}, T=20.0,
         paper={"mse": {"iafc": None, "abc": None}, "table": "Table 5 (no numbers in the text)",
                "figures": "Figs 10-11"},
         description=(
@@ -268,13 +277,18 @@ def _abc_example3(plant: Plant, sgn) -> AdaptiveBackstepping:
 EXAMPLES = {"example1": example1, "example2": example2, "example3": example3}
 
 
+@functools.cache
+def _parameters(fn) -> tuple[str, ...]:
+    return tuple(inspect.signature(fn).parameters)
+
+
 def get(name: str, **kwargs) -> Scenario:
     """The example called ``name`` (``example1``, ``example2``, ``example3``)."""
     try:
         fn = EXAMPLES[name]
     except KeyError:
         raise ParameterError(f"example must be one of {sorted(EXAMPLES)} (got {name!r})") from None
-    known = list(inspect.signature(fn).parameters)
+    known = list(_parameters(fn))
     unknown = sorted(set(kwargs) - set(known))
     if unknown:
         raise ParameterError(f"{name} has no parameter {', '.join(map(repr, unknown))} (its parameters: {known})")

@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
-from collections.abc import Mapping
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from ._frozen import Frozen, FrozenDict, freeze_mapping
+from ._frozen import Frozen, ImmutableError, freeze_mapping
 from ._validate import finite_scalar, horizon
 from .controllers.base import Controller
 from .controllers.limits import ActuatorLimits
@@ -18,7 +21,109 @@ from .errors import ParameterError
 from .plant import Plant
 from .reference import Reference
 
-__all__ = ["Scenario"]
+__all__ = ["Scenario", "Deferred"]
+
+
+class Deferred:
+    """A controller of a :class:`Scenario` built on first use: ``Deferred(factory, *args, **kwargs)``.
+
+    ``factory(*args, **kwargs)`` must return a :class:`~hysfuzz.Controller`. It is called the first time the
+    scenario's ``controllers[name]`` (or :meth:`Scenario.controller`) is read, once (the result is kept, also
+    by the copies :meth:`Scenario.replace` makes), and the controller is then checked like one given directly
+    (a Controller, of the plant's order, Assumption 1 over its fuzzy bases' span) before it is returned. The
+    examples' baseline controllers are deferred so that a sweep or a run of one controller does not build the
+    others.
+    """
+
+    __slots__ = ("_factory", "_args", "_kwargs", "_built", "_lock")
+
+    def __init__(self, factory: Callable[..., Controller], *args: Any, **kwargs: Any) -> None:
+        if not callable(factory):
+            raise ParameterError(f"Deferred needs a callable factory (got {factory!r})")
+        self._factory, self._args, self._kwargs = factory, args, kwargs
+        self._built: Controller | None = None
+        self._lock = threading.Lock()
+
+    @property
+    def built(self) -> bool:
+        """True once the factory has been called (and returned)."""
+        return self._built is not None
+
+    def get(self) -> Any:
+        """The factory's result (built on the first call, under a lock; unchecked: the scenario checks it)."""
+        if self._built is None:
+            with self._lock:
+                if self._built is None:
+                    self._built = self._factory(*self._args, **self._kwargs)
+        return self._built
+
+    def __repr__(self) -> str:
+        if self._built is not None:
+            return repr(self._built)
+        return f"<deferred {getattr(self._factory, '__qualname__', self._factory)!s}>"
+
+    def __getstate__(self) -> tuple:
+        return (self._factory, self._args, self._kwargs, self._built)
+
+    def __setstate__(self, state: tuple) -> None:
+        self._factory, self._args, self._kwargs, self._built = state
+        self._lock = threading.Lock()
+
+    def __deepcopy__(self, memo: dict) -> Deferred:
+        import copy
+
+        new = Deferred(self._factory, *copy.deepcopy(self._args, memo), **copy.deepcopy(self._kwargs, memo))
+        new._built = copy.deepcopy(self._built, memo)
+        return new
+
+
+class _Controllers(Mapping):
+    """The read-only ``controllers`` mapping of a Scenario: entries are Controllers or :class:`Deferred` ones.
+
+    Reading a deferred entry builds it and has the owning scenario check it (:meth:`Scenario._check_controller`)
+    before it is returned; a check that fails raises each time the entry is read.
+    """
+
+    def __init__(self, entries: Mapping[str, Any], owner: Scenario) -> None:
+        self._entries = dict(entries)
+        self._owner = owner
+        self._checked: set[str] = {nm for nm, e in self._entries.items() if not isinstance(e, Deferred)}
+
+    def __getitem__(self, name: str) -> Controller:
+        e = self._entries[name]
+        if not isinstance(e, Deferred):
+            return e
+        c = e.get()
+        if name not in self._checked:
+            self._owner._check_controller(name, c, deferred=True)
+            self._checked.add(name)
+        return c
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._entries)
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._entries
+
+    def checked(self) -> dict[str, Controller]:
+        """The entries built and checked so far (the eager ones and the deferred ones read already)."""
+        return {nm: (e.get() if isinstance(e, Deferred) else e) for nm, e in self._entries.items()
+                if nm in self._checked}
+
+    def _refuse(self, *args: Any, **kwargs: Any) -> None:
+        raise ImmutableError(
+            "this mapping belongs to a frozen design object and cannot be changed; build a new object with "
+            "replace(...) (e.g. scenario.replace(controllers={**sc.controllers, 'iafc': new}))"
+        )
+
+    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _refuse  # type: ignore[assignment]
+    __ior__ = _refuse  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return "{" + ", ".join(f"{nm!r}: {e!r}" for nm, e in self._entries.items()) + "}"
 
 
 @dataclass(eq=False)
@@ -35,8 +140,9 @@ class Scenario(Frozen):
         The reference y_m(t); it must give ``plant.n`` derivatives.
     x0 : array_like
         Initial plant state (length n).
-    controllers : dict of str to Controller
+    controllers : dict of str to Controller or Deferred
         Controllers designed for this plant, by name (``"iafc"``, ``"abc"``); held as a read-only mapping.
+        An entry may be a :class:`Deferred` controller, built and checked when it is first read.
     T : float
         Horizon (s); the paper's figures span 0-20 s.
     u0, omega0 : float
@@ -59,9 +165,12 @@ class Scenario(Frozen):
 
     Notes
     -----
-    A scenario is frozen (:class:`hysfuzz._frozen.Frozen`): assigning a field, an entry of ``controllers`` or
-    an element of ``x0`` raises; :meth:`replace` builds a changed copy, validated again. Assumption 1 of the
-    paper (g of one sign; hysfuzz's controllers need g > 0) is checked when the scenario is built, on a grid
+    A :class:`Deferred` controller is built the first time it is read and checked then, before it is returned
+    (its fuzzy bases widen the region of Assumption 1, which is checked again with them); the value key and
+    ``==`` read, so build, every controller. A scenario is frozen (:class:`hysfuzz._frozen.Frozen`): assigning
+    a field, an entry of ``controllers`` or an element of ``x0`` raises; :meth:`replace` builds a changed copy,
+    validated again. Assumption 1 of the paper (g of one sign; hysfuzz's controllers need g > 0) is checked when
+    the scenario is built, on a grid
     over the span of the IAFC's fuzzy bases (or at x0 when there is none) and over t in [0, T]: see
     :func:`check_assumption1`.
 
@@ -106,22 +215,36 @@ class Scenario(Frozen):
         if abs(self.u0) > self.u_max:
             raise ParameterError(f"u0 must lie within the saturation |u0| <= u_max (got u0={self.u0:g}, "
                                  f"u_max={self.u_max:g})")
-        self.controllers = FrozenDict(self.controllers)
+        # a copy (replace) shares the deferred entries, so each is built once; this scenario checks them again
+        given = self.controllers._entries if isinstance(self.controllers, _Controllers) else self.controllers
+        self.controllers = _Controllers(given, self)
         self.paper = freeze_mapping(self.paper)
         self.validate()
 
     def validate(self) -> None:
         """Check every field (raises ParameterError naming the field); the constructor calls it."""
         self.reference.expressions(self.plant.n)  # raises when it gives fewer than n derivatives
-        for nm, c in self.controllers.items():
-            if not isinstance(c, Controller):
-                raise ParameterError(f"controllers[{nm!r}] must be a Controller (got {type(c).__name__})")
-            if c.n != self.plant.n:
-                raise ParameterError(
-                    f"controllers[{nm!r}] is designed for order {c.n} but the plant has order {self.plant.n}"
-                )
+        ctrls = self.controllers
+        for nm, e in ctrls._entries.items():
+            if isinstance(e, Deferred):
+                if not e.built:
+                    continue  # checked when first read (_Controllers.__getitem__)
+                ctrls._checked.add(nm)
+                e = e.get()
+            self._check_controller(nm, e)
         if self.check_gain_sign:
             check_assumption1(self)
+
+    def _check_controller(self, nm: str, c: Any, deferred: bool = False) -> None:
+        """The checks of one controller entry; for a deferred one read now, also Assumption 1 with its span."""
+        if not isinstance(c, Controller):
+            raise ParameterError(f"controllers[{nm!r}] must be a Controller (got {type(c).__name__})")
+        if c.n != self.plant.n:
+            raise ParameterError(
+                f"controllers[{nm!r}] is designed for order {c.n} but the plant has order {self.plant.n}"
+            )
+        if deferred and self.check_gain_sign:
+            check_assumption1(self, extra=(c,))
 
     def _key_fields(self) -> dict[str, Any]:
         return {nm: getattr(self, nm) for nm in self.__dataclass_fields__}
@@ -164,14 +287,25 @@ class Scenario(Frozen):
 ASSUMPTION1_POINTS = 21
 
 
-def check_assumption1(scenario: Scenario) -> None:
+#: results of the grid check by the value of what it depends on (:func:`_assumption1_key`); bounded
+_ASSUMPTION1_CACHE: OrderedDict[str, str | None] = OrderedDict()
+_ASSUMPTION1_CACHE_MAX = 256
+_ASSUMPTION1_LOCK = threading.Lock()
+
+
+def check_assumption1(scenario: Scenario, extra: tuple[Controller, ...] = ()) -> None:
     """Assumption 1 of the paper: the plant's gain g(x, t) is of one sign, here > 0, where the loop runs.
 
     g is evaluated on a grid: each state from the smallest to the largest fuzzy-basis centre of the scenario's
-    IAFC controllers (and x0, which the grid always includes) with :data:`ASSUMPTION1_POINTS` points per input
-    (fewer for n > 3, at most about 20 000 points), and t at 11 points of [0, T] (only t = 0 when g does not
-    depend on t). A plant whose g has free
-    CasADi symbols (a parametric build) is not checked.
+    IAFC controllers (those built so far, a :class:`Deferred` one when it is read, and ``extra``; and x0,
+    which the grid always includes) with :data:`ASSUMPTION1_POINTS` points per input (fewer for n > 3, at most
+    about 20 000 points), and t at 11 points of [0, T] (only t = 0 when g does not depend on t). A plant whose
+    g has free CasADi symbols (a parametric build) is not checked.
+
+    The outcome is kept by the value of everything the grid and g are computed from (the serialisation of the
+    CasADi Function g, the plant's name and order, the grid's bounds, x0, T and the number of points), so an
+    equal check of another run, e.g. of a sweep where only F or the initial adaptive parameters change, is not
+    evaluated again; a different g or grid is a different entry, and a failed check raises again.
 
     Raises
     ------
@@ -184,16 +318,50 @@ def check_assumption1(scenario: Scenario) -> None:
     n = plant.n
     x0 = np.asarray(scenario.x0, dtype=float)
     lo, hi = x0.copy(), x0.copy()
-    for c in scenario.controllers.values():
+    ctrls = scenario.controllers
+    held = ctrls.checked().values() if isinstance(ctrls, _Controllers) else ctrls.values()
+    for c in (*held, *extra):
         inner = getattr(c, "inner", c)
         for b in (getattr(inner, "basis_f", None), getattr(inner, "basis_g", None)):
             if b is not None and b.n_inputs == n:
                 lo = np.minimum(lo, [float(ci[0]) for ci in b.centres])
                 hi = np.maximum(hi, [float(ci[-1]) for ci in b.centres])
     m = max(2, min(ASSUMPTION1_POINTS, int(20000 ** (1.0 / n))))
+    timed = plant.gain_depends_on_time
+    T = float(scenario.T)
+    key = _assumption1_key(plant, x0, lo, hi, m, T)  # T: the message names it even when g does not depend on t
+    with _ASSUMPTION1_LOCK:
+        hit = key in _ASSUMPTION1_CACHE
+        msg = _ASSUMPTION1_CACHE[key] if hit else None
+        if hit:
+            _ASSUMPTION1_CACHE.move_to_end(key)
+    if not hit:
+        msg = _assumption1_grid(plant, x0, lo, hi, m, T, timed)
+        with _ASSUMPTION1_LOCK:
+            _ASSUMPTION1_CACHE[key] = msg
+            while len(_ASSUMPTION1_CACHE) > _ASSUMPTION1_CACHE_MAX:
+                _ASSUMPTION1_CACHE.popitem(last=False)
+    if msg is not None:
+        raise ParameterError(msg)
+
+
+def _assumption1_key(plant: Plant, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, m: int,
+                     T: float) -> str:
+    """SHA-256 of every input of :func:`_assumption1_grid` (g by the serialisation of its CasADi Function)."""
+    h = hashlib.sha256(plant.g_function.serialize().encode())
+    h.update(repr((plant.name, plant.n, m, T)).encode())
+    for a in (x0, lo, hi):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+def _assumption1_grid(plant: Plant, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, m: int, T: float,
+                      timed: bool) -> str | None:
+    """Evaluate g on the grid of :func:`check_assumption1`: None when g > 0 everywhere on it, else the message."""
+    n = plant.n
     axes = [np.unique(np.append(np.linspace(lo[i], hi[i], m), x0[i])) for i in range(n)]
     X = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")])
-    ts = np.linspace(0.0, float(scenario.T), 11) if plant.gain_depends_on_time else np.zeros(1)
+    ts = np.linspace(0.0, T, 11) if timed else np.zeros(1)
     N = X.shape[1]
     XX = np.tile(X, (1, ts.size))
     TT = np.repeat(ts, N).reshape(1, -1)
@@ -201,23 +369,23 @@ def check_assumption1(scenario: Scenario) -> None:
         G = np.asarray(plant.g_function.map(XX.shape[1])(XX, TT), dtype=float).ravel()
     bad = ~(np.isfinite(G) & (G > 0))
     if not bad.any():
-        return
+        return None
     i = int(np.argmax(bad))
     where = f"x = {XX[:, i].tolist()}, t = {float(TT[0, i]):g}"
     gi = float(G[i])
-    region = f"states in {[[float(a), float(b)] for a, b in zip(lo, hi, strict=True)]}, t in [0, {float(scenario.T):g}]"
+    region = f"states in {[[float(a), float(b)] for a, b in zip(lo, hi, strict=True)]}, t in [0, {T:g}]"
     if not np.isfinite(gi):
-        raise ParameterError(f"plant {plant.name!r}: g(x, t) is not finite ({gi}) at {where} (Assumption 1 needs g "
-                             f"finite and of one sign on {region})")
+        return (f"plant {plant.name!r}: g(x, t) is not finite ({gi}) at {where} (Assumption 1 needs g "
+                f"finite and of one sign on {region})")
     pos = G[np.isfinite(G) & (G > 0)]
     if pos.size:
         j = int(np.argmax(np.isfinite(G) & (G > 0)))
-        raise ParameterError(
+        return (
             f"plant {plant.name!r}: g(x, t) changes sign on the region of interest ({region}): g = {gi:.4g} at "
             f"{where} but g = {float(G[j]):.4g} at x = {XX[:, j].tolist()}, t = {float(TT[0, j]):g}; Assumption 1 "
             "needs g of one sign (hysfuzz's controllers: g > 0) there"
         )
-    raise ParameterError(
+    return (
         f"plant {plant.name!r}: g(x, t) = {gi:.4g} <= 0 at {where} (and nowhere positive on {region}); Assumption 1 "
         "needs g > 0 (write the plant with -u, i.e. negate g and the hysteresis input, if its gain is negative)"
     )

@@ -165,7 +165,9 @@ def test_P_and_Q_together_are_allowed_and_checked():
 # ----------------------------------------------------------------------------------------- value keys
 def test_equal_values_built_separately_have_equal_keys():
     a, b = examples.example1(), examples.example1()
-    for x, y in [(a, b), (a.plant, b.plant), (a.reference, b.reference), (a.controller("iafc"), b.controller("iafc")),
+    # example 1 builds its reference and bases once (frozen values, shared by every build): compare a fresh one
+    for x, y in [(a, b), (a.plant, b.plant), (a.reference, sinusoid(0.5, 2.3)),
+                 (a.controller("iafc"), b.controller("iafc")),
                  (a.controller("abc"), b.controller("abc")), (a.plant.hysteresis, b.plant.hysteresis)]:
         assert x is not y
         assert x.key == y.key and x == y and hash(x) == hash(y)

@@ -10,7 +10,9 @@ and suggests scaling. Warnings of numpy or scipy raised on the way are turned in
 
 from __future__ import annotations
 
+import threading
 import warnings
+from collections import OrderedDict
 from typing import Any
 
 import control
@@ -229,6 +231,11 @@ def check_lyapunov(k: Any, P: Any, Q: Any = None, *, rtol: float = P_RTOL) -> np
     ``Lambda^T P + P Lambda`` negative definite (then P solves (28) for *some* Q > 0). In both cases P must be
     symmetric positive definite.
 
+    Notes
+    -----
+    A P that passes is kept by the bytes of k, P, Q and rtol (a bounded cache: a sweep builds a controller per
+    run with the same P); one that fails is not kept and raises each time.
+
     Raises
     ------
     DesignError
@@ -236,6 +243,35 @@ def check_lyapunov(k: Any, P: Any, Q: Any = None, *, rtol: float = P_RTOL) -> np
         ``Lambda^T P + P Lambda`` (which must be negative).
     """
     a = check_hurwitz(k)
+    try:  # the cache key: the bytes of the arguments as float arrays (none for arguments that are not numbers)
+        Pk = np.asarray(P, dtype=float)
+        Qk = None if Q is None else np.asarray(Q, dtype=float)
+        key = (a.tobytes(), Pk.shape, Pk.tobytes(), None if Qk is None else (Qk.shape, Qk.tobytes()), float(rtol))
+    except (TypeError, ValueError):
+        key = None
+    if key is not None:
+        with _CHECKED_LOCK:
+            hit = _CHECKED.get(key)
+            if hit is not None:
+                _CHECKED.move_to_end(key)
+                return hit.copy()
+    Pm = _check_lyapunov(a, P, Q, rtol)
+    if key is not None:
+        with _CHECKED_LOCK:
+            _CHECKED[key] = Pm.copy()
+            while len(_CHECKED) > _CHECKED_MAX:
+                _CHECKED.popitem(last=False)
+    return Pm
+
+
+#: the P that check_lyapunov accepted, by the bytes of its arguments
+_CHECKED: OrderedDict[tuple, np.ndarray] = OrderedDict()
+_CHECKED_MAX = 256
+_CHECKED_LOCK = threading.Lock()
+
+
+def _check_lyapunov(a: np.ndarray, P: Any, Q: Any, rtol: float) -> np.ndarray:
+    """:func:`check_lyapunov` for Hurwitz gains ``a``, computed."""
     n = a.size
     Pm = np.asarray(P, dtype=float) if not isinstance(P, str) else None
     if Pm is None or Pm.shape != (n, n):

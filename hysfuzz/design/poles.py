@@ -8,7 +8,9 @@ by Newton steps and checked against the polynomial; pole placement uses python-c
 
 from __future__ import annotations
 
+import threading
 import warnings
+from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Any
 
@@ -131,8 +133,35 @@ def error_poles(k: Any) -> np.ndarray:
     ------
     DesignError
         When the roots cannot be computed accurately (the check above fails).
+
+    Notes
+    -----
+    The poles are kept by the bytes of ``k`` (a bounded cache: a sweep builds a controller per run with the
+    same gains); a k whose roots cannot be computed is not kept and raises each time.
     """
     a = _k(k)
+    key = a.tobytes()
+    with _POLES_LOCK:
+        r = _POLES.get(key)
+        if r is not None:
+            _POLES.move_to_end(key)
+            return r.copy()
+    r = _error_poles(a)
+    with _POLES_LOCK:
+        _POLES[key] = r.copy()
+        while len(_POLES) > _POLES_MAX:
+            _POLES.popitem(last=False)
+    return r
+
+
+#: error_poles by the bytes of k (float64, 1-D: the shape is the byte count / 8)
+_POLES: OrderedDict[bytes, np.ndarray] = OrderedDict()
+_POLES_MAX = 256
+_POLES_LOCK = threading.Lock()
+
+
+def _error_poles(a: np.ndarray) -> np.ndarray:
+    """:func:`error_poles` of the validated gains ``a``, computed."""
     c = error_polynomial(a)
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")

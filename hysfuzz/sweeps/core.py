@@ -44,7 +44,7 @@ from ..simulation.run import check_horizon, check_size
 from ..simulation.sampled import _Sampled
 from . import params as P
 from .distributions import _describe, _is_random, _plan
-from .runner import METRICS, _run_chunk, _Spec
+from .runner import METRICS, _run_chunk, _Spec, prepare
 from .store import Store, store_path
 from .workers import process_pool
 
@@ -55,6 +55,8 @@ _ROW_FIXED = ("run",)
 #: docs/performance.md); smaller ones, unpicklable builders and ``workers=`` use threads in this process
 _PROCESS_MIN_RUNS = 200
 _ROW_TAIL = ("status", "error", *METRICS, "wall_s", "resolved")
+#: the smallest default claim near the end of a sweep (two batches of the batched loop)
+_CHUNK_MIN = 16
 #: how often a writer with nothing left to claim looks at the runs other writers hold (s)
 _WAIT_S = 0.2
 
@@ -339,10 +341,24 @@ def _execute(st: Store, spec: _Spec, plan: list[dict], columns: list[str], names
         except Exception:  # a lambda or local build function: stay with threads
             pass
         else:
-            own = executor = process_pool(ncpu)
             spec = dataclasses.replace(spec, threads=1)
+            prepare(spec, plan[0])  # the compiled loops, built once here: the forked workers inherit them
+            own = executor = process_pool(ncpu)
     n_workers = ncpu if executor is None or own is not None else max(1, getattr(executor, "_max_workers", ncpu))
     cs = chunk_size or max(1, min(100, math.ceil(n_todo / (4 * n_workers)) if n_todo else 1))
+    left = [n_todo]  # runs not yet claimed by this writer (an estimate when other writers share the store)
+
+    def size() -> int:
+        """Runs per claim: ``cs``, or with the default chunk size fewer near the end (about one in
+        ``2 * workers`` of what is left, at least :data:`_CHUNK_MIN`) so that the workers finish together."""
+        if chunk_size is not None:
+            return cs
+        return max(min(cs, _CHUNK_MIN), min(cs, math.ceil(left[0] / (2 * n_workers))))
+
+    def claim() -> list[int]:
+        got = st.claim(size())
+        left[0] = max(0, left[0] - len(got))
+        return got
 
     from tqdm import tqdm  # the console bar (stderr): tqdm.auto warns in notebooks without ipywidgets
 
@@ -368,13 +384,13 @@ def _execute(st: Store, spec: _Spec, plan: list[dict], columns: list[str], names
     try:
         while True:
             if executor is None:
-                got = st.claim(cs)
+                got = claim()
                 if got:
                     collect(_run_chunk(spec, [(i, plan[i]) for i in got]))
                     continue
             else:
                 while len(inflight) < 2 * n_workers:
-                    got = st.claim(cs)
+                    got = claim()
                     if not got:
                         break
                     inflight[executor.submit(_run_chunk, spec, [(i, plan[i]) for i in got])] = got

@@ -17,6 +17,7 @@ A run's parameters reach the closed loop only through the objects' construction 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import re
 from collections.abc import Callable, Mapping
@@ -166,8 +167,7 @@ class Setup:
     def resolved(self, source: Any) -> dict[str, Any]:
         """The full parameter set of the run (JSON-ready): builder arguments, controller arguments, initial state."""
         if isinstance(source, str):
-            sig = inspect.signature(examples.EXAMPLES[source])
-            bkw = {k: p.default for k, p in sig.parameters.items() if p.default is not inspect.Parameter.empty}
+            bkw = dict(_defaults(source))
             bkw.update(self.build_kw)
         else:
             bkw = dict(self.build_kw)
@@ -177,6 +177,13 @@ class Setup:
             "x0": self.x0.tolist(), "z0": self.z0.tolist(), "u0": self.scenario.u0,
             "omega0": self.scenario.omega0,
         }
+
+
+@functools.cache
+def _defaults(example: str) -> tuple[tuple[str, Any], ...]:
+    """The example builder's keyword defaults (name, value)."""
+    sig = inspect.signature(examples.EXAMPLES[example])
+    return tuple((k, p.default) for k, p in sig.parameters.items() if p.default is not inspect.Parameter.empty)
 
 
 def jsonable(v: Any) -> Any:

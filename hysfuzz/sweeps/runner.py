@@ -261,6 +261,22 @@ def _template_for(spec: _Spec, build_kw: dict, changes: dict) -> tuple[_Template
     return tpl, values
 
 
+def prepare(spec: _Spec, params: Mapping[str, Any]) -> None:
+    """Classify the names and build (or load) the compiled loops of a run, into this process's cache.
+
+    Called by a local sweep before it starts its worker processes, which are forked from it and so start
+    with the loops built once here instead of once each. Errors are left to the runs, which report them.
+    """
+    if not (spec.fast and spec.mode == "sampled" and not spec.trajectories):
+        return
+    try:
+        got = _fast_setup(spec, P.setup(spec.source, spec.controller, params))
+        if got is not None and spec.batched and not hasattr(got[0], "batched"):
+            got[0].batched = _batched.compile_batched(got[0].runner.io)
+    except Exception:  # the run reports it (run_one)
+        return
+
+
 def _metrics_from_result(res: SimulationResult, after: float) -> dict[str, float]:
     e = res.e
     return {
