@@ -143,8 +143,12 @@ def page(res: dict, rows: list[tuple], tab: tuple, sweeps: dict, args) -> str:
                "accumulates the metrics (sum of e^2, max |e|, max |u|, max |X|, the first non-finite sample, "
                "min/max of each recorded signal), so no trajectory is materialised, and the loop of a sweep "
                "is compiled once (its parameters are inputs). What remains per run is the numeric build of "
-               "the run's scenario for its initial states (`example1(seed, a)`, which also designs the ABC "
-               "baseline the sweep does not use).\n")
+               "the run's scenario through its construction path (`example1(seed, a)` with every check; its "
+               "ABC is deferred, so not built, and the checks whose inputs repeat from run to run are kept by "
+               "value, docs/sweep.md), done for the whole chunk before its loops run back to back. "
+               f"The limit's run has a = 1, where CasADi folds the product with a away: a run at "
+               f"a = {sw.A_TYPICAL:g} costs {sweeps['one_run_typical_a'][1] / sweeps['unbatched']['one_run_cpu']:.3f} "
+               "x its CPU time.\n")
     out.append("### The batched loop\n")
     out.append(f"`hysfuzz/simulation/batched.py` runs B = {sweeps['lanes']} runs of one compiled loop with the "
                "runs as the innermost dimension: CasADi's C code of one sample is rewritten so that each input "

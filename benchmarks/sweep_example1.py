@@ -36,11 +36,17 @@ from hysfuzz.simulation.batched import LANES, flags, use_batched_loop  # noqa: E
 from hysfuzz.sweeps import integers, sweep, uniform  # noqa: E402
 
 PARAMS = {"plant.a": uniform(0.5, 1.5), "seed": integers(0, 10_000)}
+#: a value of a inside the sweep's range, for the context line (one run at a != 1)
+A_TYPICAL = 0.8
 
 
-def one_run(repeats: int = 30) -> tuple[float, float]:
-    """Median wall and CPU time (s) of one sampled simulate() call of example 1 (built and compiled beforehand)."""
-    sc = hf.examples.example1()
+def one_run(repeats: int = 30, a: float = 1.0) -> tuple[float, float]:
+    """Median wall and CPU time (s) of one sampled simulate() call of example 1 (built and compiled beforehand).
+
+    ``a`` = 1 (the default) is the limit's run; CasADi folds the product ``a * ...`` away when a = 1, so a run
+    at another a (the sweep's draws) costs a few per cent more: :func:`measure` reports one at ``A_TYPICAL``.
+    """
+    sc = hf.examples.example1(a=a)
     hf.simulate(sc, mode="sampled")
     ts, cs = [], []
     for _ in range(repeats):
@@ -75,6 +81,7 @@ def measure(runs: int) -> dict:
         out[label] = {"one_run": t1, "one_run_cpu": c1, "limit": limit, "wall": wall, "cpu": used,
                       "ratio": wall / limit, "cpu_ratio": used / (runs * c1),
                       "ok": int((tab.status == "ok").sum()), "mse_median": float(tab.mse.median())}
+    out["one_run_typical_a"] = one_run(a=A_TYPICAL)  # context only: the targets use the run at a = 1
     ta, tb = tables["unbatched"], tables["batched"]
     both = ((ta.status == "ok") & (tb.status == "ok")).to_numpy()
     out["same_status"] = bool((ta.status.to_numpy() == tb.status.to_numpy()).all())
@@ -97,6 +104,9 @@ def report(m: dict) -> str:
                      f"{'met' if r['ratio'] <= target else 'NOT met'}; CPU ratio {r['cpu_ratio']:.2f} "
                      f"(one run {r['one_run_cpu'] * 1e3:.2f} ms CPU): "
                      f"{'met' if r['cpu_ratio'] <= target else 'NOT met'}")
+    ta, ca_ = m["one_run_typical_a"]
+    lines.append(f"context: one run at a = {A_TYPICAL:g} takes {ta * 1e3:.2f} ms ({ca_ * 1e3:.2f} ms CPU), "
+                 f"{ca_ / m['unbatched']['one_run_cpu']:.3f} x the limit's run at a = 1 (CPU)")
     lines.append(f"MSE median {m['batched']['mse_median']:.6e}; batched vs unbatched MSEs (runs ok in both): "
                  f"largest relative difference {m['mse_max_rel']:.1e}; same status in both: {m['same_status']}; "
                  f"failed runs {m['failed_runs']} {m['failed_errors']}; peak RSS of a process {m['maxrss_mb']:.0f} MB")

@@ -223,7 +223,11 @@ class Scenario(Frozen):
 
     def validate(self) -> None:
         """Check every field (raises ParameterError naming the field); the constructor calls it."""
-        self.reference.expressions(self.plant.n)  # raises when it gives fewer than n derivatives
+        ref, n = self.reference, self.plant.n
+        done = ref.__dict__.get("_hysfuzz_orders_given", ())  # kept on the frozen reference, like its caches
+        if n not in done:
+            ref.expressions(n)  # raises when it gives fewer than n derivatives
+            ref.__dict__["_hysfuzz_orders_given"] = (*done, n)
         ctrls = self.controllers
         for nm, e in ctrls._entries.items():
             if isinstance(e, Deferred):
@@ -327,7 +331,6 @@ def check_assumption1(scenario: Scenario, extra: tuple[Controller, ...] = ()) ->
                 lo = np.minimum(lo, [float(ci[0]) for ci in b.centres])
                 hi = np.maximum(hi, [float(ci[-1]) for ci in b.centres])
     m = max(2, min(ASSUMPTION1_POINTS, int(20000 ** (1.0 / n))))
-    timed = plant.gain_depends_on_time
     T = float(scenario.T)
     key = _assumption1_key(plant, x0, lo, hi, m, T)  # T: the message names it even when g does not depend on t
     with _ASSUMPTION1_LOCK:
@@ -336,7 +339,7 @@ def check_assumption1(scenario: Scenario, extra: tuple[Controller, ...] = ()) ->
         if hit:
             _ASSUMPTION1_CACHE.move_to_end(key)
     if not hit:
-        msg = _assumption1_grid(plant, x0, lo, hi, m, T, timed)
+        msg = _assumption1_grid(plant, x0, lo, hi, m, T, plant.gain_depends_on_time)
         with _ASSUMPTION1_LOCK:
             _ASSUMPTION1_CACHE[key] = msg
             while len(_ASSUMPTION1_CACHE) > _ASSUMPTION1_CACHE_MAX:

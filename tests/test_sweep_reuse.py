@@ -204,3 +204,34 @@ def test_kept_lyapunov_checks_cannot_return_a_stale_p():
             lyapunov.check_lyapunov(k, P + np.array([[1.0, 0.0], [0.0, 0.0]]), Q)
     np.testing.assert_array_equal(lyapunov.check_lyapunov(k, P, Q), P)
     np.testing.assert_array_equal(lyapunov.check_lyapunov(k, P), P)  # without Q: the other condition, its own entry
+
+
+def test_the_reference_order_kept_is_per_order():
+    ref = h.Reference(derivatives=[lambda t: ca.sin(t), lambda t: ca.cos(t)])  # y_m and y_m' only
+    p1, p2 = _plant(lambda x, t: 2.0 + 0 * x[0], n=1), _plant(lambda x, t: 2.0 + 0 * x[0])
+    Scenario(name="t", plant=p1, reference=ref, x0=[0.0])  # order 1 needs y_m': given
+    for _ in range(2):  # order 2 needs y_m'': refused, also after order 1 was kept
+        with pytest.raises(ParameterError, match="gives 1 derivatives but 2 are needed"):
+            Scenario(name="t", plant=p2, reference=ref, x0=[0.0, 0.0])
+    Scenario(name="t", plant=p1, reference=ref, x0=[0.0])
+
+
+# ------------------------------------------------------------------ the scalar loop, a chunk at a time
+def test_a_chunk_through_the_scalar_loop_gives_the_per_run_rows(monkeypatch):
+    from hysfuzz.simulation.batched import use_batched_loop
+    from hysfuzz.sweeps import runner, sweep
+
+    plan = [{"plant.a": a, "x0[0]": x} for a, x in ((0.6, 0.3), (1.4, 60.0), (1.0, 0.2), (0.9, 0.3), (1.2, 0.1))]
+    kw = dict(progress=False, T=1.0, processes=False, workers=1, state_bound=50.0)  # run 1 starts above the bound
+    with use_batched_loop(False):
+        one = sweep("example1", plan, chunk_size=1, **kw).table  # run_one, run by run
+        seen = []
+        real = runner._scalar_rows
+        monkeypatch.setattr(runner, "_scalar_rows", lambda spec, chunk: seen.append(len(chunk)) or real(spec, chunk))
+        chunked = sweep("example1", plan, chunk_size=5, **kw).table
+    assert seen == [5]
+    assert list(one.status) == list(chunked.status) == ["ok", "failed", "ok", "ok", "ok"]
+    assert one.error[1] == chunked.error[1]
+    assert one.error[1].startswith("SimulationError: sampled simulation of example1") and "state_bound" in one.error[1]
+    for col in ("mse", "mse_after", "max_abs_e", "max_abs_u", "resolved"):
+        assert list(one[col].iloc[[0, 2, 3, 4]]) == list(chunked[col].iloc[[0, 2, 3, 4]]), col

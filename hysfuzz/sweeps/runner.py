@@ -415,17 +415,73 @@ def run_one(spec: _Spec, idx: int, params: Mapping[str, Any]) -> tuple[dict[str,
 _one = run_one  # the name the tests patch
 
 
-def _run_chunk(spec: _Spec, chunk: list[tuple[int, dict]]) -> list[tuple[dict[str, Any], Any]]:
-    """Run a chunk of (index, params): the unit of work sent to an executor (module-level, picklable)."""
-    from . import runner as _self  # late lookup: a patched _one is seen
+def _scalar_rows(spec: _Spec, chunk: list[tuple[int, dict]]) -> dict[int, dict[str, Any]]:
+    """Rows of the chunk's runs that the compiled scalar loop completes, by run index; the others are left out.
 
-    if spec.batched and spec.fast and spec.mode == "sampled" and not spec.trajectories and len(chunk) > 1:
-        done = _batched_rows(spec, chunk)
+    The same steps as :func:`run_one`'s fast path (the construction path, :func:`_fast_setup`, one loop per
+    run, :func:`_metrics_from_acc`), in two passes over the chunk: every run is built first, then the loops
+    run back to back (measured 0.3 ms a run faster than alternating: the loop's code and data stay in the
+    cache). A run that fails, is flagged or cannot be set up is left to :func:`run_one`, which reports or reruns
+    it exactly as without this pass. The chunk's builds are held until its loops have run: memory grows with
+    the chunk size (at most 100 runs by default), not with the run count.
+    """
+    ready = []
+    for idx, params in chunk:
+        t0 = time.perf_counter()
+        try:
+            s = P.setup(spec.source, spec.controller, params)
+            got = _fast_setup(spec, s)
+            resolved = _resolved(spec, s) if got is not None else ""
+        except Exception:  # the per-run path reports it
+            continue
+        if got is not None:
+            ready.append((idx, params, s, got, resolved, time.perf_counter() - t0))
+    grids: dict[int, np.ndarray] = {}
+    for _, _, _, (_, _, _, N), _, _ in ready:
+        if N not in grids:
+            grids[N] = spec.sim.get("dt", 1e-3) * np.arange(N + 1)
+
+    def run(item):
+        idx, params, s, (tpl, pvals, X0, N), resolved, t_setup = item
+        t0 = time.perf_counter()
+        try:
+            _, _, acc = tpl.loop.run(X0, grids[N], np.array(pvals), store=False, t_after=spec.after)
+            m = _metrics_from_acc(spec, tpl, s, acc, N)
+        except Exception:  # the per-run path reports it
+            return None
+        if m is None:
+            return None
+        return {"run": idx, **params, "status": "ok", "error": "", "resolved": resolved, **m,
+                "wall_s": t_setup + time.perf_counter() - t0}
+
+    if spec.threads > 1 and len(ready) > 1:  # the loop releases the GIL: runs side by side
+        with ThreadPoolExecutor(spec.threads) as pool:
+            rows = list(pool.map(run, ready))
+    else:
+        rows = [run(item) for item in ready]
+    return {r["run"]: r for r in rows if r is not None}
+
+
+def _run_chunk(spec: _Spec, chunk: list[tuple[int, dict]]) -> list[tuple[dict[str, Any], Any]]:
+    """Run a chunk of (index, params): the unit of work sent to an executor (module-level, picklable).
+
+    On the fast path a chunk of several runs goes through :func:`_batched_rows` (the batched loop) or
+    :func:`_scalar_rows` (the scalar loop, ``use_batched_loop(False)``); what they leave, and every other
+    chunk, goes run by run through :func:`run_one`.
+    """
+    if spec.fast and spec.mode == "sampled" and not spec.trajectories and len(chunk) > 1:
+        done = (_batched_rows if spec.batched else _scalar_rows)(spec, chunk)
         if done:
             rest = [c for c in chunk if c[0] not in done]
-            out = dict(zip([c[0] for c in rest], _run_chunk(dataclasses.replace(spec, batched=False), rest),
-                           strict=True))
+            out = dict(zip([c[0] for c in rest], _per_run(spec, rest), strict=True))
             return [(done[i], None) if i in done else out[i] for i, _ in chunk]
+    return _per_run(spec, chunk)
+
+
+def _per_run(spec: _Spec, chunk: list[tuple[int, dict]]) -> list[tuple[dict[str, Any], Any]]:
+    """The runs of ``chunk`` one by one through :func:`run_one` (on ``spec.threads`` threads)."""
+    from . import runner as _self  # late lookup: a patched _one is seen
+
     if spec.threads > 1 and len(chunk) > 1:
         if spec.mode == "sampled" and not spec.trajectories:  # build the shared loop once, before the threads
             first = _self._one(spec, *chunk[0])
