@@ -423,7 +423,7 @@ def _scalar_rows(spec: _Spec, chunk: list[tuple[int, dict]]) -> dict[int, dict[s
     run back to back (measured 0.3 ms a run faster than alternating: the loop's code and data stay in the
     cache). A run that fails, is flagged or cannot be set up is left to :func:`run_one`, which reports or reruns
     it exactly as without this pass. The chunk's builds are held until its loops have run: memory grows with
-    the chunk size (at most 100 runs by default), not with the run count.
+    the chunk size (at most 100 runs by default), not with the run count. One thread (``spec.threads == 1``).
     """
     ready = []
     for idx, params in chunk:
@@ -454,11 +454,7 @@ def _scalar_rows(spec: _Spec, chunk: list[tuple[int, dict]]) -> dict[int, dict[s
         return {"run": idx, **params, "status": "ok", "error": "", "resolved": resolved, **m,
                 "wall_s": t_setup + time.perf_counter() - t0}
 
-    if spec.threads > 1 and len(ready) > 1:  # the loop releases the GIL: runs side by side
-        with ThreadPoolExecutor(spec.threads) as pool:
-            rows = list(pool.map(run, ready))
-    else:
-        rows = [run(item) for item in ready]
+    rows = [run(item) for item in ready]
     return {r["run"]: r for r in rows if r is not None}
 
 
@@ -466,10 +462,12 @@ def _run_chunk(spec: _Spec, chunk: list[tuple[int, dict]]) -> list[tuple[dict[st
     """Run a chunk of (index, params): the unit of work sent to an executor (module-level, picklable).
 
     On the fast path a chunk of several runs goes through :func:`_batched_rows` (the batched loop) or
-    :func:`_scalar_rows` (the scalar loop, ``use_batched_loop(False)``); what they leave, and every other
-    chunk, goes run by run through :func:`run_one`.
+    :func:`_scalar_rows` (the scalar loop, ``use_batched_loop(False)``, on one thread: a worker process or an
+    executor's task); what they leave, and every other chunk, goes run by run through :func:`run_one`.
     """
-    if spec.fast and spec.mode == "sampled" and not spec.trajectories and len(chunk) > 1:
+    fast = spec.fast and spec.mode == "sampled" and not spec.trajectories and len(chunk) > 1
+    # the scalar pass on one thread only: with threads, run_one's builds overlap the other threads' loops
+    if fast and (spec.batched or spec.threads == 1):
         done = (_batched_rows if spec.batched else _scalar_rows)(spec, chunk)
         if done:
             rest = [c for c in chunk if c[0] not in done]
