@@ -11,6 +11,7 @@ from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from ._frozen import Frozen, ImmutableError, freeze_mapping
@@ -307,7 +308,7 @@ def check_assumption1(scenario: Scenario, extra: tuple[Controller, ...] = ()) ->
     g has free CasADi symbols (a parametric build) is not checked.
 
     The outcome is kept by the value of everything the grid and g are computed from (the serialisation of the
-    CasADi Function g, the plant's name and order, the grid's bounds, x0, T and the number of points), so an
+    CasADi expression g, the plant's name and order, the grid's bounds, x0, T and the number of points), so an
     equal check of another run, e.g. of a sweep where only F or the initial adaptive parameters change, is not
     evaluated again; a different g or grid is a different entry, and a failed check raises again.
 
@@ -350,8 +351,13 @@ def check_assumption1(scenario: Scenario, extra: tuple[Controller, ...] = ()) ->
 
 def _assumption1_key(plant: Plant, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, m: int,
                      T: float) -> str:
-    """SHA-256 of every input of :func:`_assumption1_grid` (g by the serialisation of its CasADi Function)."""
-    h = hashlib.sha256(plant.g_function.serialize().encode())
+    """SHA-256 of every input of :func:`_assumption1_grid`.
+
+    g by the serialisation of its CasADi expression in the plant's symbols x (n x 1) and t, which fixes the
+    Function ``(x, t) -> g`` the grid evaluates (a g holding other symbols is not checked at all); the same
+    encoding as the plant's value key (:func:`hysfuzz._frozen.value_key`).
+    """
+    h = hashlib.sha256(ca.SX(plant._g).serialize().encode())
     h.update(repr((plant.name, plant.n, m, T)).encode())
     for a in (x0, lo, hi):
         h.update(np.ascontiguousarray(a, dtype=float).tobytes())

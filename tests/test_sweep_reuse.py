@@ -144,7 +144,8 @@ def test_an_equal_check_is_kept_and_any_change_of_what_it_depends_on_checks_agai
     _scenario(plant, {"iafc": _iafc(plant, (-9.0, 0.0, 9.0))})  # the bases' span
     sc.replace(plant=_plant(lambda x, t: 3.0 + ca.sin(x[0] * x[1]) + 0.02 * x[0]))  # g
     sc.replace(plant=_plant(g).replace(name="other"))  # the name is in the message
-    assert len(count_grid) == n0 + 5
+    sc.replace(plant=_plant(lambda x, t: 3.0 + ca.sin(x[0] * x[1]) + (0.01 + 1e-15) * x[0]))  # one bit of g
+    assert len(count_grid) == n0 + 6
 
 
 def test_a_replaced_plant_gets_a_fresh_check_and_a_failed_check_fails_again(count_grid):
