@@ -20,7 +20,7 @@ from .errors import ParameterError
 from .fuzzy import FuzzyBasis
 from .hysteresis import BacklashLike
 from .plant import Plant
-from .reference import sinusoid
+from .reference import Reference, sinusoid
 from .scenario import Deferred, Scenario
 
 __all__ = ["example1", "example2", "example3", "EXAMPLES", "get", "paper_hysteresis"]
@@ -44,7 +44,7 @@ def paper_hysteresis() -> BacklashLike:
 
 
 @functools.lru_cache(maxsize=1)
-def _example1_parts() -> tuple[FuzzyBasis, FuzzyBasis, object]:
+def _example1_parts() -> tuple[FuzzyBasis, FuzzyBasis, Reference]:
     """Example 1's pieces that no argument changes: the f and g bases and the reference (frozen values, so one
     instance serves every build; a sweep builds example 1 once per run)."""
     cf = [-10.0, -5.0, 0.0, 5.0, 10.0]

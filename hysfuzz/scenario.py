@@ -14,7 +14,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ._frozen import Frozen, ImmutableError, freeze_mapping
+from ._frozen import Frozen, ImmutableError, freeze_mapping, value_key
 from ._validate import finite_scalar, horizon
 from .controllers.base import Controller
 from .controllers.limits import ActuatorLimits
@@ -125,6 +125,9 @@ class _Controllers(Mapping):
 
     def __repr__(self) -> str:
         return "{" + ", ".join(f"{nm!r}: {e!r}" for nm, e in self._entries.items()) + "}"
+
+    def __hash__(self) -> int:  # by value, as the frozen dict it replaces (reads every entry)
+        return hash(value_key({nm: self[nm] for nm in self._entries}))
 
 
 @dataclass(eq=False)

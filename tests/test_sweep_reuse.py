@@ -236,3 +236,10 @@ def test_a_chunk_through_the_scalar_loop_gives_the_per_run_rows(monkeypatch):
     assert one.error[1].startswith("SimulationError: sampled simulation of example1") and "state_bound" in one.error[1]
     for col in ("mse", "mse_after", "max_abs_e", "max_abs_u", "resolved"):
         assert list(one[col].iloc[[0, 2, 3, 4]]) == list(chunked[col].iloc[[0, 2, 3, 4]]), col
+
+
+def test_the_controllers_mapping_hashes_and_compares_by_value():
+    a, b = examples.example1(), examples.example1()
+    assert a.controllers == b.controllers and hash(a.controllers) == hash(b.controllers)
+    assert a.controllers != examples.example1(seed=1).controllers
+    assert "deferred" in repr(examples.example1().controllers)

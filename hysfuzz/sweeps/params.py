@@ -167,7 +167,7 @@ class Setup:
     def resolved(self, source: Any) -> dict[str, Any]:
         """The full parameter set of the run (JSON-ready): builder arguments, controller arguments, initial state."""
         if isinstance(source, str):
-            bkw = dict(_defaults(source))
+            bkw = dict(_defaults(examples.EXAMPLES[source]))
             bkw.update(self.build_kw)
         else:
             bkw = dict(self.build_kw)
@@ -180,9 +180,9 @@ class Setup:
 
 
 @functools.cache
-def _defaults(example: str) -> tuple[tuple[str, Any], ...]:
-    """The example builder's keyword defaults (name, value)."""
-    sig = inspect.signature(examples.EXAMPLES[example])
+def _defaults(builder: Callable[..., Any]) -> tuple[tuple[str, Any], ...]:
+    """An example builder's keyword defaults (name, value), by the function itself."""
+    sig = inspect.signature(builder)
     return tuple((k, p.default) for k, p in sig.parameters.items() if p.default is not inspect.Parameter.empty)
 
 
