@@ -1,6 +1,6 @@
 """Parameter drift of the plain adaptive laws, the robust modifications, and example 1 over 600 s.
 
-Run: python scripts/drift.py [--write docs/failure-modes.md]   (a few minutes on two cores; most of it in the
+Run: python scripts/drift.py [--write docs/failure-modes.md]   (about a minute on two cores; most of it in the
 continuous-mode runs)
 
 Measures every number of the sections "Parameter drift and the robust modifications" and "Long runs: example 1
