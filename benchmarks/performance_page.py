@@ -29,6 +29,21 @@ from hysfuzz.simulation import batched, continuous  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
+
+def _looser(rows: list[dict], pick: tuple[float, float]) -> str:
+    """What the next looser pair than the rule's pick breaks, from the table's own numbers."""
+    looser = [r for r in rows if r["rtol"] > pick[0]]
+    if not looser:
+        return ""
+    r = min(looser, key=lambda q: q["rtol"])
+    broken = []
+    if r["mse_rel"] > tol.MSE_REL:
+        broken.append(f"its MSE is {r['mse_rel']:.1e} relative from the reference's")
+    if r["max_dy"] > tol.DY:
+        broken.append(f"its output {r['max_dy']:.1e} from the reference's")
+    return (f" The next looser pair, rtol = {r['rtol']:g}, breaks the rule: " + " and ".join(broken) + ".") if broken \
+        else ""
+
 def _fmt_ratio(x: float | None) -> str:
     return "-" if x is None else f"{x:.1f}x"
 
@@ -107,8 +122,7 @@ def page(res: dict, rows: list[tuple], tab: tuple, sweeps: dict, args) -> str:
                f"**rtol = {rtol:g}, atol = {atol:g}**"
                + (" (the rule's pick)." if (pick[0], pick[1]) == (rtol, atol) else
                   " (**not** the rule's pick: see the table).")
-               + " A looser pair moves the printed MSE in its 7th digit and the output by more than 1e-7, for "
-                 "little time: the run's cost grows slowly with the digits asked for.\n")
+               + _looser(trows, pick) + "\n")
     out.append("## Many runs: `hysfuzz.sweep`\n")
     b = sweeps["batched"]
     out.append(f"{sweeps['runs']} runs of example 1 (sampled, 20 s at 1 kHz), `a` uniform in [0.5, 1.5] and the "
@@ -136,7 +150,11 @@ def page(res: dict, rows: list[tuple], tab: tuple, sweeps: dict, args) -> str:
     out.append(f"Both sweeps: {b['ok']} of {sweeps['runs']} runs ok (failed: {failed}"
                + (f": {why}" if why else "") + f"; the same runs in both: {sweeps['same_status']}), "
                f"median MSE {b['mse_median']:.6e}; the largest relative difference between a run's batched and "
-               f"unbatched MSE is {sweeps['mse_max_rel']:.1e}. "
+               f"unbatched MSE is {sweeps['mse_max_rel']:.1e}: {sweeps['n_differ']} of {sweeps['runs']} runs differ "
+               f"by more than 1e-10, the others by at most {sweeps['mse_max_rel_rest']:.1e}. The runs that differ "
+               "amplify rounding (the batched loop's vector exp differs from libm's in the last bit): their scalar "
+               "runs move as much when x(0) is perturbed by 1e-15, see the direction detector's boundary layer on "
+               "the [actuator limits](limits.md) page. "
                f"Peak resident memory of a process: {sweeps['maxrss_mb']:.0f} MB (a run returns a few numbers, "
                "not its trajectory, so memory does not grow with the run count beyond the table's rows).\n")
     out.append("Per-run overhead of the unbatched path: the compiled loop keeps only two state buffers and "

@@ -88,7 +88,11 @@ def measure(runs: int) -> dict:
     out["failed_runs"] = [int(r) for r in ta.run[ta.status != "ok"]]
     out["failed_errors"] = sorted(set(ta.error[ta.status != "ok"]))[:3]
     a, b = ta.mse.to_numpy()[both], tb.mse.to_numpy()[both]
-    out["mse_max_rel"] = float(np.max(np.abs(a - b) / np.abs(a)))
+    rel = np.abs(a - b) / np.abs(a)
+    out["mse_max_rel"] = float(np.max(rel))
+    # runs whose trajectory amplifies rounding (the last bits of libmvec's exp against libm's): docs/limits.md
+    out["n_differ"] = int(np.sum(rel > 1e-10))
+    out["mse_max_rel_rest"] = float(np.max(rel[rel <= 1e-10])) if np.any(rel <= 1e-10) else float("nan")
     out["maxrss_mb"] = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                            resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
     return out
@@ -108,7 +112,8 @@ def report(m: dict) -> str:
     lines.append(f"context: one run at a = {A_TYPICAL:g} takes {ta * 1e3:.2f} ms ({ca_ * 1e3:.2f} ms CPU), "
                  f"{ca_ / m['unbatched']['one_run_cpu']:.3f} x the limit's run at a = 1 (CPU)")
     lines.append(f"MSE median {m['batched']['mse_median']:.6e}; batched vs unbatched MSEs (runs ok in both): "
-                 f"largest relative difference {m['mse_max_rel']:.1e}; same status in both: {m['same_status']}; "
+                 f"largest relative difference {m['mse_max_rel']:.1e} ({m['n_differ']} runs above 1e-10, the others "
+                 f"within {m['mse_max_rel_rest']:.1e}); same status in both: {m['same_status']}; "
                  f"failed runs {m['failed_runs']} {m['failed_errors']}; peak RSS of a process {m['maxrss_mb']:.0f} MB")
     return "\n".join(lines)
 

@@ -4,9 +4,11 @@ Run:  python benchmarks/tolerances.py
 
 For each (rtol, atol) pair (atol = rtol / 100, the ratio of the defaults) the MSE (34), its relative distance to
 the reference MSE and max |y - y_ref| over the 1 ms grid, with the reference at rtol = 1e-12, atol = 1e-14.
-The defaults of :func:`hysfuzz.simulate` are the loosest pair in the table whose MSE agrees with the
-reference to the 7 significant digits the benchmarks print and whose output is within 1e-7
-of the reference everywhere (``RULE``); :func:`table` goes onto docs/performance.md
+The defaults of :func:`hysfuzz.simulate` are the loosest pair in the table whose MSE is within 1e-7 relative of
+the reference's (below a unit of the 7th significant digit the benchmarks print, about 1.8e-7 relative here) and
+whose output is within 1e-7 of the reference everywhere (``RULE``). The MSE is compared by its relative difference,
+not by its printed digits: two numbers 1e-12 apart can print different 7th digits at a rounding boundary;
+:func:`table` goes onto docs/performance.md
 (``benchmarks/performance_page.py``).
 """
 
@@ -24,8 +26,9 @@ import hysfuzz as hf  # noqa: E402
 
 RTOLS = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
 REF = (1e-12, 1e-14)
-RULE = "MSE equal to the reference's to 7 significant digits and max |y - y_ref| <= 1e-7"
-DIGITS, DY = 7, 1e-7
+RULE = ("MSE within 1e-7 relative of the reference's (below a unit of its 7th significant digit) and "
+        "max |y - y_ref| <= 1e-7")
+MSE_REL, DY = 1e-7, 1e-7
 
 
 def _run(rtol: float, atol: float):
@@ -44,8 +47,7 @@ def table() -> tuple[list[dict], dict, tuple[float, float]]:
         r, w = _run(rtol, rtol / 100)
         rows.append({"rtol": rtol, "atol": rtol / 100, "mse": r.mse(), "mse_rel": abs(r.mse() / ref.mse() - 1),
                      "max_dy": float(np.max(np.abs(r.x[:, 0] - ref.x[:, 0]))), "wall": w})
-    ok = [row for row in rows if f"{row['mse']:.{DIGITS - 1}e}" == f"{ref.mse():.{DIGITS - 1}e}"
-          and row["max_dy"] <= DY]
+    ok = [row for row in rows if row["mse_rel"] <= MSE_REL and row["max_dy"] <= DY]
     pick = (ok[0]["rtol"], ok[0]["atol"]) if ok else (float("nan"), float("nan"))
     return rows, {"rtol": REF[0], "atol": REF[1], "mse": ref.mse(), "wall": wref}, pick
 
