@@ -6,7 +6,6 @@ import dataclasses
 import hashlib
 import math
 import threading
-from collections import OrderedDict
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -14,7 +13,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ._frozen import Frozen, ImmutableError, freeze_mapping, value_key
+from ._cache import BoundedCache
+from ._frozen import Frozen, FrozenDict, freeze_mapping, value_key
 from ._validate import finite_scalar, horizon
 from .controllers.base import Controller
 from .controllers.limits import ActuatorLimits
@@ -114,12 +114,7 @@ class _Controllers(Mapping):
         return {nm: (e.get() if isinstance(e, Deferred) else e) for nm, e in self._entries.items()
                 if nm in self._checked}
 
-    def _refuse(self, *args: Any, **kwargs: Any) -> None:
-        raise ImmutableError(
-            "this mapping belongs to a frozen design object and cannot be changed; build a new object with "
-            "replace(...) (e.g. scenario.replace(controllers={**sc.controllers, 'iafc': new}))"
-        )
-
+    _refuse = FrozenDict._refuse  # the same refusal as the frozen dict it stands in for
     __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _refuse  # type: ignore[assignment]
     __ior__ = _refuse  # type: ignore[assignment]
 
@@ -296,9 +291,7 @@ ASSUMPTION1_POINTS = 21
 
 
 #: results of the grid check by the value of what it depends on (:func:`_assumption1_key`); bounded
-_ASSUMPTION1_CACHE: OrderedDict[str, str | None] = OrderedDict()
-_ASSUMPTION1_CACHE_MAX = 256
-_ASSUMPTION1_LOCK = threading.Lock()
+_ASSUMPTION1_CACHE = BoundedCache(256)
 
 
 def check_assumption1(scenario: Scenario, extra: tuple[Controller, ...] = ()) -> None:
@@ -337,17 +330,10 @@ def check_assumption1(scenario: Scenario, extra: tuple[Controller, ...] = ()) ->
     m = max(2, min(ASSUMPTION1_POINTS, int(20000 ** (1.0 / n))))
     T = float(scenario.T)
     key = _assumption1_key(plant, x0, lo, hi, m, T)  # T: the message names it even when g does not depend on t
-    with _ASSUMPTION1_LOCK:
-        hit = key in _ASSUMPTION1_CACHE
-        msg = _ASSUMPTION1_CACHE[key] if hit else None
-        if hit:
-            _ASSUMPTION1_CACHE.move_to_end(key)
+    hit, msg = _ASSUMPTION1_CACHE.lookup(key)
     if not hit:
         msg = _assumption1_grid(plant, x0, lo, hi, m, T, plant.gain_depends_on_time)
-        with _ASSUMPTION1_LOCK:
-            _ASSUMPTION1_CACHE[key] = msg
-            while len(_ASSUMPTION1_CACHE) > _ASSUMPTION1_CACHE_MAX:
-                _ASSUMPTION1_CACHE.popitem(last=False)
+        _ASSUMPTION1_CACHE.store(key, msg)
     if msg is not None:
         raise ParameterError(msg)
 

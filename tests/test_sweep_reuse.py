@@ -6,14 +6,13 @@ a fresh check, and shows that a check that failed fails again.
 
 from __future__ import annotations
 
-from collections import OrderedDict
-
 import casadi as ca
 import numpy as np
 import pytest
 
 import hysfuzz as h
 from hysfuzz import examples, scenario
+from hysfuzz._cache import BoundedCache
 from hysfuzz.controllers.backstepping import AdaptiveBackstepping
 from hysfuzz.controllers.iafc import IAFC
 from hysfuzz.design import lyapunov, poles
@@ -126,7 +125,7 @@ def count_grid(monkeypatch):
         return real(*a, **k)
 
     monkeypatch.setattr(scenario, "_assumption1_grid", counted)
-    monkeypatch.setattr(scenario, "_ASSUMPTION1_CACHE", OrderedDict())  # what other tests kept does not count
+    monkeypatch.setattr(scenario, "_ASSUMPTION1_CACHE", BoundedCache(256))  # what other tests kept does not count
     return calls
 
 
@@ -164,7 +163,7 @@ def test_a_replaced_plant_gets_a_fresh_check_and_a_failed_check_fails_again(coun
 
 
 def test_the_check_cache_stays_bounded(monkeypatch, count_grid):
-    monkeypatch.setattr(scenario, "_ASSUMPTION1_CACHE_MAX", 3)
+    monkeypatch.setattr(scenario, "_ASSUMPTION1_CACHE", BoundedCache(3))
     for i in range(6):
         p = _plant(lambda x, t, i=i: 2.0 + i + 0 * x[0])
         _scenario(p, {})
@@ -243,3 +242,18 @@ def test_the_controllers_mapping_hashes_and_compares_by_value():
     assert a.controllers == b.controllers and hash(a.controllers) == hash(b.controllers)
     assert a.controllers != examples.example1(seed=1).controllers
     assert "deferred" in repr(examples.example1().controllers)
+
+
+def test_bounded_cache_drops_the_least_recently_used_and_refuses_a_zero_size():
+    c = BoundedCache(2)
+    c.store("a", 1)
+    c.store("b", 2)
+    assert c.lookup("a") == (True, 1)  # a is now the most recently used
+    c.store("c", 3)  # so b goes
+    assert c.lookup("b") == (False, None) and c.lookup("a") == (True, 1) and len(c) == 2
+    c.store("a", None)  # a kept None is a hit, not a miss (a check that passed keeps None)
+    assert c.lookup("a") == (True, None)
+    c.clear()
+    assert len(c) == 0 and c.values() == []
+    with pytest.raises(ValueError, match="maxsize must be at least 1"):
+        BoundedCache(0)

@@ -10,14 +10,13 @@ and suggests scaling. Warnings of numpy or scipy raised on the way are turned in
 
 from __future__ import annotations
 
-import threading
 import warnings
-from collections import OrderedDict
 from typing import Any
 
 import control
 import numpy as np
 
+from .._cache import BoundedCache
 from .._validate import finite_scalar
 from ..errors import DesignError
 from .poles import _fmt_list, check_hurwitz, companion, error_poles
@@ -250,24 +249,17 @@ def check_lyapunov(k: Any, P: Any, Q: Any = None, *, rtol: float = P_RTOL) -> np
     except (TypeError, ValueError):
         key = None
     if key is not None:
-        with _CHECKED_LOCK:
-            hit = _CHECKED.get(key)
-            if hit is not None:
-                _CHECKED.move_to_end(key)
-                return hit.copy()
+        hit, kept = _CHECKED.lookup(key)
+        if hit:
+            return kept.copy()
     Pm = _check_lyapunov(a, P, Q, rtol)
     if key is not None:
-        with _CHECKED_LOCK:
-            _CHECKED[key] = Pm.copy()
-            while len(_CHECKED) > _CHECKED_MAX:
-                _CHECKED.popitem(last=False)
+        _CHECKED.store(key, Pm.copy())
     return Pm
 
 
 #: the P that check_lyapunov accepted, by the bytes of its arguments
-_CHECKED: OrderedDict[tuple, np.ndarray] = OrderedDict()
-_CHECKED_MAX = 256
-_CHECKED_LOCK = threading.Lock()
+_CHECKED = BoundedCache(256)
 
 
 def _check_lyapunov(a: np.ndarray, P: Any, Q: Any, rtol: float) -> np.ndarray:

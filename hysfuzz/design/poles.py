@@ -8,15 +8,14 @@ by Newton steps and checked against the polynomial; pole placement uses python-c
 
 from __future__ import annotations
 
-import threading
 import warnings
-from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Any
 
 import control
 import numpy as np
 
+from .._cache import BoundedCache
 from .._validate import finite_vector
 from ..errors import DesignError, ParameterError
 
@@ -141,23 +140,16 @@ def error_poles(k: Any) -> np.ndarray:
     """
     a = _k(k)
     key = a.tobytes()
-    with _POLES_LOCK:
-        r = _POLES.get(key)
-        if r is not None:
-            _POLES.move_to_end(key)
-            return r.copy()
+    hit, kept = _POLES.lookup(key)
+    if hit:
+        return kept.copy()
     r = _error_poles(a)
-    with _POLES_LOCK:
-        _POLES[key] = r.copy()
-        while len(_POLES) > _POLES_MAX:
-            _POLES.popitem(last=False)
+    _POLES.store(key, r.copy())
     return r
 
 
 #: error_poles by the bytes of k (float64, 1-D: the shape is the byte count / 8)
-_POLES: OrderedDict[bytes, np.ndarray] = OrderedDict()
-_POLES_MAX = 256
-_POLES_LOCK = threading.Lock()
+_POLES = BoundedCache(256)
 
 
 def _error_poles(a: np.ndarray) -> np.ndarray:
