@@ -74,3 +74,16 @@ def test_hysteresis_study_page_nominal_rows_are_current():
             mse = hysfuzz.simulate(sc, ctrl, mode=mode).mse()
             row = re.search(rf"^backlash_like\s+{ctrl}\s+{mode}\s+(\S+)", page, re.M)
             assert row is not None and row.group(1) == f"{mse:.4e}", (ctrl, mode, row and row.group(1), mse)
+
+
+def test_differences_page_states_both_modes_mse_of_example1():
+    """docs/differences.md compares the sampled mode's explicit Euler with the continuous mode on example 1."""
+    page = (ROOT / "docs" / "differences.md").read_text()
+    sc = hysfuzz.examples.example1()
+
+    def tex(v: float) -> str:
+        m, e = f"{v:.3e}".split("e")
+        return f"${m} \\cdot 10^{{{int(e)}}}$"
+
+    s, c = (hysfuzz.simulate(sc, "iafc", mode=m).mse() for m in ("sampled", "continuous"))
+    assert f"(example 1: {tex(s)} sampled, {tex(c)} continuous)" in page, (tex(s), tex(c))
