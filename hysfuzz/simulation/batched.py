@@ -23,11 +23,8 @@ an operation the rewriter does not know; callers then use the scalar loop.
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
 import re
 import subprocess
-import tempfile
 import threading
 from pathlib import Path
 
@@ -35,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from ._setting import Setting, _Restore
-from .compiled import N_ACC_FIXED, cache_dir, compiler
+from .compiled import N_ACC_FIXED, compiler, ensure_library, library_path
 
 __all__ = ["BatchedLoop", "compile_batched", "batched_source", "LANES", "flags", "use_batched_loop",
            "batched_loop_setting"]
@@ -285,22 +282,12 @@ def compile_batched(io: ca.Function, B: int = LANES) -> BatchedLoop | None:
     if src is None:
         return None
     fl = flags()
-    key = hashlib.sha256("\0".join([_VERSION, " ".join(fl), ca.__version__, src]).encode()).hexdigest()
+    key, so = library_path("batch", src, fl, _VERSION)
     with _lock:
         if key in _LOADED:
             return _LOADED[key]
-        d = cache_dir()
-        so = d / f"batch_{key[:24]}.so"
         try:
-            if not so.exists():
-                d.mkdir(parents=True, exist_ok=True)
-                with tempfile.TemporaryDirectory(dir=d) as tmp:
-                    c_file = Path(tmp) / "batch.c"
-                    c_file.write_text(src)
-                    out = Path(tmp) / "batch.so"
-                    subprocess.run([cc, *fl, str(c_file), "-o", str(out), "-lmvec", "-lm"], check=True,
-                                   capture_output=True, timeout=300)
-                    os.replace(out, so)
+            ensure_library(so, src, cc, fl, ["-lmvec", "-lm"])
             loop = BatchedLoop(so, io.size1_out(0), io.size1_out(1), io.size1_in(2), B)
         except (OSError, subprocess.SubprocessError):
             return None

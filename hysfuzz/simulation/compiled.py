@@ -25,6 +25,7 @@ import shutil
 import subprocess
 import tempfile
 import threading
+from collections.abc import Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -195,28 +196,41 @@ def source(io: ca.Function) -> str:
 _LOADED: dict[str, CompiledLoop] = {}
 
 
+def library_path(kind: str, src: str, flags: Sequence[str], version: str) -> tuple[str, Path]:
+    """``(key, path)`` of the shared library compiled from ``src`` with ``flags`` in the disk cache: the key is a
+    SHA-256 of the driver ``version``, the flags, the CasADi version and the source; the file
+    ``<kind>_<key[:24]>.so`` of :func:`cache_dir`."""
+    key = hashlib.sha256("\0".join([version, " ".join(flags), ca.__version__, src]).encode()).hexdigest()
+    return key, cache_dir() / f"{kind}_{key[:24]}.so"
+
+
+def ensure_library(so: Path, src: str, cc: str, flags: Sequence[str], libs: Sequence[str]) -> None:
+    """Compile ``src`` into ``so`` unless it is there: in a temporary folder of the cache, then moved in place
+    (atomic: concurrent compilers of the same source are harmless). Raises OSError or SubprocessError."""
+    if so.exists():
+        return
+    so.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=so.parent) as tmp:
+        c_file = Path(tmp) / "lib.c"
+        c_file.write_text(src)
+        out = Path(tmp) / "lib.so"
+        subprocess.run([cc, *flags, str(c_file), "-o", str(out), *libs], check=True, capture_output=True,
+                       timeout=300)
+        os.replace(out, so)
+
+
 def compile_loop(io: ca.Function) -> CompiledLoop | None:
     """Compile (or load from the disk cache) the loop of ``io``; None when no compiler is available or it fails."""
     cc = compiler()
     if cc is None:
         return None
     src = source(io)
-    key = hashlib.sha256("\0".join([_DRIVER_VERSION, " ".join(FLAGS), ca.__version__, src]).encode()).hexdigest()
+    key, so = library_path("loop", src, FLAGS, _DRIVER_VERSION)
     with _lock:
         if key in _LOADED:
             return _LOADED[key]
-        d = cache_dir()
-        so = d / f"loop_{key[:24]}.so"
         try:
-            if not so.exists():
-                d.mkdir(parents=True, exist_ok=True)
-                with tempfile.TemporaryDirectory(dir=d) as tmp:
-                    c_file = Path(tmp) / "loop.c"
-                    c_file.write_text(src)
-                    out = Path(tmp) / "loop.so"
-                    subprocess.run([cc, *FLAGS, str(c_file), "-o", str(out), "-lm"], check=True,
-                                   capture_output=True, timeout=300)
-                    os.replace(out, so)  # atomic: concurrent compilers of the same source are harmless
+            ensure_library(so, src, cc, FLAGS, ["-lm"])
             loop = CompiledLoop(so, io.size1_out(0), io.size1_out(1), io.size1_in(2))
         except (OSError, subprocess.SubprocessError):
             return None

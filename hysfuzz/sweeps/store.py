@@ -140,15 +140,7 @@ def _create(path: Path, spec_id: str, spec: Mapping[str, Any], columns: Sequence
         con = sqlite3.connect(tmp)
         try:
             con.execute("PRAGMA journal_mode=WAL")
-            con.executescript(_DDL)
-            with con:
-                con.executemany("INSERT INTO meta VALUES (?, ?)", [
-                    ("schema", SCHEMA), ("version", str(SCHEMA_VERSION)), ("created_by", version)])
-                con.execute("INSERT INTO sweep VALUES (?, ?, ?, ?, ?)",
-                            (spec_id, json.dumps(spec, sort_keys=True), json.dumps(list(columns)),
-                             len(plan_json), time.time()))
-                con.executemany("INSERT INTO runs (sweep_id, run, params) VALUES (?, ?, ?)",
-                                ((spec_id, i, p) for i, p in enumerate(plan_json)))
+            _initialise(con, spec_id, spec, columns, plan_json, version)
         finally:
             con.close()
         umask = os.umask(0)
@@ -167,6 +159,20 @@ def _create(path: Path, spec_id: str, spec: Mapping[str, Any], columns: Sequence
                 os.unlink(p)
             except FileNotFoundError:
                 pass
+
+
+def _initialise(con: sqlite3.Connection, spec_id: str, spec: Mapping[str, Any], columns: Sequence[str],
+                plan_json: Sequence[str], version: str) -> None:
+    """Create the schema and write the sweep's specification and its planned runs, in one transaction."""
+    con.executescript(_DDL)
+    with con:
+        con.executemany("INSERT INTO meta VALUES (?, ?)", [
+            ("schema", SCHEMA), ("version", str(SCHEMA_VERSION)), ("created_by", version)])
+        con.execute("INSERT INTO sweep VALUES (?, ?, ?, ?, ?)",
+                    (spec_id, json.dumps(spec, sort_keys=True), json.dumps(list(columns)), len(plan_json),
+                     time.time()))
+        con.executemany("INSERT INTO runs (sweep_id, run, params) VALUES (?, ?, ?)",
+                        ((spec_id, i, p) for i, p in enumerate(plan_json)))
 
 
 class Store:
@@ -201,15 +207,7 @@ class Store:
         """
         if path is None:
             con = sqlite3.connect(":memory:", check_same_thread=False)
-            con.executescript(_DDL)
-            with con:
-                con.executemany("INSERT INTO meta VALUES (?, ?)", [
-                    ("schema", SCHEMA), ("version", str(SCHEMA_VERSION)), ("created_by", version)])
-                con.execute("INSERT INTO sweep VALUES (?, ?, ?, ?, ?)",
-                            (spec_id, json.dumps(spec, sort_keys=True), json.dumps(list(columns)),
-                             len(plan_json), time.time()))
-                con.executemany("INSERT INTO runs (sweep_id, run, params) VALUES (?, ?, ?)",
-                                ((spec_id, i, p) for i, p in enumerate(plan_json)))
+            _initialise(con, spec_id, spec, columns, plan_json, version)
             return cls(con, None, spec_id, list(columns))
         path = Path(path)
         if path.exists() and (force or not resume):
