@@ -192,7 +192,8 @@ def check_folder(path: str | os.PathLike, *, name: str = "out") -> Path:
 
 
 # ------------------------------------------------------------------------------------------------ leftovers
-def _alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether the process ``pid`` of this host can still write: it exists and is not a zombie (``/proc``)."""
     if pid == os.getpid():
         return True
     try:
@@ -203,7 +204,11 @@ def _alive(pid: int) -> bool:
         return True
     except OverflowError:
         return False
-    return True
+    try:  # a zombie is dead for our purpose
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return True
 
 
 def clean_stale(folder: str | os.PathLike) -> list[Path]:
@@ -222,12 +227,12 @@ def clean_stale(folder: str | os.PathLike) -> list[Path]:
         p = Path(ent.path)
         if ent.name.endswith(_LOCK_SUFFIX) and ent.name.startswith("."):
             pid = _lock_pid(p)
-            if pid is not None and not _alive(pid):
+            if pid is not None and not pid_alive(pid):
                 p.unlink(missing_ok=True)
                 done.append(p)
             continue
         m = _PID_NAME.match(ent.name)
-        if not m or _alive(int(m.group(1))):
+        if not m or pid_alive(int(m.group(1))):
             continue
         try:
             if ent.name.startswith(_OLD_PREFIX):
@@ -267,7 +272,7 @@ def _acquire(target: Path, name: str) -> Path:
             fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
             pid = _lock_pid(lock)
-            if pid is not None and not _alive(pid):
+            if pid is not None and not pid_alive(pid):
                 lock.unlink(missing_ok=True)  # a writer that died: take over
                 continue
             who = f"process {pid}" if pid is not None else "another process"

@@ -47,6 +47,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from .._preflight import pid_alive
 from ..errors import OutputExistsError, ParameterError, StoreError
 
 __all__ = ["Store", "SCHEMA", "SCHEMA_VERSION", "LEASE_S", "store_path", "spec_diff"]
@@ -101,20 +102,6 @@ def spec_diff(stored: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
             else:
                 out.append(f"{k} (stored {sa}, now {sb})")
     return out
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    try:  # a zombie is dead for our purpose
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return True
 
 
 def _check_file(path: Path) -> None:
@@ -274,7 +261,7 @@ class Store:
         if host == _HOST:
             if pid == os.getpid():
                 return owner in _ACTIVE
-            return _pid_alive(pid)
+            return pid_alive(pid)
         return now - heartbeat < LEASE_S
 
     def reclaim_stale(self) -> int:
