@@ -173,12 +173,61 @@ def _signature(cls: type) -> inspect.Signature:
     return sig
 
 
+_PLANS: dict[type, tuple | None] = {}
+_NO_DEFAULT = inspect.Parameter.empty
+
+
+def _plan(cls: type) -> tuple | None:
+    """``(names, number of positional ones, defaults)`` of a constructor without ``*args``, ``**kwargs`` or
+    positional-only parameters (None otherwise): what :func:`_fast_arguments` needs."""
+    if cls not in _PLANS:
+        params = list(_signature(cls).parameters.values())[1:]  # without self
+        P = inspect.Parameter
+        if any(p.kind in (P.VAR_POSITIONAL, P.VAR_KEYWORD, P.POSITIONAL_ONLY) for p in params):
+            _PLANS[cls] = None
+        else:
+            npos = sum(1 for p in params if p.kind is P.POSITIONAL_OR_KEYWORD)
+            _PLANS[cls] = (tuple(p.name for p in params), npos, {p.name: p.default for p in params})
+    return _PLANS[cls]
+
+
+def _fast_arguments(cls: type, args: tuple, kwargs: dict) -> dict[str, Any] | None:
+    """The constructor's arguments with the defaults applied, in the signature's order: what
+    ``inspect.Signature.bind(...).apply_defaults()`` gives, without its cost (a sweep builds four objects a
+    run); None where the plain rule is needed (a signature with ``*args``/``**kwargs``, an unknown name)."""
+    plan = _plan(cls)
+    if plan is None:
+        return None
+    names, npos, defaults = plan
+    if len(args) > npos:
+        return None
+    given = dict(zip(names[: len(args)], args, strict=True))
+    for k, v in kwargs.items():
+        if k in given or k not in defaults:
+            return None
+        given[k] = v
+    out = {}
+    for nm in names:
+        if nm in given:
+            out[nm] = given[nm]
+        elif defaults[nm] is _NO_DEFAULT:
+            return None
+        else:
+            out[nm] = defaults[nm]
+    return out
+
+
 class FrozenMeta(ABCMeta):
     """Records the constructor's arguments and freezes the object when the outermost constructor returns."""
 
     def __call__(cls, *args: Any, **kwargs: Any) -> Any:
         obj = super().__call__(*args, **kwargs)
         if not obj.__dict__.get(_FROZEN_FLAG, False):
+            fast = _fast_arguments(cls, args, kwargs)
+            if fast is not None:
+                obj.__dict__.setdefault("_init_args", fast)
+                obj._freeze()
+                return obj
             try:
                 bound = _signature(cls).bind(obj, *args, **kwargs)
             except TypeError:  # pragma: no cover - the constructor accepted them, so bind does too

@@ -19,7 +19,8 @@ def scalar_expression(what: str, fn: Any, *symbols: Any, of: str) -> ca.SX:
     from .errors import ParameterError
 
     try:
-        e = ca.SX(fn(*symbols))
+        e = fn(*symbols)
+        e = e if isinstance(e, ca.SX) else ca.SX(e)
     except Exception as exc:  # the callable must accept CasADi symbols
         raise ParameterError(
             f"{what} must build a CasADi expression from {of}, a scalar (use casadi functions, not numpy ones): {exc}"

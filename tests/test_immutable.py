@@ -281,3 +281,51 @@ def test_feedforward_and_duhem_keys_follow_the_expressions():
     assert a.key == b.key and a.replace(tau=2e-3).key != a.key
     with pytest.raises(ImmutableError):
         a.tau = 1.0
+
+
+def test_the_fast_argument_record_equals_inspects_binding():
+    """FrozenMeta records a constructor's arguments without inspect.bind where the signature allows; it must give
+    what bind + apply_defaults gives (names, values, order) for every frozen object the examples build."""
+    import inspect
+
+    from hysfuzz._frozen import Frozen, _fast_arguments, _signature
+
+    seen = {}
+
+    def walk(o):
+        if isinstance(o, Frozen) and type(o) not in seen:
+            seen[type(o)] = o
+            for v in o._init_args.values():
+                walk(v)
+        elif isinstance(o, (list, tuple)):
+            for v in o:
+                walk(v)
+        elif isinstance(o, dict):
+            for v in o.values():
+                walk(v)
+
+    for build in hysfuzz.examples.EXAMPLES.values():
+        sc = build()
+        walk(sc)
+        for c in sc.controllers.values():
+            walk(c)
+    assert len(seen) >= 6
+    for cls, obj in seen.items():
+        kw = dict(obj._init_args)
+        fast = _fast_arguments(cls, (), kw)
+        if fast is None:
+            continue
+        bound = _signature(cls).bind(object(), **kw)
+        bound.apply_defaults()
+        ref = dict(bound.arguments)
+        ref.pop(next(iter(ref)))
+        assert list(fast) == list(ref) and all(fast[k] is ref[k] for k in ref), cls.__name__
+        # an unknown name, or one given twice, takes the plain rule (and the constructor's own error)
+        assert _fast_arguments(cls, (), {**kw, "no_such_argument": 1}) is None
+    iafc = hysfuzz.examples.example1().controller("iafc")
+    kw = {k: v for k, v in iafc._init_args.items() if k not in ("basis_f", "basis_g", "k")}
+    ia = iafc._init_args
+    pos = _fast_arguments(type(iafc), (ia["basis_f"], ia["basis_g"], ia["k"]), kw)
+    assert list(pos) == list(iafc._init_args) and all(pos[k] is v for k, v in iafc._init_args.items())
+    assert _fast_arguments(type(iafc), (iafc.basis_f,), {"basis_f": iafc.basis_f}) is None  # given twice
+    assert inspect.signature(type(iafc).__init__).parameters["direction_width"].default is None
