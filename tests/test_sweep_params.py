@@ -16,23 +16,14 @@ from hypothesis import strategies as st
 import hysfuzz as h
 import hysfuzz.sweeps as SW
 from hysfuzz.errors import HysfuzzError
+from hysfuzz.sweeps.params import _vector_base
 
 T = 0.5
 #: builder keywords with numeric values and their defaults (the example functions' signatures)
 BUILDER = {"example1": {"seed": 0, "a": 1.0}, "example2": {"seed": 0}, "example3": {"g_v": 9.8, "projection_eps": 0.1}}
 
 
-def _vector(ctrl, arg):
-    for v in (ctrl._init_args.get(arg), getattr(ctrl, arg, None)):
-        if v is None or isinstance(v, str):
-            continue
-        try:
-            a = np.asarray(v, dtype=float)
-        except (TypeError, ValueError):
-            continue
-        if a.ndim == 1:
-            return a
-    return None
+_vector = _vector_base  # the sweep's own rule for which arguments are vectors (names "arg[i]")
 
 
 def names(example: str, controller: str, source: str) -> list[tuple[str, str, object, int | None]]:
