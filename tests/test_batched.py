@@ -25,8 +25,8 @@ def setup():
                  trajectories=False)
     # without the actuator bound, so that a huge initial state overflows (the failing-lane test below)
     tpl = _Template(spec, ["a"], [], {"seed": 1, "u_max": float("inf")}, {}, {})
-    loop = compile_batched(tpl.runner.io)
-    assert loop is not None
+    loop = compile_batched(tpl.runner.io, track_from=tpl.runner.diagnostics_from)  # as the sweeps compile it
+    assert loop is not None and loop.track_from == tpl.loop.track_from
     rng = np.random.default_rng(5)
     X0, P = [], []
     for _ in range(loop.B - 1):  # one lane short of a full batch: the padding must not leak into results
@@ -50,7 +50,9 @@ def test_every_lane_agrees_with_the_scalar_loop_to_1e_10(setup):
         Xs, _, a = tpl.loop.run(X0[i], t, P[i], store=False, t_after=1.0)
         assert _rel(acc[i, :6], a[:6]) < 1e-10  # sums of e^2, counts, max |e|, |u|, |X|
         assert acc[i, 6] == a[6] == -1
-        assert _rel(acc[i, 7:], a[7:]) < 1e-10  # min / max of every recorded signal
+        d0 = 7 + 2 * loop.track_from  # min / max of every diagnostic; NaN (not tracked) in both before them
+        assert np.all(np.isnan(acc[i, 7:d0])) and np.all(np.isnan(a[7:d0]))
+        assert _rel(acc[i, d0:], a[d0:]) < 1e-10
         assert np.max(np.abs(Xf[i] - Xs) / np.maximum(np.abs(Xs), 1e-8)) < 1e-10
 
 
@@ -112,3 +114,26 @@ def test_a_batched_sweep_gives_the_per_run_sweeps_metrics():
     assert list(a.run) == list(b.run) and (a.status == "ok").all()
     for m in ("mse", "mse_after", "max_abs_e", "max_abs_u"):
         assert _rel(a[m].to_numpy(), b[m].to_numpy()) < 1e-10, m
+
+
+def test_min_max_report_a_nan_of_any_sample_on_every_lane():
+    # the synthetic io of test_compiled (diagnostic d1 = sqrt(t - 0.5): NaN for the first half, d2 NaN after):
+    # the batched loop's branch-free min / max give the scalar loop's NaN where a lane saw one
+    import casadi as ca
+
+    from hysfuzz.simulation import compiled
+
+    X, t_, p = ca.SX.sym("X", 1), ca.SX.sym("t"), ca.SX.sym("p", 1)
+    y = ca.vertcat(X[0], 0, 0, ca.sin(t_), ca.cos(t_), p[0] * ca.sqrt(t_ - 0.5), ca.sqrt(0.5 - t_) + p[0],
+                  p[0] * ca.cos(3 * t_))
+    io = ca.Function("nan_io_b", [X, t_, p], [X * 0.5, y], ["X", "t", "p"], ["X_next", "y"])
+    loop, scalar = compile_batched(io, track_from=5), compiled.compile_loop(io, track_from=5)
+    assert loop is not None and scalar is not None
+    t = np.linspace(0.0, 1.0, 101)
+    P = np.arange(1.0, loop.B + 1.0).reshape(-1, 1)
+    _, acc = loop.run(np.ones((loop.B, 1)), t, P)
+    for lane in range(loop.B):
+        _, _, ref = scalar.run(np.ones(1), t, P[lane], store=False)
+        np.testing.assert_array_equal(acc[lane], ref)  # NaN where NaN, the same numbers elsewhere
+        assert np.isnan(acc[lane, 7 + 2 * 5]) and np.isnan(acc[lane, 7 + 2 * 6])
+        assert acc[lane, 7 + 2 * 7] == P[lane, 0] * np.cos(3.0)  # min of p cos(3t) on [0, 1]: at t = 1

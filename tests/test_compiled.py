@@ -51,8 +51,46 @@ def test_compiled_loop_accumulators_match_the_trajectory():
     assert acc[2] == np.count_nonzero(t >= 1.0 - 1e-12)
     assert acc[3] == np.max(np.abs(e)) and acc[4] == np.max(np.abs(Y[:, 0]))
     assert acc[5] == np.max(np.abs(X)) and acc[6] == -1
-    np.testing.assert_array_equal(acc[7::2], Y.min(axis=0))
-    np.testing.assert_array_equal(acc[8::2], Y.max(axis=0))
+    d0 = runner.diagnostics_from  # min / max kept for the diagnostics only (what the sweeps' failure rules read)
+    assert loop.track_from == d0 == 4 + sc.plant.n and len(runner.diagnostic_names) == loop.ny - d0
+    np.testing.assert_array_equal(acc[7::2][d0:], Y.min(axis=0)[d0:])
+    np.testing.assert_array_equal(acc[8::2][d0:], Y.max(axis=0)[d0:])
+    assert np.all(np.isnan(acc[7 : 7 + 2 * d0]))  # the others: NaN (not tracked), never a stale number
+    _, _, stored = loop.run(X0, t, t_after=1.0)
+    assert np.all(np.isnan(stored[7:]))  # a stored trajectory carries its own min / max
+
+
+def _nan_io():
+    """A synthetic io (X, t, p) -> (X_next, y): one state, y = [u, s, w, y_m, y_m', d1, d2] with the diagnostic
+    d1 = sqrt(t - 0.5) (NaN before t = 0.5) and d2 = sqrt(0.5 - t) (NaN after), both finite states."""
+    import casadi as ca
+
+    X, t, p = ca.SX.sym("X", 1), ca.SX.sym("t"), ca.SX.sym("p", 0)
+    y = ca.vertcat(X[0], 0, 0, ca.sin(t), ca.cos(t), ca.sqrt(t - 0.5), ca.sqrt(0.5 - t))
+    return ca.Function("nan_io", [X, t, p], [X * 0.5, y], ["X", "t", "p"], ["X_next", "y"])
+
+
+@needs_cc
+@pytest.mark.parametrize("d0", [0, 5, 7])
+def test_compiled_loop_min_max_report_a_nan_of_any_sample(d0):
+    # the branch-free min / max remember a NaN apart: a NaN at the start or at the end of the run wins
+    io = _nan_io()
+    loop = _compiled.compile_loop(io, track_from=d0)
+    t = np.linspace(0.0, 1.0, 101)
+    X, Y, _ = loop.run(np.array([1.0]), t)
+    _, _, acc = loop.run(np.array([1.0]), t, store=False)
+    lo, hi = acc[7::2], acc[8::2]
+    for i in range(7):
+        if i < d0 or i >= 5:
+            assert np.isnan(lo[i]) and np.isnan(hi[i]), i
+        else:
+            assert lo[i] == Y[:, i].min() and hi[i] == Y[:, i].max(), i
+    assert np.all(np.isnan(Y[:50, 5])) and np.all(np.isfinite(Y[51:, 5]))  # the NaNs are really there
+
+
+def test_track_from_is_checked():
+    with pytest.raises(ValueError, match=r"track_from must be an integer in \[0, 7\]"):
+        _compiled.source(_nan_io(), track_from=8)
 
 
 @needs_cc

@@ -32,14 +32,14 @@ import casadi as ca
 import numpy as np
 
 from ._setting import Setting, _Restore
-from .compiled import N_ACC_FIXED, compiler, ensure_library, library_path
+from .compiled import N_ACC_FIXED, _track_from, compiler, ensure_library, library_path
 
 __all__ = ["BatchedLoop", "compile_batched", "batched_source", "LANES", "flags", "use_batched_loop",
            "batched_loop_setting"]
 
 #: runs per batch (two AVX2 vectors of 4 doubles)
 LANES = 8
-_VERSION = "1"
+_VERSION = "2"
 _BASE_FLAGS = ("-O3", "-fPIC", "-shared", "-fno-plt", "-fopenmp-simd", "-fno-math-errno", "-fno-trapping-math",
                "-ffp-contract=off")
 #: libm functions with a libmvec variant that the rewritten body may call
@@ -93,6 +93,7 @@ _HEADER = r"""
 #define HF_NX %(nX)d
 #define HF_NY %(ny)d
 #define HF_NP %(np)d
+#define HF_Y0 %(y0)d
 %(decls)s
 static inline double hf_fmax(double x, double y) { return x > y ? x : (y != y ? x : y); }  /* C99 fmax */
 static inline double hf_fmin(double x, double y) { return x < y ? x : (y != y ? x : y); }  /* C99 fmin */
@@ -109,7 +110,8 @@ static void hf_io_batch(const double* restrict X, double t, const double* restri
 
 /* X0: nX x B (structure of arrays), P: np x B, X_out: nX x B (final states), acc: B x nacc.
    acc per lane: [sum e^2, sum e^2 for t >= t_after, count t >= t_after, max|e|, max|u|, max_j |X_j|,
-   first non-finite k (or -1), then min(y_i), max(y_i) for each i]: the scalar driver's definitions. */
+   first non-finite k (or -1), then min(y_i), max(y_i) for each i >= HF_Y0, NaN for the others]: the scalar
+   driver's definitions. */
 int hysfuzz_batch(const double* X0, const double* t, long N, const double* P, double* X_out, double* acc,
                   double t_after) {
   double *cur = (double*) malloc(sizeof(double) * HF_NX * HF_B);
@@ -117,12 +119,14 @@ int hysfuzz_batch(const double* X0, const double* t, long N, const double* P, do
   double *y = (double*) malloc(sizeof(double) * HF_NY * HF_B);
   double se2[HF_B], se2a[HF_B], na[HF_B], emax[HF_B], umax[HF_B], xmax[HF_B], fb[HF_B];
   double ymin[HF_NY][HF_B], ymax[HF_NY][HF_B];
+  int ynan[HF_NY][HF_B];
   long k;
   int i, l;
   if (!cur || !nxt || !y) { free(cur); free(nxt); free(y); return -1; }
   memcpy(cur, X0, sizeof(double) * HF_NX * HF_B);
   for (l = 0; l < HF_B; ++l) { se2[l] = 0; se2a[l] = 0; na[l] = 0; emax[l] = 0; umax[l] = 0; xmax[l] = 0; fb[l] = -1; }
-  for (i = 0; i < HF_NY; ++i) for (l = 0; l < HF_B; ++l) { ymin[i][l] = INFINITY; ymax[i][l] = -INFINITY; }
+  for (i = 0; i < HF_NY; ++i)
+    for (l = 0; l < HF_B; ++l) { ymin[i][l] = INFINITY; ymax[i][l] = -INFINITY; ynan[i][l] = 0; }
   for (k = 0; k <= N; ++k) {
     const int after = t[k] >= t_after - 1e-12;
     hf_io_batch(cur, t[k], P, nxt, y);
@@ -143,12 +147,13 @@ int hysfuzz_batch(const double* X0, const double* t, long N, const double* P, do
     }
     for (l = 0; l < HF_B; ++l)  /* xmax propagates NaN and keeps inf: non-finite from the first bad state on */
       if (fb[l] < 0 && !(xmax[l] - xmax[l] == 0.0)) fb[l] = (double) k;
-    for (i = 0; i < HF_NY; ++i) {
+    for (i = HF_Y0; i < HF_NY; ++i) {  /* a NaN remembered apart wins at the end, as in the scalar driver */
       #pragma omp simd
       for (l = 0; l < HF_B; ++l) {
         double v = y[i * HF_B + l];
-        if (v < ymin[i][l] || v != v) ymin[i][l] = v;
-        if (v > ymax[i][l] || v != v) ymax[i][l] = v;
+        ymin[i][l] = v < ymin[i][l] ? v : ymin[i][l];
+        ymax[i][l] = v > ymax[i][l] ? v : ymax[i][l];
+        ynan[i][l] |= v != v;
       }
     }
     if (k < N) { double* tmp = cur; cur = nxt; nxt = tmp; }
@@ -156,7 +161,10 @@ int hysfuzz_batch(const double* X0, const double* t, long N, const double* P, do
   for (l = 0; l < HF_B; ++l) {
     double* a = acc + l * (%(nacc)d);
     a[0] = se2[l]; a[1] = se2a[l]; a[2] = na[l]; a[3] = emax[l]; a[4] = umax[l]; a[5] = xmax[l]; a[6] = fb[l];
-    for (i = 0; i < HF_NY; ++i) { a[7 + 2 * i] = ymin[i][l]; a[8 + 2 * i] = ymax[i][l]; }
+    for (i = 0; i < HF_NY; ++i) {
+      a[7 + 2 * i] = i < HF_Y0 || ynan[i][l] ? NAN : ymin[i][l];
+      a[8 + 2 * i] = i < HF_Y0 || ynan[i][l] ? NAN : ymax[i][l];
+    }
   }
   memcpy(X_out, cur, sizeof(double) * HF_NX * HF_B);
   free(cur); free(nxt); free(y);
@@ -199,8 +207,13 @@ def _body(io: ca.Function) -> str | None:
     return "\n".join("    " + ln for ln in body.splitlines())
 
 
-def batched_source(io: ca.Function, B: int = LANES) -> str | None:
-    """The C source of the batched loop of ``io`` over ``B`` lanes, or None if its body cannot be rewritten."""
+def batched_source(io: ca.Function, B: int = LANES, track_from: int = 0) -> str | None:
+    """The C source of the batched loop of ``io`` over ``B`` lanes, or None if its body cannot be rewritten.
+
+    ``track_from``: the first output whose minimum and maximum are kept (as in
+    :func:`hysfuzz.simulation.compiled.source`).
+    """
+    y0 = _track_from(io, track_from)
     body = _body(io)
     if body is None:
         return None
@@ -210,15 +223,15 @@ def batched_source(io: ca.Function, B: int = LANES) -> str | None:
     if "pow" in calls:
         decls += "\n#pragma omp declare simd notinbranch\nextern double pow(double, double);"
     nX, ny, n_p = io.size1_out(0), io.size1_out(1), io.size1_in(2)
-    return _HEADER % {"B": B, "nX": nX, "ny": ny, "np": max(n_p, 1), "nacc": N_ACC_FIXED + 2 * ny,
+    return _HEADER % {"B": B, "nX": nX, "ny": ny, "np": max(n_p, 1), "nacc": N_ACC_FIXED + 2 * ny, "y0": y0,
                       "decls": decls, "body": body}
 
 
 class BatchedLoop:
     """A loaded batched loop (see the module docstring); thread-safe, GIL released while it runs."""
 
-    def __init__(self, path: Path, nX: int, ny: int, n_p: int, B: int) -> None:
-        self.path, self.nX, self.ny, self.n_p, self.B = path, nX, ny, n_p, B
+    def __init__(self, path: Path, nX: int, ny: int, n_p: int, B: int, track_from: int = 0) -> None:
+        self.path, self.nX, self.ny, self.n_p, self.B, self.track_from = path, nX, ny, n_p, B, track_from
         self.n_acc = N_ACC_FIXED + 2 * ny
         lib = ctypes.CDLL(str(path))
         f = lib.hysfuzz_batch
@@ -273,12 +286,15 @@ class BatchedLoop:
 _LOADED: dict[str, BatchedLoop] = {}
 
 
-def compile_batched(io: ca.Function, B: int = LANES) -> BatchedLoop | None:
-    """Compile (or load from the disk cache) the batched loop of ``io``; None when it cannot."""
+def compile_batched(io: ca.Function, B: int = LANES, track_from: int = 0) -> BatchedLoop | None:
+    """Compile (or load from the disk cache) the batched loop of ``io``; None when it cannot.
+
+    ``track_from``: the first output whose minimum and maximum are kept (see :func:`batched_source`).
+    """
     cc = compiler()
     if cc is None:
         return None
-    src = batched_source(io, B)
+    src = batched_source(io, B, track_from)
     if src is None:
         return None
     fl = flags()
@@ -288,7 +304,7 @@ def compile_batched(io: ca.Function, B: int = LANES) -> BatchedLoop | None:
             return _LOADED[key]
         try:
             ensure_library(so, src, cc, fl, ["-lmvec", "-lm"])
-            loop = BatchedLoop(so, io.size1_out(0), io.size1_out(1), io.size1_in(2), B)
+            loop = BatchedLoop(so, io.size1_out(0), io.size1_out(1), io.size1_in(2), B, track_from)
         except (OSError, subprocess.SubprocessError):
             return None
         _LOADED[key] = loop

@@ -36,11 +36,13 @@ __all__ = ["CompiledLoop", "compile_loop", "compiler", "cache_dir", "FLAGS", "N_
 FLAGS = ("-O3", "-fPIC", "-shared", "-fno-fast-math", "-fno-plt")
 #: the fixed accumulators before the per-output min/max: see ``_DRIVER``
 N_ACC_FIXED = 7
-_DRIVER_VERSION = "4"
+_DRIVER_VERSION = "5"
 
 # The driver. io: (X[nX], t, p[np]) -> (X_next[nX], y[ny]); y[0] = u, y[3] = y_m (layout of simulation.loop._Loop).
 # acc: [sum e^2, sum e^2 for t >= t_after, count t >= t_after, max|e|, max|u|, max_j |X_j|, first non-finite k
-#       (or -1)], then min(y_i), max(y_i) for each i (only when the trajectory is not stored: else +-inf).
+#       (or -1)], then min(y_i), max(y_i) for each i: NaN if y_i was NaN at some sample; kept for the outputs
+#       i >= HF_Y0 only (the diagnostics, which the sweeps' failure rules read) and only when the trajectory is
+#       not stored (a stored trajectory carries its own); the others are NaN (not tracked).
 _DRIVER = r"""
 #include <stdlib.h>
 #include <math.h>
@@ -50,6 +52,7 @@ _DRIVER = r"""
 #define HF_NX %(nX)d
 #define HF_NY %(ny)d
 #define HF_NACC %(nacc)d
+#define HF_Y0 %(y0)d
 
 static int hf_isfinite(double v) { return v == v && v - v == 0.0; }
 
@@ -63,6 +66,7 @@ int hysfuzz_loop(const double* X0, const double* t, long N, const double* p, dou
   casadi_int* iw = (casadi_int*) malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
   casadi_real* w = (casadi_real*) malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
   double bufA[HF_NX], bufB[HF_NX], ybuf[HF_NY], scratch[HF_NX], ymin[HF_NY], ymax[HF_NY];
+  int ynan[HF_NY];
   double *cur, *nxt;
   /* the accumulators live in locals (acc could alias the state buffers, which would force a load and a store
      per element) and are written to acc at the end; same comparisons in the same order as before */
@@ -70,7 +74,7 @@ int hysfuzz_loop(const double* X0, const double* t, long N, const double* p, dou
   long k;
   int i;
   if (!arg || !res || !iw || !w) { free(arg); free(res); free(iw); free(w); return -1; }
-  for (i = 0; i < HF_NY; ++i) { ymin[i] = INFINITY; ymax[i] = -INFINITY; }
+  for (i = 0; i < HF_NY; ++i) { ymin[i] = INFINITY; ymax[i] = -INFINITY; ynan[i] = 0; }
   if (store) { memcpy(X_out, X0, sizeof(double) * HF_NX); cur = X_out; }
   else { memcpy(bufA, X0, sizeof(double) * HF_NX); cur = bufA; }
   for (k = 0; k <= N; ++k) {
@@ -107,9 +111,13 @@ int hysfuzz_loop(const double* X0, const double* t, long N, const double* p, dou
       /* xmax propagates NaN and keeps inf, so it is non-finite from the first non-finite state on */
       if (first_bad < 0 && !hf_isfinite(xmax)) first_bad = (double) k;
       if (!store) {  /* stored trajectories carry their own min / max */
-        for (i = 0; i < HF_NY; ++i) {
-          if (y[i] < ymin[i] || y[i] != y[i]) ymin[i] = y[i];
-          if (y[i] > ymax[i] || y[i] != y[i]) ymax[i] = y[i];
+        /* branch-free (selects the compiler vectorises); a NaN is remembered apart and wins at the end, as it
+           would if it were carried in the minimum (NaN < v and v < NaN are both false) */
+        for (i = HF_Y0; i < HF_NY; ++i) {
+          double v = y[i];
+          ymin[i] = v < ymin[i] ? v : ymin[i];
+          ymax[i] = v > ymax[i] ? v : ymax[i];
+          ynan[i] |= v != v;
         }
       }
     }
@@ -117,7 +125,11 @@ int hysfuzz_loop(const double* X0, const double* t, long N, const double* p, dou
   }
   acc[0] = se2; acc[1] = se2_after; acc[2] = n_after; acc[3] = emax; acc[4] = umax; acc[5] = xmax;
   acc[6] = first_bad;
-  for (i = 0; i < HF_NY; ++i) { acc[7 + 2 * i] = ymin[i]; acc[8 + 2 * i] = ymax[i]; }
+  for (i = 0; i < HF_NY; ++i) {
+    int keep = !store && i >= HF_Y0;
+    acc[7 + 2 * i] = !keep || ynan[i] ? NAN : ymin[i];
+    acc[8 + 2 * i] = !keep || ynan[i] ? NAN : ymax[i];
+  }
   if (!store) memcpy(X_out, cur, sizeof(double) * HF_NX);
   free(arg); free(res); free(iw); free(w);
   return 0;
@@ -145,8 +157,8 @@ def cache_dir() -> Path:
 class CompiledLoop:
     """A loaded compiled loop of ``io`` (see the module docstring); thread-safe, GIL released while it runs."""
 
-    def __init__(self, path: Path, nX: int, ny: int, n_p: int) -> None:
-        self.path, self.nX, self.ny, self.n_p = path, nX, ny, n_p
+    def __init__(self, path: Path, nX: int, ny: int, n_p: int, track_from: int = 0) -> None:
+        self.path, self.nX, self.ny, self.n_p, self.track_from = path, nX, ny, n_p, track_from
         self.n_acc = N_ACC_FIXED + 2 * ny
         lib = ctypes.CDLL(str(path))
         f = lib.hysfuzz_loop
@@ -184,13 +196,25 @@ class CompiledLoop:
         return X, (Y if store else None), acc
 
 
-def source(io: ca.Function) -> str:
-    """The C source of the compiled loop of ``io`` (CasADi-generated code of ``io`` plus the driver)."""
+def _track_from(io: ca.Function, track_from: int) -> int:
+    ny = io.size1_out(1)
+    if isinstance(track_from, bool) or not isinstance(track_from, int) or not 0 <= track_from <= ny:
+        raise ValueError(f"track_from must be an integer in [0, {ny}] (the outputs of io; got {track_from!r})")
+    return track_from
+
+
+def source(io: ca.Function, track_from: int = 0) -> str:
+    """The C source of the compiled loop of ``io`` (CasADi-generated code of ``io`` plus the driver).
+
+    ``track_from``: the first output whose minimum and maximum the loop keeps when it does not store the
+    trajectory (see the driver's accumulators); the sampled mode passes its first diagnostic.
+    """
+    y0 = _track_from(io, track_from)
     nX, ny = io.size1_out(0), io.size1_out(1)
     cg = ca.CodeGenerator(f"{io.name()}.c", {"with_header": False, "casadi_real": "double",
                                             "casadi_int": "long long int"})
     cg.add(io)
-    return cg.dump() + _DRIVER % {"nX": nX, "ny": ny, "nacc": N_ACC_FIXED + 2 * ny, "fn": io.name()}
+    return cg.dump() + _DRIVER % {"nX": nX, "ny": ny, "nacc": N_ACC_FIXED + 2 * ny, "y0": y0, "fn": io.name()}
 
 
 _LOADED: dict[str, CompiledLoop] = {}
@@ -219,19 +243,22 @@ def ensure_library(so: Path, src: str, cc: str, flags: Sequence[str], libs: Sequ
         os.replace(out, so)
 
 
-def compile_loop(io: ca.Function) -> CompiledLoop | None:
-    """Compile (or load from the disk cache) the loop of ``io``; None when no compiler is available or it fails."""
+def compile_loop(io: ca.Function, track_from: int = 0) -> CompiledLoop | None:
+    """Compile (or load from the disk cache) the loop of ``io``; None when no compiler is available or it fails.
+
+    ``track_from``: see :func:`source`.
+    """
     cc = compiler()
     if cc is None:
         return None
-    src = source(io)
+    src = source(io, track_from)
     key, so = library_path("loop", src, FLAGS, _DRIVER_VERSION)
     with _lock:
         if key in _LOADED:
             return _LOADED[key]
         try:
             ensure_library(so, src, cc, FLAGS, ["-lm"])
-            loop = CompiledLoop(so, io.size1_out(0), io.size1_out(1), io.size1_in(2))
+            loop = CompiledLoop(so, io.size1_out(0), io.size1_out(1), io.size1_in(2), track_from)
         except (OSError, subprocess.SubprocessError):
             return None
         _LOADED[key] = loop

@@ -150,12 +150,17 @@ class _Sampled(_Loop):
     def recorded_u(self, ua: np.ndarray, u_cmd: np.ndarray) -> np.ndarray:
         return u_cmd  # the value held over [t_k, t_k + Ts)
 
+    @property
+    def diagnostics_from(self) -> int:
+        """Index of the first diagnostic in the recorded signals y = (u, s, omega, r (n + 1), diagnostics)."""
+        return 4 + self.n
+
     def compiled(self) -> _compiled.CompiledLoop | None:
         """The compiled loop (built or loaded on first use), or None for the virtual machine (see use_compiled_loop)."""
         if _COMPILE.value is False:
             return None
         if self._loop is False:
-            self._loop = _compiled.compile_loop(self.io)
+            self._loop = _compiled.compile_loop(self.io, self.diagnostics_from)
         return self._loop
 
     def run(self, X0: np.ndarray, t_grid: np.ndarray, p: Any = None):

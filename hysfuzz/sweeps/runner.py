@@ -229,6 +229,8 @@ def _classify(spec: _Spec, build_kw: dict, changes: dict) -> tuple[list[str], li
 
 
 def _key_json(d: Mapping[str, Any]) -> str:
+    if not d:  # the common case (every swept name is a loop input or an initial state): no encoding needed
+        return "{}"
     return json.dumps(P.jsonable(dict(d)), sort_keys=True, default=repr)
 
 
@@ -272,7 +274,7 @@ def prepare(spec: _Spec, params: Mapping[str, Any]) -> None:
     try:
         got = _fast_setup(spec, P.setup(spec.source, spec.controller, params))
         if got is not None and spec.batched and not hasattr(got[0], "batched"):
-            got[0].batched = _batched.compile_batched(got[0].runner.io)
+            got[0].batched = _batched.compile_batched(got[0].runner.io, track_from=got[0].runner.diagnostics_from)
     except Exception:  # the run reports it (run_one)
         return
 
@@ -308,14 +310,18 @@ def _fast_setup(spec: _Spec, s: P.Setup) -> tuple[_Template, list[float], np.nda
 
 def _metrics_from_acc(spec: _Spec, tpl: _Template, s: P.Setup, acc: np.ndarray, N: int) -> dict[str, Any] | None:
     """The metrics of one run from the compiled loop's accumulators; None for a failure (simulate() then locates
-    it and gives its message)."""
-    sc, ctrl = s.scenario, s.controller
+    it and gives its message) and for anything non-finite the accumulators hold (a diagnostic, max |e|, max |u|:
+    simulate() then decides, so the fast path never reports what the general path would not)."""
+    ctrl = s.controller
     bound = spec.sim.get("state_bound", 1e8)
     ny = tpl.loop.ny
-    lo, hi = acc[7::2][:ny], acc[8::2][:ny]
-    n = sc.plant.n
+    lo, hi = acc[7::2][:ny], acc[8::2][:ny]  # kept from the first diagnostic on (the loops' track_from)
+    d0 = tpl.runner.diagnostics_from
     dnames = tpl.runner.diagnostic_names
-    diag = {nm: np.array([lo[4 + n + j], hi[4 + n + j]]) for j, nm in enumerate(dnames)}
+    diag = {nm: np.array([lo[d0 + j], hi[d0 + j]]) for j, nm in enumerate(dnames)}
+    if not (np.all(np.isfinite(lo[d0 : d0 + len(dnames)])) and np.all(np.isfinite(hi[d0 : d0 + len(dnames)]))
+            and np.isfinite(acc[3]) and np.isfinite(acc[4])):
+        return None
     flagged = ctrl.failure(diag)
     if acc[6] >= 0 or not acc[5] <= bound or (flagged is not None and np.any(flagged[0])):
         return None
@@ -357,7 +363,7 @@ def _batched_rows(spec: _Spec, chunk: list[tuple[int, dict]]) -> dict[int, dict[
             continue
         tpl, pvals, X0, N = got
         if not hasattr(tpl, "batched"):
-            tpl.batched = _batched.compile_batched(tpl.runner.io)
+            tpl.batched = _batched.compile_batched(tpl.runner.io, track_from=tpl.runner.diagnostics_from)
         if tpl.batched is None:
             continue
         groups.setdefault((id(tpl), N), (tpl, N, []))[2].append((idx, params, pvals, s, X0, time.perf_counter() - t0))
