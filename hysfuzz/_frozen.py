@@ -253,7 +253,8 @@ class Frozen(metaclass=FrozenMeta):
     def _freeze(self) -> None:
         d = self.__dict__
         for nm, v in list(d.items()):
-            if nm != "_init_args":
+            # arrays, and the tuples and lists that may hold them (_freeze_value); other values are kept as they are
+            if nm != "_init_args" and isinstance(v, (np.ndarray, tuple, list)):
                 d[nm] = _freeze_value(v)
         d[_FROZEN_FLAG] = True
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Sequence
 
@@ -21,7 +22,7 @@ def finite_scalar(name: str, value: object) -> float:
         v = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise ParameterError(f"{name} must be a real number (got {value!r})") from None
-    if not np.isfinite(v):
+    if not math.isfinite(v):
         raise ParameterError(f"{name} must be finite (got {v})")
     return v
 
@@ -54,7 +55,7 @@ def finite_vector(name: str, value: object, size: int | None = None) -> np.ndarr
         raise ParameterError(f"{name} must be one-dimensional (got shape {a.shape})")
     if size is not None and a.size != size:
         raise ParameterError(f"{name} must have length {size} (got length {a.size})")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ParameterError(f"{name} must be finite (got {a.tolist()})")
     return a
 
@@ -69,7 +70,7 @@ def finite_matrix(name: str, value: object, shape: Sequence[int] | None = None) 
         raise ParameterError(f"{name} must be a 2-D matrix (got shape {a.shape})")
     if shape is not None and a.shape != tuple(shape):
         raise ParameterError(f"{name} must have shape {tuple(shape)} (got {a.shape})")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ParameterError(f"{name} must be finite")
     return a
 

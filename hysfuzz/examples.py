@@ -52,6 +52,20 @@ def _example1_parts() -> tuple[FuzzyBasis, FuzzyBasis, Reference]:
     return FuzzyBasis([cf, cf], name="xi"), FuzzyBasis([cg, cg], name="eta"), sinusoid(0.5, 2.3)
 
 
+@functools.lru_cache(maxsize=1)
+def _example1_laws() -> tuple[ca.Function, ca.Function]:
+    """F(x, a) and g(x) of (31) as CasADi Functions, built once.
+
+    A build calls them on the plant's symbols: one call each gives the same expression (the same serialisation,
+    hence the same plant key and compiled loop) as writing the law out, at a fraction of the cost of a dozen
+    Python-level CasADi operations (a sweep builds example 1 once per run).
+    """
+    x, a = ca.SX.sym("x", 2), ca.SX.sym("a")
+    F = a * (1 - ca.exp(-x[1])) / (1 + ca.exp(-x[1]))
+    g = 2 + ca.sin(x[0] * x[1])
+    return ca.Function("example1_F", [x, a], [F]), ca.Function("example1_g", [x], [g])
+
+
 def example1(seed: int = 0, *, a: float = 1.0, u_max: float = PAPER_U_S) -> Scenario:
     r"""Example 1, paper (31): :math:`\dot x_2 = a\,\frac{1 - e^{-x_2}}{1 + e^{-x_2}} + (2 + \sin(x_1 x_2))\,w(u)`.
 
@@ -77,13 +91,8 @@ def example1(seed: int = 0, *, a: float = 1.0, u_max: float = PAPER_U_S) -> Scen
     if not isinstance(a, (ca.SX, ca.MX)):  # a CasADi symbol is a parametric build (hysfuzz.sweep)
         a = finite_scalar("a", a)
     hyst = paper_hysteresis()
-    plant = Plant(
-        2,
-        F=lambda x, t: a * (1 - ca.exp(-x[1])) / (1 + ca.exp(-x[1])),
-        g=lambda x, t: 2 + ca.sin(x[0] * x[1]),
-        hysteresis=hyst,
-        name="example1",
-    )
+    F1, g1 = _example1_laws()  # a (1 - e^{-x2}) / (1 + e^{-x2}) and 2 + sin(x1 x2)
+    plant = Plant(2, F=lambda x, t: F1(x, a), g=lambda x, t: g1(x), hysteresis=hyst, name="example1")
     rng = np.random.default_rng(seed)
     theta_f0 = rng.uniform(0.0, 1.0, 25)
     theta_g0 = rng.uniform(0.0, 1.0, 9)
@@ -101,6 +110,13 @@ def example1(seed: int = 0, *, a: float = 1.0, u_max: float = PAPER_U_S) -> Scen
             f"theta_f(0), theta_g(0) uniform in [0, 1] from default_rng({seed}) (the paper's draw is unknown)."
         ),
     )
+
+
+@functools.lru_cache(maxsize=1)
+def _pendulum_laws() -> ca.Function:
+    """``x -> (F, g)`` of (35) as one CasADi Function, built once (as :func:`_example1_laws`)."""
+    x = ca.SX.sym("x", 2)
+    return ca.Function("example2_Fg", [x], list(_pendulum_terms(x)))
 
 
 def _pendulum_terms(x, g0=9.8, mc=1.0, m=0.1, l=0.5):
@@ -132,8 +148,8 @@ def example2(theta_f0: str | np.ndarray = "zeros", seed: int = 0, *, u_max: floa
     hyst = paper_hysteresis()
     plant = Plant(
         2,
-        F=lambda x, t: _pendulum_terms(x)[0],
-        g=lambda x, t: _pendulum_terms(x)[1],
+        F=lambda x, t: _pendulum_laws()(x)[0],
+        g=lambda x, t: _pendulum_laws()(x)[1],
         hysteresis=hyst,
         name="example2",
         state_names=("angle", "angular_velocity"),

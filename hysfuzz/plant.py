@@ -90,8 +90,8 @@ class Plant(Frozen):
         self._F = self._expr("F", F)
         self._g = self._expr("g", g)
         self._d = self._expr("disturbance", disturbance) if disturbance is not None else ca.SX(0)
-        own = {self._x[i].element_hash() for i in range(self.n)} | {self._t.element_hash()}
-        free = [s for s in ca.symvar(ca.vertcat(self._F, self._g, self._d)) if s.element_hash() not in own]
+        # the symbols of F, g, d other than x and t (one Function instead of vertcat + symvar: cheaper)
+        free = ca.Function("free", [self._x, self._t], [self._F, self._g, self._d], {"allow_free": True}).free_sx()
         self._free_symbols = tuple(str(s) for s in free)
         self._fn_opts = {"allow_free": True} if free else {}
 

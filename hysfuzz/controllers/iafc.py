@@ -287,7 +287,7 @@ class IAFC(Controller):
         if projection is not None and np.any(self.theta_g0 < projection.eps):
             # Projection needs a feasible start: raise theta_g0 to eps (documented; (20) would divide by 0)
             self.theta_g0 = np.maximum(self.theta_g0, projection.eps)
-        if projection is None and float(self.basis_g(np.zeros(n)) @ self.theta_g0) <= 0:
+        if projection is None and float(self.basis_g.at_origin @ self.theta_g0) <= 0:
             raise ParameterError(
                 "theta_g0 gives g-hat <= 0 at x = 0, where the law (20) divides by c*g-hat; "
                 "use projection=Projection(eps=...) (example 3 starts from theta_g(0) = 0)"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from functools import cached_property
 from typing import Any
@@ -258,7 +259,7 @@ class FuzzyBasis(Frozen):
     @property
     def size(self) -> int:
         """Number of rules (basis functions), ``p_1 * ... * p_n`` (25 for 5x5, 9 for 3x3)."""
-        return int(np.prod(self._shape))
+        return math.prod(self._shape)
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -404,6 +405,14 @@ class FuzzyBasis(Frozen):
             f = mu / ca.sum1(mu)
             out = f if out is None else ca.kron(out, f)
         return out
+
+    @cached_property
+    def at_origin(self) -> np.ndarray:
+        """xi(0), paper (17) at x = 0 (read-only, shape ``(size,)``): what a controller checks its initial
+        estimate at (the IAFC's g-hat(0) > 0); kept, as the basis is a value."""
+        v = self(np.zeros(self.n_inputs))
+        v.setflags(write=False)
+        return v
 
     @cached_property
     def function(self) -> ca.Function:
