@@ -499,7 +499,7 @@ class IAFC(Controller):
             tf = tf * ca.fmin(1, proj.M_f / ca.fmax(ca.norm_2(tf), 1e-300))
         if proj.M_g is not None:
             tg = tg * ca.fmin(1, proj.M_g / ca.fmax(ca.norm_2(tg), 1e-300))
-        tg = ca.fmax(tg, proj.eps)
+        tg = ca.if_else(tg < proj.eps, proj.eps, tg)  # the floor; keeps a NaN (fmax would make it eps)
         return ca.vertcat(tf, tg)
 
     def diagnostics(self, x: SX, z: SX, r: SX, s: SX) -> dict[str, SX]:

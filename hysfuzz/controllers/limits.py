@@ -15,8 +15,13 @@ modes, to every controller (``docs/limits.md``):
   ``u_max`` lowered at run time below it: the saturation wins over the rate limit);
 - continuous mode: an exact clamp of the actuator's target and of its rate,
   :math:`\dot u_a = \mathrm{clip}((\mathrm{clip}(u^{cmd}, \pm u_{max}) - u_a)/\tau,\ \pm\dot u_{max})`: the
-  right-hand side stays Lipschitz (a ``fmin``/``fmax`` of smooth terms, no discontinuity), so CVODES integrates
+  right-hand side stays Lipschitz (a clamp of smooth terms, no discontinuity), so CVODES integrates
   it; :math:`u_a` stays inside :math:`[-u_{max}, u_{max}]` to the integrator's tolerance.
+
+Every clamp keeps a NaN (:func:`clip`): a NaN command is not turned into :math:`-u_{max}` (what C's ``fmax``
+does) but reaches the state, so the run fails at that sample with the simulator's message, and the exported
+C's step refuses it (``ERR_OUTPUT``, the previous command held). An infinite command is clamped to the bound of
+its sign.
 
 What the adaptive laws see while the input saturates (``adaptation``):
 
@@ -54,6 +59,19 @@ def _limit(name: str, value: Any) -> float:
     if math.isnan(v) or v <= 0:
         raise ParameterError(f"{name} must be a positive number or inf for none (got {name}={value!r})")
     return v
+
+
+def clip(u: Any, lo: Any, hi: Any) -> Any:
+    """``min(max(u, lo), hi)`` that keeps a NaN: ``if_else`` selects, not ``fmin``/``fmax``.
+
+    C's ``fmax(NaN, lo)`` is ``lo``: a saturation written with ``fmin``/``fmax`` turns a NaN command into
+    ``-u_max`` (or ``+u_max``) and the run goes on with a number the controller never produced. Here a NaN
+    stays NaN, so the state it enters becomes non-finite and the simulator (or the exported C's output check)
+    reports the failure at that sample. An infinite command is clamped to the bound of its sign, as a saturating
+    actuator would; a finite ``u`` gives exactly the ``fmin``/``fmax`` value (a ``-0.0`` comes back as ``0.0``).
+    ``lo = -inf`` or ``hi = inf`` leave that side open.
+    """
+    return ca.if_else(u < lo, lo, ca.if_else(u > hi, hi, u))
 
 
 def _maybe_finite(v: Any) -> bool:
@@ -112,25 +130,26 @@ class ActuatorLimits:
         """The held value ``u_k`` and a flag "clamped" (CasADi expressions) for one sample (module docstring).
 
         A numeric limit of ``inf`` is left out of the expressions; a symbolic one (:meth:`symbolic`) is always
-        written, ``fmin``/``fmax`` with ``inf`` being the identity (``u_prev -+ inf * Ts`` is ``-+inf`` for
-        ``Ts > 0``), so both give the same numbers.
+        written, a clamp at ``inf`` being the identity (``u_prev -+ inf * Ts`` is ``-+inf`` for ``Ts > 0``), so both
+        give the same numbers. The clamps keep a NaN command NaN (:func:`clip`): the run fails there instead of
+        going on with ``-u_max``.
         """
         u = u_cmd
         if _maybe_finite(self.du_max):
-            u = ca.fmin(ca.fmax(u, u_prev - self.du_max * Ts), u_prev + self.du_max * Ts)
+            u = clip(u, u_prev - self.du_max * Ts, u_prev + self.du_max * Ts)
         if _maybe_finite(self.u_max):  # last: |u_k| <= u_max holds even from a u_prev outside the bound
-            u = ca.fmin(ca.fmax(u, -self.u_max), self.u_max)
+            u = clip(u, -self.u_max, self.u_max)
         return u, u != u_cmd
 
     def clamp_target(self, u_cmd: Any) -> tuple[Any, Any]:
         """Continuous mode: the actuator's target ``clip(u_cmd, +-u_max)`` and the flag "clamped"."""
         if not math.isfinite(self.u_max):
             return u_cmd, ca.SX(0)
-        u = ca.fmin(ca.fmax(u_cmd, -self.u_max), self.u_max)
+        u = clip(u_cmd, -self.u_max, self.u_max)
         return u, ca.fabs(u_cmd) > self.u_max
 
     def clamp_rate(self, uadot: Any) -> Any:
         """Continuous mode: the actuator's rate clipped to ``+-du_max``."""
         if not math.isfinite(self.du_max):
             return uadot
-        return ca.fmin(ca.fmax(uadot, -self.du_max), self.du_max)
+        return clip(uadot, -self.du_max, self.du_max)

@@ -222,6 +222,12 @@ def simulate(
         return res
     i, what, hint = failure
     i = max(i, 1)
+    if what.startswith("a state became non-finite") and i < X.shape[0] and np.all(np.isfinite(X[i - 1])) \
+            and not np.isfinite(res.u_cmd[i - 1]):
+        # the command went non-finite first (every limit keeps a NaN, so it reaches the state): say so
+        what = "the controller's command u became non-finite"
+        hint = (f"u = {float(res.u_cmd[i - 1])} at t = {float(t_grid[i - 1]):g} s from finite states: the law divides "
+                "by zero or takes a square root or logarithm of a negative number there")
     partial = _truncate(res, i)
     partial.status = "failed"
     names = list(scenario.plant.state_names) + [f"h_{nm}" for nm in scenario.plant.hysteresis.state_names]
