@@ -127,7 +127,9 @@ def page(res: dict, rows: list[tuple], tab: tuple, sweeps: dict, args) -> str:
     b = sweeps["batched"]
     out.append(f"{sweeps['runs']} runs of example 1 (sampled, 20 s at 1 kHz), `a` uniform in [0.5, 1.5] and the "
                f"seed of theta(0) drawn per run, one process per core ({sweeps['cores']} cores). The limit is "
-               f"{sweeps['runs']} x (one `simulate()` run, median, measured just before each sweep) / cores.\n")
+               f"{sweeps['runs']} x (one `simulate()` run, median, measured just before and just after each sweep; the "
+               "faster of the two, so that a slowdown of the machine while one run is timed cannot make the limit "
+               "generous) / cores.\n")
     out.append("| path | one run: wall, CPU (ms) | limit (s) | wall (s) | CPU (s) | wall / limit | "
                "CPU / (runs x one run's CPU) | target |")
     out.append("|---|---:|---:|---:|---:|---:|---:|---|")
@@ -159,7 +161,8 @@ def page(res: dict, rows: list[tuple], tab: tuple, sweeps: dict, args) -> str:
                "not its trajectory, so memory does not grow with the run count beyond the table's rows).\n")
     out.append("Per-run overhead of the unbatched path: the compiled loop keeps only two state buffers and "
                "accumulates the metrics (sum of e^2, max |e|, max |u|, max |X|, the first non-finite sample, "
-               "min/max of each recorded signal), so no trajectory is materialised, and the loop of a sweep "
+               "min/max of each diagnostic, the inputs of the controllers' failure rules), so no trajectory is "
+               "materialised, and the loop of a sweep "
                "is compiled once (its parameters are inputs). What remains per run is the numeric build of "
                "the run's scenario through its construction path (`example1(seed, a)` with every check; its "
                "ABC is deferred, so not built, and the checks whose inputs repeat from run to run are kept by "

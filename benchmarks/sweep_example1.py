@@ -8,11 +8,12 @@ ratio as what the wall ratio would be on idle cores.
 
 The runs draw the plant parameter a uniformly in [0.5, 1.5] and the seed of theta(0) (``example1(seed, a)``),
 20 s at 1 kHz each. The scalar limit is ``runs x (one run's time) / cores``, one run's time being the median
-wall time of ``hysfuzz.simulate(example1(), mode="sampled")`` on one core (the compiled loop, measured just
-before each sweep). The sweep runs on the default local path (one process per core) twice: with
-``use_batched_loop(False)`` (the compiled scalar loop, one run at a time; target within 1.1x of the limit) and
-batched (B runs per compiled loop, :mod:`hysfuzz.simulation.batched`; target <= 0.5x of the limit). Their MSEs
-are compared run by run.
+wall time of ``hysfuzz.simulate(example1(), mode="sampled")`` on one core (the compiled loop), measured just
+before and just after each sweep: the faster of the two medians is used, so a slowdown of the machine while one
+of them is timed cannot make the limit generous (both are printed). The sweep runs on the default local path
+(one process per core) twice: with ``use_batched_loop(False)`` (the compiled scalar loop, one run at a time;
+target within 1.1x of the limit) and batched (B runs per compiled loop, :mod:`hysfuzz.simulation.batched`;
+target <= 0.5x of the limit). Their MSEs are compared run by run.
 """
 
 from __future__ import annotations
@@ -69,16 +70,20 @@ def measure(runs: int) -> dict:
     out: dict = {"runs": runs, "cores": ncpu, "lanes": LANES, "flags": " ".join(flags())}
     tables = {}
     for label, flag in (("unbatched", False), ("batched", None)):
-        t1, c1 = one_run()
-        limit = runs * t1 / ncpu
+        before = one_run()
         with use_batched_loop(flag):
             c0, t0 = cpu(), time.perf_counter()
             res = sweep("example1", PARAMS, runs=runs, progress=False)
             wall, used = time.perf_counter() - t0, cpu() - c0
+        after = one_run()
+        # the faster of the two: a slowdown of the machine while one run is timed cannot make the limit generous
+        t1, c1 = min(before[0], after[0]), min(before[1], after[1])
+        limit = runs * t1 / ncpu
         tab = tables[label] = res.table
         # on a shared machine the sweep's processes get less than their cores: the CPU ratio (the sweep's CPU
         # time over runs x one run's CPU time) is what the wall ratio would be on idle cores
-        out[label] = {"one_run": t1, "one_run_cpu": c1, "limit": limit, "wall": wall, "cpu": used,
+        out[label] = {"one_run": t1, "one_run_cpu": c1, "one_run_before_after": (before[0], after[0]),
+                      "limit": limit, "wall": wall, "cpu": used,
                       "ratio": wall / limit, "cpu_ratio": used / (runs * c1),
                       "ok": int((tab.status == "ok").sum()), "mse_median": float(tab.mse.median())}
     out["one_run_typical_a"] = one_run(a=A_TYPICAL)  # context only: the targets use the run at a = 1
@@ -106,7 +111,8 @@ def report(m: dict) -> str:
                      f"one run {r['one_run'] * 1e3:.2f} ms -> limit {r['limit']:.2f} s on {m['cores']} cores; "
                      f"ratio {r['ratio']:.2f} (target {rule} {target}): "
                      f"{'met' if r['ratio'] <= target else 'NOT met'}; CPU ratio {r['cpu_ratio']:.2f} "
-                     f"(one run {r['one_run_cpu'] * 1e3:.2f} ms CPU): "
+                     f"(one run {r['one_run_cpu'] * 1e3:.2f} ms CPU; wall before / after the sweep "
+                     f"{r['one_run_before_after'][0] * 1e3:.2f} / {r['one_run_before_after'][1] * 1e3:.2f} ms): "
                      f"{'met' if r['cpu_ratio'] <= target else 'NOT met'}")
     ta, ca_ = m["one_run_typical_a"]
     lines.append(f"context: one run at a = {A_TYPICAL:g} takes {ta * 1e3:.2f} ms ({ca_ * 1e3:.2f} ms CPU), "

@@ -346,7 +346,8 @@ def _assumption1_key(plant: Plant, x0: np.ndarray, lo: np.ndarray, hi: np.ndarra
     Function ``(x, t) -> g`` the grid evaluates (a g holding other symbols is not checked at all); the same
     encoding as the plant's value key (:func:`hysfuzz._frozen.value_key`).
     """
-    h = hashlib.sha256(ca.SX(plant._g).serialize().encode())
+    g = plant._g  # an SX already (Plant._expr): no copy
+    h = hashlib.sha256((g if isinstance(g, ca.SX) else ca.SX(g)).serialize().encode())
     h.update(repr((plant.name, plant.n, m, T)).encode())
     for a in (x0, lo, hi):
         h.update(np.ascontiguousarray(a, dtype=float).tobytes())
