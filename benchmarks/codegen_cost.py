@@ -1,8 +1,10 @@
 """The measured figures of docs/codegen.md: every controller of every example, exported in double and in float,
 verified (random points, the 20-s closed loop), measured (code size, stack, instance memory, time per step on the
 host; with the ARM toolchain and QEMU also code size, stack and instructions per step on an emulated Cortex-M4F),
-and written as the table between the markers of docs/codegen.md (``--write``). tests/test_codegen_figures.py
-fails when the table's exporter figures (n_z, n_p, sz_w, instance bytes) and a fresh export disagree.
+and written as the table between the markers of docs/codegen.md (``--write``), with the processor-in-the-loop
+sentence on example 1's float IAFC between its own markers. tests/test_codegen_figures.py fails when the table's
+exporter figures (n_z, n_p, sz_w, instance bytes) and a fresh export disagree, and (with the ARM toolchain and
+QEMU) when the sentence's numbers and a fresh PIL run disagree.
 
 Run: PYTHONPATH=. python benchmarks/codegen_cost.py [--write docs/codegen.md] [--no-target]
 """
@@ -13,6 +15,7 @@ import argparse
 import platform
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import hysfuzz
@@ -44,6 +47,28 @@ def _b(v: object) -> str:
     return "n/a" if v is None else f"{v} B"
 
 
+PIL_BEGIN, PIL_END = "<!-- BEGIN pil-figures (benchmarks/codegen_cost.py) -->", "<!-- END pil-figures -->"
+#: the export whose processor-in-the-loop comparison the page quotes
+PIL_CASE = ("example1", "iafc", "float")
+
+
+def pil_sentence(p: dict, wall_s: float | None = None) -> str:
+    """The page's sentence on example 1's float IAFC on the emulated Cortex-M4F, from ``verify``'s ``pil``
+    details (the numbers tests/test_codegen_figures.py recomputes)."""
+    took = f"; the whole `verify` run with the target took {wall_s:.0f} s here" if wall_s is not None else ""
+    if p["bit_equal"]:
+        same = "the target's trajectory equals the host float build's bit for bit"
+    else:
+        same = (f"the target's y equals the host float build's to {p['max_rel_y']:.1e} (relative), u to "
+                f"{p['max_abs_u']:.1e} (largest difference); they are not bit-equal because newlib's and glibc's "
+                f"`expf`/`sinf` differ in the last bit (the first difference is at sample {p['first_difference']}), "
+                "and the closed loop carries that on")
+    return (f"Measured for example 1's float IAFC over 20 s ({p['samples']} samples{took}): {same}.")
+
+
+LAST_PIL: dict = {}  # the PIL details and wall time of PIL_CASE from the last rows() run
+
+
 def rows(sample_time: float = 1e-3, target: bool = True) -> list[str]:
     out = []
     for ex, fn in hysfuzz.examples.EXAMPLES.items():
@@ -53,8 +78,11 @@ def rows(sample_time: float = 1e-3, target: bool = True) -> list[str]:
                 with tempfile.TemporaryDirectory() as d:
                     res = codegen.export(ctrl, Path(d) / "gen", sample_time, scenario=sc, precision=prec)
                     use_target = target and prec == "float" and pil.pil_missing() is None
+                    t0 = time.perf_counter()
                     rep = codegen.verify(ctrl, res, scenario=sc, n_points=1000,
                                          target="cortex-m4f" if use_target else None)
+                    if (ex, cname, prec) == PIL_CASE and rep.details.get("pil"):
+                        LAST_PIL.update(pil=rep.details["pil"], wall_s=time.perf_counter() - t0)
                 me, det = rep.details["measured"], rep.details
                 p = det.get("pil") or {}
                 ips = p.get("instructions_per_step")
@@ -85,11 +113,18 @@ def main() -> None:
     ap.add_argument("--no-target", action="store_true", help="skip the emulated Cortex-M4F")
     a = ap.parse_args()
     text = table(a.sample_time, not a.no_target)
+    pil_text = f"{PIL_BEGIN}\n{pil_sentence(LAST_PIL['pil'], LAST_PIL['wall_s'])}\n{PIL_END}" if LAST_PIL else None
     if a.write:
         page = Path(a.write).read_text()
         i, j = page.index(BEGIN), page.index(END) + len(END)
-        Path(a.write).write_text(page[:i] + text + page[j:])
+        page = page[:i] + text + page[j:]
+        if pil_text is not None:
+            i, j = page.index(PIL_BEGIN), page.index(PIL_END) + len(PIL_END)
+            page = page[:i] + pil_text + page[j:]
+        Path(a.write).write_text(page)
     print(text)
+    if pil_text:
+        print(pil_text)
 
 
 if __name__ == "__main__":

@@ -166,7 +166,10 @@ def page(res: dict, rows: list[tuple], tab: tuple, sweeps: dict, args) -> str:
                "is compiled once (its parameters are inputs). What remains per run is the numeric build of "
                "the run's scenario through its construction path (`example1(seed, a)` with every check; its "
                "ABC is deferred, so not built, and the checks whose inputs repeat from run to run are kept by "
-               "value, docs/sweep.md), done for the whole chunk before its loops run back to back. "
+               "value, docs/sweep.md), done for the whole chunk before its loops run back to back: "
+               f"{sweeps['setup_cpu'] * 1e3:.2f} ms CPU a run, "
+               f"{sweeps['setup_cpu'] / sweeps['unbatched']['one_run_cpu']:.1%} of the limit's run (measured "
+               "in one process over 200 draws). "
                f"The limit's run has a = 1, where CasADi folds the product with a away: a run at "
                f"a = {sw.A_TYPICAL:g} costs {sweeps['one_run_typical_a'][1] / sweeps['unbatched']['one_run_cpu']:.3f} "
                "x its CPU time.\n")

@@ -58,6 +58,28 @@ def one_run(repeats: int = 30, a: float = 1.0) -> tuple[float, float]:
     return float(np.median(ts)), float(np.median(cs))
 
 
+def setup_time(runs: int = 200, batches: int = 3) -> float:
+    """CPU time (s) a run's set-up takes on the unbatched path (its numeric build through the construction path,
+    the loop's inputs and initial state, its resolved parameter JSON), fastest of ``batches`` passes over ``runs``
+    draws of the sweep's distribution: the per-run work beside the compiled loop."""
+    from hysfuzz.sweeps import params as SP
+    from hysfuzz.sweeps import runner as SR
+
+    spec = SR._Spec(source="example1", controller="iafc", mode="sampled", sim={}, after=1.0, threads=1,
+                    trajectories=False, batched=False)
+    rng = np.random.default_rng(0)
+    draws = [{"plant.a": float(rng.uniform(0.5, 1.5)), "seed": int(rng.integers(0, 10_000))} for _ in range(runs)]
+    best = float("inf")
+    for _ in range(batches):
+        c0 = time.process_time()
+        for p in draws:
+            s = SP.setup("example1", "iafc", p)
+            SR._fast_setup(spec, s)
+            SR._resolved(spec, s)
+        best = min(best, (time.process_time() - c0) / runs)
+    return best
+
+
 def cpu() -> float:
     me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
@@ -87,6 +109,7 @@ def measure(runs: int) -> dict:
                       "ratio": wall / limit, "cpu_ratio": used / (runs * c1),
                       "ok": int((tab.status == "ok").sum()), "mse_median": float(tab.mse.median())}
     out["one_run_typical_a"] = one_run(a=A_TYPICAL)  # context only: the targets use the run at a = 1
+    out["setup_cpu"] = setup_time()
     ta, tb = tables["unbatched"], tables["batched"]
     both = ((ta.status == "ok") & (tb.status == "ok")).to_numpy()
     out["same_status"] = bool((ta.status.to_numpy() == tb.status.to_numpy()).all())
@@ -116,7 +139,9 @@ def report(m: dict) -> str:
                      f"{'met' if r['cpu_ratio'] <= target else 'NOT met'}")
     ta, ca_ = m["one_run_typical_a"]
     lines.append(f"context: one run at a = {A_TYPICAL:g} takes {ta * 1e3:.2f} ms ({ca_ * 1e3:.2f} ms CPU), "
-                 f"{ca_ / m['unbatched']['one_run_cpu']:.3f} x the limit's run at a = 1 (CPU)")
+                 f"{ca_ / m['unbatched']['one_run_cpu']:.3f} x the limit's run at a = 1 (CPU); a run's set-up "
+                 f"{m['setup_cpu'] * 1e3:.2f} ms CPU ({m['setup_cpu'] / m['unbatched']['one_run_cpu']:.1%} of the "
+                 "limit's run)")
     lines.append(f"MSE median {m['batched']['mse_median']:.6e}; batched vs unbatched MSEs (runs ok in both): "
                  f"largest relative difference {m['mse_max_rel']:.1e} ({m['n_differ']} runs above 1e-10, the others "
                  f"within {m['mse_max_rel_rest']:.1e}); same status in both: {m['same_status']}; "

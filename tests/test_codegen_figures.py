@@ -70,3 +70,49 @@ def test_a_page_that_disagrees_is_caught(exporter_figures):
     key = ("example2", "abc", "float")
     wrong = " | ".join(_table(text)[key][:5]) + " | 99 |"
     assert _disagreements(text.replace(" | ".join(_table(text)[key][:6]) + " |", wrong), exporter_figures)
+
+
+PIL_BEGIN, PIL_END = "<!-- BEGIN pil-figures", "<!-- END pil-figures -->"
+_PIL_PATTERN = (r"over 20 s \((\d+) samples[^)]*\): the target's y equals the host float build's to ([0-9.e+-]+) "
+                r"\(relative\), u to ([0-9.e+-]+) \(largest difference\).*?first difference is at sample (\d+)\)")
+
+
+def _pil_stated(text: str) -> tuple[str, ...] | None:
+    import re
+
+    block = text[text.index(PIL_BEGIN) : text.index(PIL_END)]
+    m = re.search(_PIL_PATTERN, block, re.S)
+    return m.groups() if m else None
+
+
+def _pil_expected(p: dict) -> tuple[str, ...]:
+    return (str(p["samples"]), f"{p['max_rel_y']:.1e}", f"{p['max_abs_u']:.1e}", str(p["first_difference"]))
+
+
+@pytest.fixture(scope="module")
+def pil_run(tmp_path_factory):
+    from hysfuzz.codegen import pil
+
+    missing = pil.pil_missing()
+    if missing is not None:
+        pytest.skip(f"no processor-in-the-loop tools: {missing}")
+    sc = hysfuzz.examples.example1()
+    ctrl = sc.controller("iafc")
+    d = tmp_path_factory.mktemp("pil_page")
+    res = codegen.export(ctrl, d / "g", 1e-3, scenario=sc, precision="float")
+    rep = codegen.verify(ctrl, res, scenario=sc, n_points=20, target="cortex-m4f")
+    return rep.details["pil"]
+
+
+def test_the_pil_sentence_is_a_fresh_runs(pil_run):
+    # docs/codegen.md's processor-in-the-loop numbers (example 1's float IAFC on the emulated Cortex-M4F, 20 s)
+    assert not pil_run["bit_equal"] and pil_run["first_difference"] is not None
+    assert _pil_stated(PAGE.read_text()) == _pil_expected(pil_run)
+
+
+def test_a_stale_pil_sentence_is_caught(pil_run):
+    text = PAGE.read_text()
+    want = _pil_expected(pil_run)
+    stale = text.replace(f"at sample {want[3]})", f"at sample {int(want[3]) + 1})")
+    assert stale != text and _pil_stated(stale) != want
+    assert _pil_stated(text.replace(f"u to {want[2]}", "u to 1.0e-04")) != want or want[2] == "1.0e-04"
