@@ -139,3 +139,23 @@ def test_the_projection_floor_keeps_a_nan():
     assert np.isnan(out[i]) and np.all(np.isfinite(np.delete(out, i)))
     z0[i] = -1.0  # below the floor: raised to eps, as before
     assert float(np.asarray(f(z0)).ravel()[i]) == ctrl.projection.eps
+
+
+@pytest.mark.parametrize("mode", ["sampled", "continuous"])
+def test_a_nan_command_at_the_last_sample_fails_the_run(mode):
+    # the clock passes t_nan only at t = T: the last sample's command is NaN and no state ever holds it (the run
+    # ends there), so a check of the states alone would call the run ok with a NaN in u
+    T = 2.0
+    sc = _scenario().replace(T=T, controllers={"clock_nan": ClockNaN(T - 5e-4)})
+    # sampled: the command at t = T is the NaN; continuous: the clock passes t_nan inside the last output step,
+    # where CVODES meets the NaN in the right-hand side and stops
+    what = "the controller's command u became non-finite" if mode == "sampled" else "the integrator failed"
+    with pytest.raises(SimulationError, match=what) as ei:
+        hf.simulate(sc, "clock_nan", mode=mode)
+    assert ei.value.time == pytest.approx(T)
+    part = ei.value.partial
+    assert part.status == "failed" and np.all(np.isfinite(part.u_cmd)) and part.t[-1] < T
+    # and a sweep's row (fast path: a non-finite max |u| in the accumulators goes to simulate, which refuses it)
+    tab = hf.sweep(sc, [{"clock_nan.t_nan": T - 5e-4}, {"clock_nan.t_nan": 30.0}], controller="clock_nan",
+                   mode=mode, progress=False).table.sort_values("run")
+    assert list(tab.status) == ["failed", "ok"] and what in tab.error.iloc[0]

@@ -218,6 +218,13 @@ def simulate(
             failure = (i_ctrl, "the controller failed", mask_hint[1])
         else:
             failure = (i_bad, "a state became non-finite or exceeded state_bound", hint_blowup)
+    if failure is None and not np.all(np.isfinite(res.u_cmd)):
+        # a command that never reached a state: the last sample's (every limit keeps a NaN, so an earlier one
+        # makes the next state non-finite, above); the run is not complete without it
+        k = int(np.argmax(~np.isfinite(res.u_cmd)))
+        failure = (k, "the controller's command u became non-finite",
+                   f"u = {float(res.u_cmd[k])} at t = {float(t_grid[k]):g} s from finite states: the law divides "
+                   "by zero or takes a square root or logarithm of a negative number there")
     if failure is None:
         return res
     i, what, hint = failure
