@@ -143,6 +143,13 @@ def page(res: dict, rows: list[tuple], tab: tuple, sweeps: dict, args) -> str:
                    f"{r['wall']:.2f} | {r['cpu']:.2f} | {r['ratio']:.2f} | {r['cpu_ratio']:.2f} | "
                    f"{target}: {verdict} |")
     out.append("")
+    reps = "; ".join(f"{lab}: wall {', '.join(f'{w:.2f}' for w, _ in sweeps[lab]['ratios'])}, CPU "
+                     f"{', '.join(f'{c:.2f}' for _, c in sweeps[lab]['ratios'])}" for lab in ("unbatched", "batched"))
+    out.append(f"Each path was timed {sweeps['repeats']} times in this run (the same 2000 draws each time); a row "
+               "shows the repetition with the median wall ratio, and the ratios of all repetitions were "
+               f"{reps}. On this shared virtual machine a sweep's time moves by several per cent from one repetition "
+               "to the next while one run's time moves by about one, so a single repetition near a target can land "
+               "on either side of it.\n")
     out.append("The wall ratio is the target's measure; on this shared machine the sweep's two processes get less "
                "than two cores (the load average above), so the CPU ratio, which counts the sweep's worker "
                "processes with their start-up, is given beside it as what the wall ratio would be on idle "

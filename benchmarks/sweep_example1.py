@@ -85,29 +85,42 @@ def cpu() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def measure(runs: int) -> dict:
-    """Both sweeps and their limits; the numbers docs/performance.md shows."""
+def _one_sweep(runs: int, flag: bool | None, ncpu: int) -> tuple[dict, object]:
+    """One timed sweep between two timings of the limit's run: its figures and its table."""
+    before = one_run()
+    with use_batched_loop(flag):
+        c0, t0 = cpu(), time.perf_counter()
+        res = sweep("example1", PARAMS, runs=runs, progress=False)
+        wall, used = time.perf_counter() - t0, cpu() - c0
+    after = one_run()
+    # the faster of the two: a slowdown of the machine while one run is timed cannot make the limit generous
+    t1, c1 = min(before[0], after[0]), min(before[1], after[1])
+    limit = runs * t1 / ncpu
+    tab = res.table
+    # on a shared machine the sweep's processes get less than their cores: the CPU ratio (the sweep's CPU
+    # time over runs x one run's CPU time) is what the wall ratio would be on idle cores
+    return ({"one_run": t1, "one_run_cpu": c1, "one_run_before_after": (before[0], after[0]),
+             "limit": limit, "wall": wall, "cpu": used, "ratio": wall / limit, "cpu_ratio": used / (runs * c1),
+             "ok": int((tab.status == "ok").sum()), "mse_median": float(tab.mse.median())}, tab)
+
+
+def measure(runs: int, repeats: int = 3) -> dict:
+    """Both sweeps and their limits, each timed ``repeats`` times; the numbers docs/performance.md shows.
+
+    A sweep's time on this shared machine moves by several per cent from one repetition to the next (its
+    processes share the host with other machines' work): the figures reported for each path are those of the
+    repetition with the median wall ratio, and every repetition's wall and CPU ratios are kept (``ratios``).
+    """
     ncpu = os.cpu_count() or 1
     sweep("example1", PARAMS, runs=2 * LANES, progress=False)  # classify, build or load the loops once
-    out: dict = {"runs": runs, "cores": ncpu, "lanes": LANES, "flags": " ".join(flags())}
+    out: dict = {"runs": runs, "cores": ncpu, "lanes": LANES, "flags": " ".join(flags()), "repeats": repeats}
     tables = {}
     for label, flag in (("unbatched", False), ("batched", None)):
-        before = one_run()
-        with use_batched_loop(flag):
-            c0, t0 = cpu(), time.perf_counter()
-            res = sweep("example1", PARAMS, runs=runs, progress=False)
-            wall, used = time.perf_counter() - t0, cpu() - c0
-        after = one_run()
-        # the faster of the two: a slowdown of the machine while one run is timed cannot make the limit generous
-        t1, c1 = min(before[0], after[0]), min(before[1], after[1])
-        limit = runs * t1 / ncpu
-        tab = tables[label] = res.table
-        # on a shared machine the sweep's processes get less than their cores: the CPU ratio (the sweep's CPU
-        # time over runs x one run's CPU time) is what the wall ratio would be on idle cores
-        out[label] = {"one_run": t1, "one_run_cpu": c1, "one_run_before_after": (before[0], after[0]),
-                      "limit": limit, "wall": wall, "cpu": used,
-                      "ratio": wall / limit, "cpu_ratio": used / (runs * c1),
-                      "ok": int((tab.status == "ok").sum()), "mse_median": float(tab.mse.median())}
+        reps = [_one_sweep(runs, flag, ncpu) for _ in range(repeats)]
+        order = sorted(range(repeats), key=lambda i: reps[i][0]["ratio"])
+        fig, tables[label] = reps[order[(repeats - 1) // 2]]
+        fig["ratios"] = [(r["ratio"], r["cpu_ratio"]) for r, _ in reps]
+        out[label] = fig
     out["one_run_typical_a"] = one_run(a=A_TYPICAL)  # context only: the targets use the run at a = 1
     out["setup_cpu"] = setup_time()
     ta, tb = tables["unbatched"], tables["batched"]
@@ -132,7 +145,9 @@ def report(m: dict) -> str:
         r = m[label]
         lines.append(f"{label}: {m['runs']} runs in {r['wall']:.2f} s wall (CPU {r['cpu']:.2f} s), {r['ok']} ok; "
                      f"one run {r['one_run'] * 1e3:.2f} ms -> limit {r['limit']:.2f} s on {m['cores']} cores; "
-                     f"ratio {r['ratio']:.2f} (target {rule} {target}): "
+                     f"ratio {r['ratio']:.2f} (target {rule} {target}; the median of {len(r['ratios'])} "
+                     f"repetitions: wall {', '.join(f'{w:.2f}' for w, _ in r['ratios'])}, CPU "
+                     f"{', '.join(f'{c:.2f}' for _, c in r['ratios'])}): "
                      f"{'met' if r['ratio'] <= target else 'NOT met'}; CPU ratio {r['cpu_ratio']:.2f} "
                      f"(one run {r['one_run_cpu'] * 1e3:.2f} ms CPU; wall before / after the sweep "
                      f"{r['one_run_before_after'][0] * 1e3:.2f} / {r['one_run_before_after'][1] * 1e3:.2f} ms): "
@@ -152,9 +167,10 @@ def report(m: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=2000)
+    ap.add_argument("--repeats", type=int, default=3, help="timed sweeps per path (the median is reported)")
     args = ap.parse_args(argv)
     print(f"machine: {machine()}")
-    print(report(measure(args.runs)))
+    print(report(measure(args.runs, args.repeats)))
     return 0
 
 
