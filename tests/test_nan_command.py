@@ -83,11 +83,12 @@ def test_sampled_simulate_fails_at_the_nan_command(limits):
     with pytest.raises(SimulationError, match="the controller's command u became non-finite") as ei:
         hf.simulate(sc, "clock_nan", mode="sampled")
     err = ei.value
-    assert err.time == pytest.approx(T_NAN + 1e-3)  # the first sample after the clock passed t_nan
+    assert err.time == pytest.approx(T_NAN)  # the sample at which the clock passed t_nan
     assert "u = nan at t = 1 s from finite states" in str(err)
     res = hf.simulate(sc, "clock_nan", mode="sampled", raise_on_failure=False)
-    assert res.status == "failed" and res.t[-1] <= T_NAN + 1e-3
-    assert np.all(np.isfinite(res.x)) and np.all(np.abs(res.u_cmd[np.isfinite(res.u_cmd)]) <= 10.0 + 1e-12)
+    assert res.status == "failed" and res.t[-1] < T_NAN  # the good samples only: no NaN in the partial result
+    assert np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.u_cmd))
+    assert np.all(np.abs(res.u_cmd) <= limits.get("u_max", 10.0) + 1e-12)
 
 
 def test_continuous_simulate_fails_at_the_nan_command():

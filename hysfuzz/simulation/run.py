@@ -218,23 +218,19 @@ def simulate(
             failure = (i_ctrl, "the controller failed", mask_hint[1])
         else:
             failure = (i_bad, "a state became non-finite or exceeded state_bound", hint_blowup)
-    if failure is None and not np.all(np.isfinite(res.u_cmd)):
-        # a command that never reached a state: the last sample's (every limit keeps a NaN, so an earlier one
-        # makes the next state non-finite, above); the run is not complete without it
-        k = int(np.argmax(~np.isfinite(res.u_cmd)))
-        failure = (k, "the controller's command u became non-finite",
-                   f"u = {float(res.u_cmd[k])} at t = {float(t_grid[k]):g} s from finite states: the law divides "
-                   "by zero or takes a square root or logarithm of a negative number there")
+    u_bad = ~np.isfinite(res.u_cmd)
+    if u_bad.any():
+        # the command failed at sample k from a finite state: every limit keeps a NaN, so the state after it is
+        # non-finite (found above at k + 1, reported here as what it is); at the last sample no state holds it
+        k = int(np.argmax(u_bad))
+        if np.all(np.isfinite(X[k])) and (failure is None or k < failure[0]):
+            failure = (k, "the controller's command u became non-finite",
+                       f"u = {float(res.u_cmd[k])} at t = {float(t_grid[k]):g} s from finite states: the law "
+                       "divides by zero or takes a square root or logarithm of a negative number there")
     if failure is None:
         return res
     i, what, hint = failure
     i = max(i, 1)
-    if what.startswith("a state became non-finite") and i < X.shape[0] and np.all(np.isfinite(X[i - 1])) \
-            and not np.isfinite(res.u_cmd[i - 1]):
-        # the command went non-finite first (every limit keeps a NaN, so it reaches the state): say so
-        what = "the controller's command u became non-finite"
-        hint = (f"u = {float(res.u_cmd[i - 1])} at t = {float(t_grid[i - 1]):g} s from finite states: the law divides "
-                "by zero or takes a square root or logarithm of a negative number there")
     partial = _truncate(res, i)
     partial.status = "failed"
     names = list(scenario.plant.state_names) + [f"h_{nm}" for nm in scenario.plant.hysteresis.state_names]
