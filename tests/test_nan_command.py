@@ -160,3 +160,12 @@ def test_a_nan_command_at_the_last_sample_fails_the_run(mode):
     tab = hf.sweep(sc, [{"clock_nan.t_nan": T - 5e-4}, {"clock_nan.t_nan": 30.0}], controller="clock_nan",
                    mode=mode, progress=False).table.sort_values("run")
     assert list(tab.status) == ["failed", "ok"] and what in tab.error.iloc[0]
+
+
+def test_a_failing_continuous_run_does_not_flood_stderr(capfd):
+    # CasADi printed "NaN detected" once per failed evaluation (over a hundred lines here); the error says it once
+    sc = _scenario().replace(T=2.0)
+    with pytest.raises(SimulationError, match="the integrator failed"):
+        hf.simulate(sc, "clock_nan", mode="continuous")
+    err = capfd.readouterr().err
+    assert "NaN detected" not in err

@@ -80,6 +80,9 @@ class _Continuous(_Loop):
         opts: dict[str, Any] = {
             "abstol": settings["atol"], "reltol": settings["rtol"], "max_num_steps": settings["max_num_steps"],
             "linear_solver": LINEAR_SOLVER,
+            # a NaN in the right-hand side or its Jacobian is a failed evaluation CVODES recovers from or reports
+            # (the SimulationError names its flag); CasADi's warning per evaluation would print it hundreds of times
+            "show_eval_warnings": False,
         }
         if settings["max_step"] is not None:
             opts["max_step_size"] = settings["max_step"]
