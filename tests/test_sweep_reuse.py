@@ -257,3 +257,26 @@ def test_bounded_cache_drops_the_least_recently_used_and_refuses_a_zero_size():
     assert len(c) == 0 and c.values() == []
     with pytest.raises(ValueError, match="maxsize must be at least 1"):
         BoundedCache(0)
+
+
+# ------------------------------------------------------------------------ the fast path's templates across sweeps
+def test_sweeps_of_an_example_share_its_classification_and_template(monkeypatch):
+    from hysfuzz.sweeps import integers, runner, uniform
+
+    params = {"plant.a": uniform(0.5, 1.5), "seed": integers(0, 100)}
+    kw = dict(runs=3, progress=False, T=0.2)
+    h.sweep("example1", params, seed=1, **kw)
+    calls = []
+    real = runner._classify
+    monkeypatch.setattr(runner, "_classify", lambda *a: calls.append(a) or real(*a))
+    second = h.sweep("example1", params, seed=2, **kw)  # other draws, another specification hash
+    assert calls == [] and (second.table.status == "ok").all()
+    # a builder registered under the same name is another source: classified and built again, its own numbers
+    alt = lambda seed=0, *, a=1.0, u_max=examples.PAPER_U_S: examples.example1(seed, a=2 * a, u_max=u_max)  # noqa: E731
+    monkeypatch.setitem(examples.EXAMPLES, "example1", alt)
+    third = h.sweep("example1", params, seed=2, **kw)
+    assert len(calls) == 1
+    for _, row in third.table.iterrows():
+        ref = h.simulate(alt(int(row["seed"]), a=float(row["plant.a"])), mode="sampled", T=0.2)
+        assert row["mse"] == pytest.approx(ref.mse(), rel=1e-9)
+    assert not np.allclose(third.table.mse, second.table.mse)  # the same draws, another plant

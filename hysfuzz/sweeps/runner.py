@@ -235,7 +235,12 @@ def _key_json(d: Mapping[str, Any]) -> str:
 
 
 def _template_for(spec: _Spec, build_kw: dict, changes: dict) -> tuple[_Template, list[float]] | None:
-    src_key = spec.key or (spec.source if isinstance(spec.source, str) else id(spec.source))
+    if isinstance(spec.source, str):
+        # a built-in example by its name and builder (a registry entry replaced under the same name is another
+        # source): its sweeps in this process share the classification and the templates
+        src_key = (spec.source, id(P.examples.EXAMPLES.get(spec.source)))
+    else:  # a Scenario or a build function by the sweep's specification hash (an id could be reused)
+        src_key = spec.key or id(spec.source)
     key0 = (src_key, spec.controller, tuple(build_kw), tuple(changes), *_settings(spec).values())
     names = _TEMPLATES.get(("names", *key0))
     if names is None:
