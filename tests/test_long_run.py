@@ -10,12 +10,12 @@ default ``direction_width``).
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
 
 import hysfuzz as h
 from hysfuzz.errors import SimulationError
+from hysfuzz.reproduction.drift import disturbed, window_means
 
 SC = h.examples.example1()
 CTRL = SC.controller("iafc")
@@ -23,25 +23,6 @@ PROJ = h.Projection(eps=0.1, M_g=4.0, M_f=15.0)
 SAMPLED = dict(mode="sampled", dt=5e-3)
 ETA0 = CTRL.basis_g(np.zeros(2))  # eta(0): g-hat at the set-point x = 0 is theta_g^T eta(0)
 DEAD_ZONE = 0.2
-
-
-def _disturbed(amplitude: float = 1.0, regulation: bool = False) -> h.Scenario:
-    """Example 1 with d(t) = amplitude sin(7 t) added to the plant's last equation (the channel of (37)).
-
-    ``regulation``: the set-point y_m = 0 from rest, x(0) = [0, 0], instead of the paper's tracking task.
-    """
-    p = SC.plant
-    plant = h.Plant(2, F=lambda x, t: p.F(x, t), g=lambda x, t: p.g(x, t), hysteresis=p.hysteresis,
-                    disturbance=lambda x, t: amplitude * ca.sin(7.0 * t), name="example1_disturbed")
-    if not regulation:
-        return SC.replace(plant=plant, name="example1_disturbed")
-    return SC.replace(plant=plant, name="example1_regulation", reference=h.Reference(lambda t: 0 * t, name="0"),
-                      x0=[0.0, 0.0])
-
-
-def _window_means(r, v, width):
-    edges = np.arange(0.0, r.t[-1] - width + 1e-9, width)
-    return np.array([v[(r.t >= a) & (r.t < a + width)].mean() for a in edges])
 
 
 def _sigma_bound_holds(r, sigma):
@@ -57,7 +38,7 @@ def _sigma_bound_holds(r, sigma):
 @pytest.fixture(scope="module")
 def regulation_runs():
     """y_m = 0 under d(t) = 2 sin(7 t): the plain law, a dead zone, sigma-modification."""
-    sc = _disturbed(2.0, regulation=True)
+    sc = disturbed(2.0)
     kw = dict(SAMPLED, raise_on_failure=False)
     plain = h.simulate(sc, CTRL, T=2000.0, **kw)
     dead = h.simulate(sc, CTRL.replace(modification=h.Modification(dead_zone=DEAD_ZONE)), T=2000.0, **kw)
@@ -76,10 +57,10 @@ def test_plain_law_drifts_in_regulation(regulation_runs):
     # 25 <e^2> + 50 <e'^2> > 0 (<e e'> = <(e^2/2)'> -> 0): any residual error pushes theta_g down along eta(0).
     e = plain.error_vector
     q = plain.diagnostics["ePb"] * (e[:, 0] + 10.0 * e[:, 1])  # p k^T e, k^T e transcribed from k = [10, 1]
-    assert np.all(_window_means(plain, q, 20.0) > 0)
+    assert np.all(window_means(plain.t, q, 20.0) > 0)
     # and so g-hat at the set-point falls in every 20-s window, steadily, until the g-hat fault
     g0 = plain.theta_g @ ETA0
-    means = _window_means(plain, g0, 20.0)
+    means = window_means(plain.t, g0, 20.0)
     assert np.all(np.diff(means) < 0), means
     assert plain.status == "failed" and "g-hat" in plain.message
     # measured 1562.7 s (116 s with the hard sign of earlier versions, whose chattering added to the residual)
@@ -90,13 +71,13 @@ def test_plain_law_drifts_in_regulation(regulation_runs):
 def test_exact_sign_drifts_faster_and_no_disturbance_no_drift():
     # the exact sign (direction_width=0) flips the compensation +-d/c on every small reversal of the command:
     # a larger residual, so the same set-up reaches the g-hat fault sooner (measured 350.0 s against 1562.7 s)
-    r = h.simulate(_disturbed(2.0, regulation=True), CTRL.replace(direction_width=0.0), T=600.0,
+    r = h.simulate(disturbed(2.0), CTRL.replace(direction_width=0.0), T=600.0,
                    raise_on_failure=False, **SAMPLED)
     assert r.status == "failed" and "g-hat" in r.message
     assert 250.0 < r.t[-1] < 450.0
     # without the disturbance the residual vanishes: the error goes to 0 and g-hat(0) stays (measured 0.623 ->
     # 0.625), the derivation's premise (a persistent residual) fails, and so does the drift
-    r0 = h.simulate(_disturbed(0.0, regulation=True), CTRL, T=600.0, **SAMPLED)
+    r0 = h.simulate(disturbed(0.0), CTRL, T=600.0, **SAMPLED)
     g0 = r0.theta_g @ ETA0
     assert r0.status == "ok" and g0.min() > 0.6 and abs(g0[-1] - g0[0]) < 0.01
     assert r0.mse(after=150.0) < 1e-12
@@ -144,7 +125,7 @@ def test_sigma_towards_the_initial_parameters_stops_the_drift():
     |eta| <= 1, so |theta_k - theta0| <= max_j |p_j v_j| / sigma for every k (theta_f: v = 1).
     """
     sigma = 0.01
-    sc = _disturbed(2.0, regulation=True)
+    sc = disturbed(2.0)
     ctrl = CTRL.replace(modification=h.Modification(sigma=sigma, toward="initial"))
     r = h.simulate(sc, ctrl, T=2000.0, **SAMPLED)  # the plain law fails by g-hat at 1563 s in this set-up
     assert r.status == "ok"
@@ -157,13 +138,13 @@ def test_sigma_towards_the_initial_parameters_stops_the_drift():
     assert df.max() <= np.abs(p).max() / sigma * (1 + 1e-12)
     g0 = r.theta_g @ ETA0
     assert g0.min() > 0.45  # measured 0.538 (it starts at 0.62); the plain law fell to the fault
-    means = _window_means(r, g0, 50.0)
+    means = window_means(r.t, g0, 50.0)
     assert abs(means[-1] - means[5]) < 0.02  # levelled off: 0.542 at 250-300 s, 0.538 at 1950-2000 s
 
 
 @pytest.fixture(scope="module")
 def tracking_runs():
-    sc = _disturbed(1.0)
+    sc = disturbed(1.0, regulation=False)
     kw = dict(SAMPLED, T=150.0)
     sigma = 0.01
     plain = h.simulate(sc, CTRL, **kw)

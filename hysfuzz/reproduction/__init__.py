@@ -9,9 +9,10 @@ Markdown results page ``docs/results.md``.
 Modules: :mod:`~hysfuzz.reproduction.records` (the records, the table, CSV and JSON),
 :mod:`~hysfuzz.reproduction.runs` (the runs and their files), :mod:`~hysfuzz.reproduction.page` (the results
 page and its discussion), :mod:`~hysfuzz.reproduction.sensitivity` (the runs behind the discussion),
-:mod:`~hysfuzz.reproduction.metrics` (settling time and residual error) and
-:mod:`~hysfuzz.reproduction.ranking` (the unpublished choices varied one at a time, the ABC's c_2) and
-:mod:`~hysfuzz.reproduction.detector` (the direction detector's boundary layer against the reversals of u).
+:mod:`~hysfuzz.reproduction.metrics` (settling time and residual error),
+:mod:`~hysfuzz.reproduction.ranking` (the unpublished choices varied one at a time, the ABC's c_2),
+:mod:`~hysfuzz.reproduction.detector` (the direction detector's boundary layer against the reversals of u) and
+:mod:`~hysfuzz.reproduction.drift` (the disturbed set-ups of the parameter-drift study).
 """
 
 from __future__ import annotations
