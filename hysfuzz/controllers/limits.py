@@ -62,7 +62,9 @@ def _limit(name: str, value: Any) -> float:
 
 
 def clip(u: Any, lo: Any, hi: Any) -> Any:
-    """``min(max(u, lo), hi)`` that keeps a NaN: ``if_else`` selects, not ``fmin``/``fmax``.
+    r"""``min(max(u, lo), hi)`` that keeps a NaN: ``if_else`` selects, not ``fmin``/``fmax``.
+
+    The clamp of every actuator limit (the paper's bound :math:`|u| \le u_s` of (5)-(8), and the rate limit).
 
     C's ``fmax(NaN, lo)`` is ``lo``: a saturation written with ``fmin``/``fmax`` turns a NaN command into
     ``-u_max`` (or ``+u_max``) and the run goes on with a number the controller never produced. Here a NaN
