@@ -21,6 +21,7 @@ from pathlib import Path
 import hysfuzz
 from hysfuzz import codegen
 from hysfuzz.codegen import pil
+from hysfuzz.reproduction._files import replace_block
 
 try:
     from _machine import cpu_model  # run as `python benchmarks/codegen_cost.py`: this folder is on sys.path
@@ -66,11 +67,10 @@ def pil_sentence(p: dict, wall_s: float | None = None) -> str:
     return (f"Measured for example 1's float IAFC over 20 s ({p['samples']} samples{took}): {same}.")
 
 
-LAST_PIL: dict = {}  # the PIL details and wall time of PIL_CASE from the last rows() run
-
-
-def rows(sample_time: float = 1e-3, target: bool = True) -> list[str]:
-    out = []
+def rows(sample_time: float = 1e-3, target: bool = True) -> tuple[list[str], dict | None]:
+    """The table's rows, and the PIL details and wall time (s) of :data:`PIL_CASE`'s ``verify`` (None without
+    the target)."""
+    out, pil_case = [], None
     for ex, fn in hysfuzz.examples.EXAMPLES.items():
         sc = fn()
         for cname, ctrl in sc.controllers.items():
@@ -82,7 +82,7 @@ def rows(sample_time: float = 1e-3, target: bool = True) -> list[str]:
                     rep = codegen.verify(ctrl, res, scenario=sc, n_points=1000,
                                          target="cortex-m4f" if use_target else None)
                     if (ex, cname, prec) == PIL_CASE and rep.details.get("pil"):
-                        LAST_PIL.update(pil=rep.details["pil"], wall_s=time.perf_counter() - t0)
+                        pil_case = {"p": rep.details["pil"], "wall_s": time.perf_counter() - t0}
                 me, det = rep.details["measured"], rep.details
                 p = det.get("pil") or {}
                 ips = p.get("instructions_per_step")
@@ -95,12 +95,14 @@ def rows(sample_time: float = 1e-3, target: bool = True) -> list[str]:
                     f"{_b((p.get('code_bytes') or {}).get('text'))} | {_b(p.get('stack_step_bytes'))} | "
                     f"{'n/a' if ips is None else f'{ips:.0f}'} | {det['closed_loop_mse_c']:.6e} | "
                     f"{det['closed_loop_mse_python']:.6e} | {ok} |")
-    return out
+    return out, pil_case
 
 
-def table(sample_time: float = 1e-3, target: bool = True) -> str:
-    body = "\n".join([HEADER, HEADER_RULE, *rows(sample_time, target)])
-    return f"{BEGIN}\nMeasured on {machine()}, Ts = {sample_time:g} s:\n\n{body}\n{END}"
+def table(sample_time: float = 1e-3, target: bool = True) -> tuple[str, str | None]:
+    """The figures table (between its markers on the page) and the PIL sentence (None without the target)."""
+    body, pil_case = rows(sample_time, target)
+    text = "\n".join([f"Measured on {machine()}, Ts = {sample_time:g} s:", "", HEADER, HEADER_RULE, *body])
+    return text, (pil_sentence(**pil_case) if pil_case else None)
 
 
 HEADER_RULE = "|" + "---|" * (HEADER.count("|") - 1)
@@ -112,15 +114,11 @@ def main() -> None:
     ap.add_argument("--write", default=None, help="replace the table between the markers of this page")
     ap.add_argument("--no-target", action="store_true", help="skip the emulated Cortex-M4F")
     a = ap.parse_args()
-    text = table(a.sample_time, not a.no_target)
-    pil_text = f"{PIL_BEGIN}\n{pil_sentence(LAST_PIL['pil'], LAST_PIL['wall_s'])}\n{PIL_END}" if LAST_PIL else None
+    text, pil_text = table(a.sample_time, not a.no_target)
     if a.write:
-        page = Path(a.write).read_text()
-        i, j = page.index(BEGIN), page.index(END) + len(END)
-        page = page[:i] + text + page[j:]
+        page = replace_block(Path(a.write).read_text(), text, BEGIN, END)
         if pil_text is not None:
-            i, j = page.index(PIL_BEGIN), page.index(PIL_END) + len(PIL_END)
-            page = page[:i] + pil_text + page[j:]
+            page = replace_block(page, pil_text, PIL_BEGIN, PIL_END)
         Path(a.write).write_text(page)
     print(text)
     if pil_text:

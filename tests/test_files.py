@@ -106,3 +106,16 @@ def test_partial_result_of_an_error_can_be_saved(tmp_path):
     back = h.SimulationResult.load(p)
     _assert_identical(info.value.partial, back)
     assert back.t[-1] < info.value.time
+
+
+def test_replace_block_rewrites_only_between_its_markers_and_refuses_a_page_without_them():
+    import pytest
+
+    from hysfuzz.reproduction._files import replace_block
+
+    page = "intro\n<!-- B -->\nold table\n<!-- E -->\nrest\n<!-- B2 -->\nother\n<!-- E2 -->\n"
+    out = replace_block(page, "new table", "<!-- B -->", "<!-- E -->")
+    assert out == "intro\n<!-- B -->\n\nnew table\n<!-- E -->\nrest\n<!-- B2 -->\nother\n<!-- E2 -->\n"
+    assert replace_block(out, "new table", "<!-- B -->", "<!-- E -->") == out  # idempotent
+    with pytest.raises(ValueError, match="no <!-- X --> ... <!-- E --> block"):
+        replace_block(page, "t", "<!-- X -->", "<!-- E -->")

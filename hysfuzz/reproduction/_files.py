@@ -1,4 +1,5 @@
-"""Atomic file writes and the output checks shared by the runs and the results page.
+"""Atomic file writes, the output checks shared by the runs and the results page, and the generated blocks of
+the docs pages.
 
 Every file is written atomically (temporary file in the same folder, then :func:`os.replace`), and every target
 is checked before any work starts: an existing file is an :class:`~hysfuzz.errors.OutputExistsError` unless
@@ -8,6 +9,7 @@ is checked before any work starts: an existing file is an :class:`~hysfuzz.error
 from __future__ import annotations
 
 import io
+import re
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -36,3 +38,15 @@ def _refuse_existing(paths: Iterable[Path], force: bool) -> None:
     if existing:
         more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
         raise OutputExistsError(f"{existing[0]} exists{more}; pass force=True to overwrite")
+
+
+def replace_block(text: str, block: str, begin: str, end: str) -> str:
+    """``text`` with what lies between the markers ``begin`` and ``end`` replaced by ``block``.
+
+    The generated parts of the docs pages (tables, sentences) sit between such markers, written by the scripts
+    and benchmarks that compute them. Raises ValueError when the page has no ``begin ... end`` block.
+    """
+    pat = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.S)
+    if not pat.search(text):
+        raise ValueError(f"no {begin} ... {end} block in the page")
+    return pat.sub(lambda _: f"{begin}\n\n{block}\n{end}", text)
