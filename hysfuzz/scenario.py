@@ -10,7 +10,6 @@ from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from ._cache import BoundedCache
@@ -346,8 +345,7 @@ def _assumption1_key(plant: Plant, x0: np.ndarray, lo: np.ndarray, hi: np.ndarra
     Function ``(x, t) -> g`` the grid evaluates (a g holding other symbols is not checked at all); the same
     encoding as the plant's value key (:func:`hysfuzz._frozen.value_key`).
     """
-    g = plant._g  # an SX already (Plant._expr): no copy
-    h = hashlib.sha256((g if isinstance(g, ca.SX) else ca.SX(g)).serialize().encode())
+    h = hashlib.sha256(plant._g.serialize().encode())  # an SX already (Plant._expr): no copy
     h.update(repr((plant.name, plant.n, m, T)).encode())
     for a in (x0, lo, hi):
         h.update(np.ascontiguousarray(a, dtype=float).tobytes())

@@ -324,8 +324,7 @@ def _metrics_from_acc(spec: _Spec, tpl: _Template, s: P.Setup, acc: np.ndarray, 
     d0 = tpl.runner.diagnostics_from
     dnames = tpl.runner.diagnostic_names
     diag = {nm: np.array([lo[d0 + j], hi[d0 + j]]) for j, nm in enumerate(dnames)}
-    if not (np.all(np.isfinite(lo[d0 : d0 + len(dnames)])) and np.all(np.isfinite(hi[d0 : d0 + len(dnames)]))
-            and np.isfinite(acc[3]) and np.isfinite(acc[4])):
+    if not (all(np.isfinite(v).all() for v in diag.values()) and np.isfinite(acc[3]) and np.isfinite(acc[4])):
         return None
     flagged = ctrl.failure(diag)
     if acc[6] >= 0 or not acc[5] <= bound or (flagged is not None and np.any(flagged[0])):
