@@ -31,3 +31,15 @@ def compiler() -> str:
     if cc is None:
         pytest.skip("no C compiler found (gcc/cc/$CC)")
     return cc
+
+
+_SHARED_GROUPS = {"test_notebooks": "notebooks", "test_docs": "notebooks"}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (``-n auto --dist loadgroup``, the README's command), one worker runs each test file, so a
+    module-scoped fixture (a compiled export, a reproduced folder) is built once; the notebook tests and the docs
+    build share one worker, because both read the notebooks that the session fixture executes once."""
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1] if item.module else item.nodeid
+        item.add_marker(pytest.mark.xdist_group(_SHARED_GROUPS.get(module, module)))
