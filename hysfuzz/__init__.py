@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import codegen, design, examples, interop, simulation, sweeps
+from . import codegen, design, examples, excitation, identification, interop, simulation, sweeps
 from .controllers import IAFC, AdaptiveBackstepping, Controller, FeedForwardCompensated, Modification, Projection
 from .design import Design, check_hurwitz, companion, gains_from_poles, lyapunov_P
 from .errors import DesignError, HysfuzzError, ImmutableError, OutputExistsError, ParameterError, SimulationError
@@ -24,10 +24,12 @@ from .hysteresis import (
     HysteresisModel,
     PrandtlIshlinskii,
 )
+from .identification import IdentificationResult, identify
 from .plant import Plant
 from .reference import Reference, sinusoid
 from .scenario import Scenario
 from .simulation import SimulationResult, simulate
+from .simulation.open_loop import OpenLoopResult, simulate_open_loop
 from .sweeps import SweepResult, sweep
 
 try:
@@ -43,4 +45,5 @@ __all__ = [
     "Projection", "Reference", "Scenario", "SimulationError", "SimulationResult", "check_hurwitz", "codegen",
     "companion", "design", "examples", "interop", "gains_from_poles", "gaussian", "lyapunov_P", "simulate",
     "simulation", "sinusoid", "sweep", "sweeps", "SweepResult", "__version__",
+    "excitation", "identification", "identify", "IdentificationResult", "OpenLoopResult", "simulate_open_loop",
 ]

@@ -12,7 +12,7 @@ import numpy as np
 
 __all__ = [
     "HysfuzzError", "ParameterError", "DesignError", "SimulationError", "OutputExistsError", "OutputError",
-    "OutputLockedError", "UserCodeError", "StoreError",
+    "OutputLockedError", "UserCodeError", "StoreError", "IdentificationError",
 ]
 
 
@@ -71,6 +71,11 @@ class UserCodeError(HysfuzzError):
         self.filename = filename
         self.lineno = lineno
         super().__init__(message)
+
+
+class IdentificationError(HysfuzzError, RuntimeError):
+    """An identification (:func:`hysfuzz.identify`) failed: IPOPT did not converge, or an estimate is not a
+    valid model. The message names the solver's status and the iterate reached."""
 
 
 class StoreError(HysfuzzError):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -70,6 +71,12 @@ class BacklashLike(HysteresisModel):
     def parameters(self) -> dict[str, float]:
         """``{'alpha': ..., 'B': ..., 'c': ...}``."""
         return {"alpha": self.alpha, "B": self.B, "c": self.c}
+
+    def constraints(self, values: Mapping[str, Any]) -> list[tuple[str, Any]]:
+        """The paper's c > B > 0 (Section 2.2) and alpha > 0 (counter-clockwise loops, the case the paper
+        treats), as expressions > 0 (:meth:`HysteresisModel.constraints`)."""
+        a, B, c = values["alpha"], values["B"], values["c"]
+        return [("alpha > 0", a), ("B > 0", B), ("c > B", c - B)]
 
     @property
     def slope(self) -> float:

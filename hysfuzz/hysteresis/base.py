@@ -29,7 +29,7 @@ The IAFC (paper (20)) needs a slope c and a bound on the displacement :math:`d(u
 from __future__ import annotations
 
 from abc import abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import casadi as ca
@@ -128,6 +128,34 @@ class HysteresisModel(Frozen):
     def displacement_bound(self) -> float:
         """A bound on |d(u)| = |w - c u| once the loop is established (paper Lemma 1)."""
         raise NotImplementedError
+
+    # -- identification (hysfuzz.identify) -------------------------------------------------------------------
+    def constraints(self, values: Mapping[str, Any]) -> list[tuple[str, Any]]:
+        """The physical constraints on the parameters, as ``(rule, expression)`` pairs that must be > 0.
+
+        ``values`` maps every name of :attr:`parameters` to a number or a CasADi symbol; the identification
+        (:func:`hysfuzz.identify`) hands the expressions to IPOPT as inequalities. The default is no
+        constraint; a model whose constructor refuses some values states at least the same rules here
+        (``tests/test_identification.py`` checks that every value the constructor refuses breaks one).
+        """
+        return []
+
+    def parametric(self, values: Mapping[str, Any]) -> HysteresisModel:
+        """A symbolic template of this model with some parameters replaced by ``values`` (CasADi symbols).
+
+        The copy is not a design value (no value key, no constructor checks): it serves only to build the
+        expressions of :meth:`exact_step` and :meth:`output` in the unknowns of an identification. Every name
+        must be one of :attr:`parameters`.
+        """
+        unknown = sorted(set(values) - set(self.parameters))
+        if unknown:
+            raise ParameterError(f"{type(self).__name__} has no parameter {', '.join(map(repr, unknown))} "
+                                 f"(its parameters: {sorted(self.parameters)})")
+        new = self._template()
+        new.__dict__.update(values)
+        new.__dict__.pop("_step_function", None)
+        new._freeze()
+        return new
 
     # -- derived ------------------------------------------------------------------------------------------
     def _empty_state(self, *args: Any) -> Any:

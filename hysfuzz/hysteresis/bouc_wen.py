@@ -3,6 +3,7 @@ Analysis, Identification and Control Using the Bouc-Wen Model*, Wiley 2007)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -88,6 +89,14 @@ class BoucWen(HysteresisModel):
     def parameters(self) -> dict[str, float]:
         """``{'k', 'a', 'A', 'beta', 'gamma', 'n'}``."""
         return {"k": self.k, "a": self.a, "A": self.A, "beta": self.beta, "gamma": self.gamma, "n": self.n}
+
+    def constraints(self, values: Mapping[str, Any]) -> list[tuple[str, Any]]:
+        """The constructor's rules (class I of Ikhouane et al. 2007, see Notes) as expressions > 0; beta -
+        gamma >= 0 and n >= 1 are kept strict here (:meth:`HysteresisModel.constraints`)."""
+        v = values
+        return [("k > 0", v["k"]), ("a > 0", v["a"]), ("a < 1", 1 - v["a"]), ("A > 0", v["A"]),
+                ("beta + gamma > 0", v["beta"] + v["gamma"]), ("beta - gamma >= 0", v["beta"] - v["gamma"]),
+                ("n >= 1", v["n"] - 1)]
 
     @property
     def z_bound(self) -> float:

@@ -86,7 +86,12 @@ def sampled_plant_step(scenario: Scenario, sample_time: float, substeps: int = 4
 
 def _plant_sample_expressions(scenario: Scenario, Ts: float, M: int, x: SX, h: SX, u_prev: SX, u: SX, t: SX):
     """The expressions of :func:`sampled_plant_step` (also for plants with free symbols, as in sweeps)."""
-    pl, hy = scenario.plant, scenario.plant.hysteresis
+    return plant_sample_expressions(scenario.plant, scenario.plant.hysteresis, Ts, M, x, h, u_prev, u, t)
+
+
+def plant_sample_expressions(pl: Any, hy: Any, Ts: float, M: int, x: SX, h: SX, u_prev: SX, u: SX, t: SX):
+    """One sample of the plant ``pl`` driven through the hysteresis ``hy`` (which may be a symbolic template,
+    :meth:`hysfuzz.HysteresisModel.parametric`): ``(x_next, h_new, w)`` as in :func:`sampled_plant_step`."""
     h_new = hy.exact_step(u_prev, u, h)
     w = hy.output(u, h_new)
     hstep = Ts / M

@@ -1,0 +1,295 @@
+"""hysfuzz.simulate_open_loop and hysfuzz.identify against logs made here by scipy, not by hysfuzz.
+
+The logs are produced by an independent integration of the paper's (2) and of the plant (1), with the input held
+over each sample (what a digital controller applies): at every sample the hysteresis jumps along (2) written in u,
+d omega / du = alpha sgn(du) (c u - omega) + B (scipy ``solve_ivp`` in u), then the plant runs with w held (for
+the linear plant the exact matrix exponential of scipy.linalg, for the nonlinear one ``solve_ivp``).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+import hysfuzz as hf
+from hysfuzz.errors import IdentificationError, ParameterError
+from hysfuzz.identification import identified_scenario
+
+TRUE = {"a1": 4.0, "a2": 1.5, "alpha": 1.0, "c": 3.1635, "B": 0.345}
+START = {"a1": 5.0, "a2": 1.2, "alpha": 1.3, "c": 2.8, "B": 0.3}
+NAMES = ["a1", "a2", "alpha", "c", "B"]
+TS, N = 0.01, 600  # 6 s at 100 Hz
+NOISE = 1e-3
+
+
+def build(a1=START["a1"], a2=START["a2"], alpha=START["alpha"], B=START["B"], c=START["c"], b=1.0):
+    """The own-file builder the tests identify: x2' = -a1 x1 - a2 x2 + b w, w backlash-like (2)."""
+    hyst = hf.BacklashLike(alpha=alpha, B=B, c=c)
+    plant = hf.Plant(2, F=lambda x, t: -a1 * x[0] - a2 * x[1], g=lambda x, t: b, hysteresis=hyst, name="linear")
+    return hf.Scenario(name="linear", plant=plant, reference=hf.sinusoid(0.5, 1.0), x0=[0.0, 0.0], T=1.0)
+
+
+def _input(n=N, ts=TS):
+    t = np.arange(n + 1) * ts
+    return t, 1.2 * np.sin(2 * np.pi * 0.4 * t) + 0.5 * np.sin(2 * np.pi * 1.3 * t + 1.0)
+
+
+def _jump(w, u_prev, u_next, dwdu):
+    """omega after u moves monotonically from u_prev to u_next: (2) in u, by scipy (independent of hysfuzz)."""
+    if u_next == u_prev:
+        return w
+    s = np.sign(u_next - u_prev)
+    sol = solve_ivp(lambda uu, ww: dwdu(uu, ww, s), (u_prev, u_next), [w], rtol=1e-12, atol=1e-14)
+    return float(sol.y[0, -1])
+
+
+def _backlash_dwdu(alpha, B, c):
+    return lambda uu, ww, s: alpha * s * (c * uu - ww) + B  # (2) divided by du/dt
+
+
+def _linear_log(t, u, a1, a2, b, dwdu, w0=0.0):
+    """x, w of x1' = x2, x2' = -a1 x1 - a2 x2 + b w, w of ``dwdu``, u held over each sample (exact expm)."""
+    ts = t[1] - t[0]
+    A = np.array([[0.0, 1.0], [-a1, -a2]])
+    M = expm(np.block([[A, np.array([[0.0], [b]])], [np.zeros((1, 3))]]) * ts)
+    Ad, Bd = M[:2, :2], M[:2, 2]
+    x = np.zeros((t.size, 2))
+    w = np.zeros(t.size)
+    wk, u_prev = w0, 0.0
+    for k in range(t.size):
+        wk = _jump(wk, u_prev, u[k], dwdu)
+        w[k], u_prev = wk, u[k]
+        if k + 1 < t.size:
+            x[k + 1] = Ad @ x[k] + Bd * wk
+    return x, w
+
+
+@functools.cache
+def _truth():
+    t, u = _input()
+    x, w = _linear_log(t, u, TRUE["a1"], TRUE["a2"], 1.0, _backlash_dwdu(TRUE["alpha"], TRUE["B"], TRUE["c"]))
+    return t, u, x, w
+
+
+def _noisy(seed, truth=None):
+    t, u, x, _ = truth or _truth()
+    return {"t": t, "u": u, "y": x[:, 0] + NOISE * np.random.default_rng(seed).standard_normal(t.size)}
+
+
+# ------------------------------------------------------------------------------- the forced response
+def _cubic_scipy(t, u, x0, alpha, B, c):
+    """The own-plant page's cubic plant, x2' = -0.5 x2 - x1^3 + (1 + 0.2 sin x1) w, by solve_ivp per sample."""
+    dwdu = _backlash_dwdu(alpha, B, c)
+    x = np.zeros((t.size, 2))
+    x[0] = x0
+    w = np.zeros(t.size)
+    wk, u_prev = 0.0, 0.0
+    for k in range(t.size):
+        wk = _jump(wk, u_prev, u[k], dwdu)
+        w[k], u_prev = wk, u[k]
+        if k + 1 < t.size:
+            sol = solve_ivp(lambda _, z, wk=wk: [z[1], -0.5 * z[1] - z[0] ** 3 + (1 + 0.2 * np.sin(z[0])) * wk],
+                            (t[k], t[k + 1]), x[k], rtol=1e-12, atol=1e-14)
+            x[k + 1] = sol.y[:, -1]
+    return x, w
+
+
+def _cubic(alpha=1.0, B=0.345, c=3.1635):
+    return hf.Plant(2, F=lambda x, t: -0.5 * x[1] - x[0] ** 3, g=lambda x, t: 1 + 0.2 * ca.sin(x[0]),
+                    hysteresis=hf.BacklashLike(alpha, B, c), name="cubic")
+
+
+def test_open_loop_sampled_matches_scipy_of_2_and_the_plant():
+    t, u = _input(200, 0.01)
+    x_ref, w_ref = _cubic_scipy(t, u, [0.2, 0.0], 1.0, 0.345, 3.1635)
+    res = hf.simulate_open_loop(_cubic(), t, u, x0=[0.2, 0.0], omega0=0.0, u0=0.0)
+    assert np.max(np.abs(res.w - w_ref)) < 1e-9
+    assert np.max(np.abs(res.x - x_ref)) < 1e-8  # RK4 with 4 steps per 10 ms sample
+    assert np.array_equal(res.y, res.x[:, 0])
+    # the comparison can fail: a plant with another alpha is far outside the tolerance
+    wrong = hf.simulate_open_loop(_cubic(alpha=1.1), t, u, x0=[0.2, 0.0], omega0=0.0, u0=0.0)
+    assert np.max(np.abs(wrong.x - x_ref)) > 1e-4
+
+
+def test_open_loop_continuous_mode_matches_scipy_with_linear_interpolation():
+    t, u = _input(100, 0.01)
+    alpha, B, c = 1.0, 0.345, 3.1635
+    z = np.array([0.2, 0.0, c * u[0]])
+    out = [z]
+    for k in range(t.size - 1):
+        du = (u[k + 1] - u[k]) / (t[1] - t[0])
+
+        def rhs(tt, s, k=k, du=du):
+            uu = u[k] + du * (tt - t[k])
+            wdot = alpha * abs(du) * (c * uu - s[2]) + B * du  # (2)
+            return [s[1], -0.5 * s[1] - s[0] ** 3 + (1 + 0.2 * np.sin(s[0])) * s[2], wdot]
+
+        z = solve_ivp(rhs, (t[k], t[k + 1]), z, rtol=1e-12, atol=1e-14).y[:, -1]
+        out.append(z)
+    ref = np.array(out)
+    res = hf.simulate_open_loop(_cubic(), t, u, x0=[0.2, 0.0], omega0=c * u[0], mode="continuous")
+    assert np.max(np.abs(res.x - ref[:, :2])) < 1e-7  # CVODES at rtol 1e-10 against scipy at 1e-12
+    assert np.max(np.abs(res.w - ref[:, 2])) < 1e-7
+    sampled = hf.simulate_open_loop(_cubic(), t, u, x0=[0.2, 0.0], omega0=c * u[0], u0=u[0])
+    assert np.max(np.abs(sampled.h - res.h)) < 1e-7  # rate independence: the same hysteresis state at the samples
+    assert np.max(np.abs(sampled.x - res.x)) > 1e-6  # held w against w moving within the sample
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(u=np.ones(5)), "same length"),
+    (dict(t=np.r_[0.0, 0.1, 0.1, 0.3]), "strictly increasing"),
+    (dict(t=np.r_[0.0, 0.1, 0.2, 0.35]), "evenly sampled"),
+    (dict(u=np.r_[0.0, np.nan, 1.0, 2.0]), "u must be finite"),
+])
+def test_open_loop_refuses_bad_input(bad, match):
+    args = {"t": np.arange(4) * 0.1, "u": np.arange(4.0), **bad}
+    with pytest.raises(ParameterError, match=match):
+        hf.simulate_open_loop(_cubic(), args["t"], args["u"])
+
+
+# ------------------------------------------------------------------------------------- identification
+def test_every_estimate_within_three_standard_errors_of_the_truth():
+    res = hf.identify(_noisy(0), build, NAMES)
+    assert res.status == "Solve_Succeeded"
+    for n in NAMES:
+        assert abs(res.estimates[n] - TRUE[n]) < 3 * res.std_errors[n], (n, res.estimates[n], res.std_errors[n])
+        assert res.std_errors[n] < 0.05 * TRUE[n]  # informative, not vacuous
+    # the residual is the noise: NRMSE about NOISE / std(y), and white
+    assert res.nrmse == pytest.approx(NOISE / np.std(res.y[: res.n_estimation]), rel=0.2)
+    assert res.whiteness["white"]
+    assert not res.notes
+    assert set(res.report()) >= {"estimates", "std_errors", "correlation", "nrmse", "nrmse_validation", "status"}
+    assert res.correlation.shape == (5, 5) and np.allclose(np.diag(res.correlation), 1.0)
+
+
+def test_the_95_percent_intervals_cover_the_truth_in_85_percent_of_20_seeds():
+    hits = dict.fromkeys(NAMES, 0)
+    for seed in range(20):
+        res = hf.identify(_noisy(100 + seed), build, NAMES)
+        for n in NAMES:
+            lo, hi = res.interval(n)
+            hits[n] += lo <= TRUE[n] <= hi
+    assert all(h >= 17 for h in hits.values()), hits
+
+
+def _bouc_wen_dwdu(k=3.0, a=0.3, A=1.0, beta=0.5, gamma=0.5):
+    """Bouc-Wen: w = a k u + (1 - a) k z, dz/du = A - |z| (beta s sgn z + gamma) (n = 1), as dw/du."""
+    def dwdu(uu, ww, s):
+        z = (ww - a * k * uu) / ((1 - a) * k)
+        return a * k + (1 - a) * k * (A - abs(z) * (beta * s * np.sign(z) + gamma))
+    return dwdu
+
+
+@functools.cache
+def _bouc_wen_truth():
+    t, u = _input()
+    x, w = _linear_log(t, u, TRUE["a1"], TRUE["a2"], 1.0, _bouc_wen_dwdu())
+    return t, u, x, w
+
+
+def test_a_wrong_model_fits_worse_and_leaves_a_coloured_residual_which_the_report_says():
+    # a passive Bouc-Wen loop runs clockwise, the backlash-like loop (alpha > 0) counter-clockwise: the best
+    # backlash-like fit has no loop at all (c = B or alpha = 0: on a constraint), and the report says all three
+    right = hf.identify(_noisy(0), build, NAMES)  # (seed 1's noise fails the 5 % test: p = 0.03)
+    wrong = hf.identify(_noisy(0, _bouc_wen_truth()), build, NAMES)
+    assert wrong.nrmse_validation > 5 * right.nrmse_validation
+    assert right.whiteness["white"] and not wrong.whiteness["white"]
+    notes = wrong.report()["notes"]
+    assert any("not white" in n for n in notes)
+    assert any("lies on the constraint" in n for n in notes)
+    assert any("NOT white" in line for line in wrong.lines())
+    assert all(np.isnan(v) for v in wrong.std_errors.values())
+    assert not right.notes
+
+
+def test_the_scenario_with_the_estimates():
+    res = hf.identify(_noisy(2), build, NAMES)
+    hy = res.scenario.plant.hysteresis
+    assert (hy.alpha, hy.B, hy.c) == (res.estimates["alpha"], res.estimates["B"], res.estimates["c"])
+    sim = hf.simulate_open_loop(res.scenario, res.t, res.u)
+    assert np.allclose(sim.y, res.y_sim, atol=1e-12)
+    # example 1: its IAFC's c and d follow the identified hysteresis
+    sc = identified_scenario("example1", {"a": 1.2, "alpha": 1.1, "c": 3.0, "B": 0.3})
+    iafc = sc.controller("iafc")
+    assert (iafc.c, iafc.d) == (3.0, pytest.approx((3.0 - 0.3) / 1.1))
+    assert sc.plant.hysteresis.parameters == {"alpha": 1.1, "B": 0.3, "c": 3.0}
+
+
+def test_names_are_the_sweeps_plus_the_hysteresis_parameters():
+    t, u, _, _ = _truth()
+    sc = hf.examples.example1()
+    y = hf.simulate_open_loop(sc.replace(x0=[0.0, 0.0]), t, u).y
+    data = {"t": t, "u": u, "y": y + NOISE * np.random.default_rng(7).standard_normal(t.size)}
+    base = identified_scenario("example1", {"x0[0]": 0.0})
+    res = hf.identify(data, base, ["alpha", "x0[1]"], validation=0.2)
+    assert abs(res.estimates["alpha"] - 1.0) < 3 * res.std_errors["alpha"]
+    for bad, match in [("iafc.gamma1", "neither a keyword"), ("x0", "x0\\[i\\]"), ("u0", "u0 is the input"),
+                       ("x0[2]", "2 states"), ("zeta", "neither a keyword")]:
+        with pytest.raises(ParameterError, match=match):
+            hf.identify(data, "example1", ["a", bad])
+    with pytest.raises(ParameterError, match="twice"):
+        hf.identify(data, "example1", ["a", "plant.a"][:1] * 2)
+
+
+# ------------------------------------------------------------------------------------------- refusals
+def _data(**change):
+    d = _noisy(3)
+    d.update(change)
+    return d
+
+
+@pytest.mark.parametrize("change, match", [
+    (dict(y=np.r_[np.nan, _noisy(3)["y"][1:]]), "y must be finite"),
+    (dict(u=_noisy(3)["u"][:-1]), "u must have as many samples as t"),
+    (dict(t=_noisy(3)["t"][::-1]), "strictly increasing"),
+    (dict(t=np.r_[0.0, np.cumsum(np.full(N, TS)) * (1 + 1e-3 * (np.arange(N) % 2 == 0))]), "evenly sampled"),
+    (dict(u=np.full(N + 1, 0.5)), "u must not be constant"),
+    (dict(x7=np.zeros(3)), "as many samples"),
+    (dict(q=np.zeros(N + 1)), "unknown column"),
+])
+def test_bad_data_is_refused(change, match):
+    with pytest.raises(ParameterError, match=match):
+        hf.identify(_data(**change), build, NAMES)
+
+
+def test_an_input_that_never_reverses_is_refused_naming_the_unexcited_parameters():
+    t = np.arange(N + 1) * TS
+    u = 2.0 * t / t[-1]
+    with pytest.raises(ParameterError, match="u never reverses: alpha, B"):
+        hf.identify({"t": t, "u": u, "y": np.sin(t)}, build, ["a1", "alpha", "B"])
+
+
+def test_parameters_that_cannot_be_told_apart_are_named():
+    # x2' = ... + b w with w = c u + d(u): only b c, b B and alpha reach y
+    with pytest.raises(ParameterError, match="cannot tell b, c, B apart"):
+        hf.identify(_noisy(4), build, ["b", "alpha", "c", "B"])
+
+
+def test_ipopt_failure_names_its_status_and_the_iterate():
+    with pytest.raises(IdentificationError, match="Maximum_Iterations_Exceeded after 1 iterations; the iterate "
+                                                  "reached: a1="):
+        hf.identify(_noisy(5), build, NAMES, max_iter=1)
+
+
+def test_the_constraints_agree_with_the_constructors():
+    good = {"alpha": 1.0, "B": 0.345, "c": 3.1635}
+    assert all(e > 0 for _, e in hf.BacklashLike(**good).constraints(good))
+    for bad in ({"alpha": -1.0}, {"B": -0.1}, {"c": 0.3}):
+        v = {**good, **bad}
+        assert any(e <= 0 for _, e in hf.BacklashLike(**good).constraints(v))
+        if bad != {"alpha": -1.0}:  # the class accepts a clockwise alpha < 0; the paper (and identify) do not
+            with pytest.raises(ParameterError):
+                hf.BacklashLike(**v)
+    bw = {"k": 3.0, "a": 0.3, "A": 1.0, "beta": 0.5, "gamma": 0.5, "n": 1.0}
+    model = hf.BoucWen(**bw)
+    assert min(e for _, e in model.constraints(bw)) >= 0
+    for bad in ({"k": -1.0}, {"a": 1.2}, {"A": -1.0}, {"beta": 0.1, "gamma": 0.4}, {"n": 0.5}):
+        v = {**bw, **bad}
+        assert any(e <= 0 for _, e in model.constraints(v)) or v["beta"] - v["gamma"] < 0
+        with pytest.raises(ParameterError):
+            hf.BoucWen(**v)
