@@ -1,96 +1,42 @@
-"""hysfuzz.simulate_open_loop and hysfuzz.identify against logs made here by scipy, not by hysfuzz.
-
-The logs are produced by an independent integration of the paper's (2) and of the plant (1), with the input held
-over each sample (what a digital controller applies): at every sample the hysteresis jumps along (2) written in u,
-d omega / du = alpha sgn(du) (c u - omega) + B (scipy ``solve_ivp`` in u), then the plant runs with w held (for
-the linear plant the exact matrix exponential of scipy.linalg, for the nonlinear one ``solve_ivp``).
-"""
+"""hysfuzz.simulate_open_loop and hysfuzz.identify against logs made by scipy, not by hysfuzz
+(:mod:`identification_helpers`; the nonlinear plant's reference here by ``solve_ivp`` per sample)."""
 
 from __future__ import annotations
-
-import functools
 
 import casadi as ca
 import numpy as np
 import pytest
+from identification_helpers import (
+    NAMES,
+    NOISE,
+    TRUE,
+    TS,
+    N,
+    backlash_dwdu,
+    bouc_wen_truth,
+    build,
+    jump,
+    make_input,
+    noisy,
+    truth,
+)
 from scipy.integrate import solve_ivp
-from scipy.linalg import expm
 
 import hysfuzz as hf
 from hysfuzz.errors import IdentificationError, ParameterError
 from hysfuzz.identification import identified_scenario
 
-TRUE = {"a1": 4.0, "a2": 1.5, "alpha": 1.0, "c": 3.1635, "B": 0.345}
-START = {"a1": 5.0, "a2": 1.2, "alpha": 1.3, "c": 2.8, "B": 0.3}
-NAMES = ["a1", "a2", "alpha", "c", "B"]
-TS, N = 0.01, 600  # 6 s at 100 Hz
-NOISE = 1e-3
-
-
-def build(a1=START["a1"], a2=START["a2"], alpha=START["alpha"], B=START["B"], c=START["c"], b=1.0):
-    """The own-file builder the tests identify: x2' = -a1 x1 - a2 x2 + b w, w backlash-like (2)."""
-    hyst = hf.BacklashLike(alpha=alpha, B=B, c=c)
-    plant = hf.Plant(2, F=lambda x, t: -a1 * x[0] - a2 * x[1], g=lambda x, t: b, hysteresis=hyst, name="linear")
-    return hf.Scenario(name="linear", plant=plant, reference=hf.sinusoid(0.5, 1.0), x0=[0.0, 0.0], T=1.0)
-
-
-def _input(n=N, ts=TS):
-    t = np.arange(n + 1) * ts
-    return t, 1.2 * np.sin(2 * np.pi * 0.4 * t) + 0.5 * np.sin(2 * np.pi * 1.3 * t + 1.0)
-
-
-def _jump(w, u_prev, u_next, dwdu):
-    """omega after u moves monotonically from u_prev to u_next: (2) in u, by scipy (independent of hysfuzz)."""
-    if u_next == u_prev:
-        return w
-    s = np.sign(u_next - u_prev)
-    sol = solve_ivp(lambda uu, ww: dwdu(uu, ww, s), (u_prev, u_next), [w], rtol=1e-12, atol=1e-14)
-    return float(sol.y[0, -1])
-
-
-def _backlash_dwdu(alpha, B, c):
-    return lambda uu, ww, s: alpha * s * (c * uu - ww) + B  # (2) divided by du/dt
-
-
-def _linear_log(t, u, a1, a2, b, dwdu, w0=0.0):
-    """x, w of x1' = x2, x2' = -a1 x1 - a2 x2 + b w, w of ``dwdu``, u held over each sample (exact expm)."""
-    ts = t[1] - t[0]
-    A = np.array([[0.0, 1.0], [-a1, -a2]])
-    M = expm(np.block([[A, np.array([[0.0], [b]])], [np.zeros((1, 3))]]) * ts)
-    Ad, Bd = M[:2, :2], M[:2, 2]
-    x = np.zeros((t.size, 2))
-    w = np.zeros(t.size)
-    wk, u_prev = w0, 0.0
-    for k in range(t.size):
-        wk = _jump(wk, u_prev, u[k], dwdu)
-        w[k], u_prev = wk, u[k]
-        if k + 1 < t.size:
-            x[k + 1] = Ad @ x[k] + Bd * wk
-    return x, w
-
-
-@functools.cache
-def _truth():
-    t, u = _input()
-    x, w = _linear_log(t, u, TRUE["a1"], TRUE["a2"], 1.0, _backlash_dwdu(TRUE["alpha"], TRUE["B"], TRUE["c"]))
-    return t, u, x, w
-
-
-def _noisy(seed, truth=None):
-    t, u, x, _ = truth or _truth()
-    return {"t": t, "u": u, "y": x[:, 0] + NOISE * np.random.default_rng(seed).standard_normal(t.size)}
-
 
 # ------------------------------------------------------------------------------- the forced response
 def _cubic_scipy(t, u, x0, alpha, B, c):
     """The own-plant page's cubic plant, x2' = -0.5 x2 - x1^3 + (1 + 0.2 sin x1) w, by solve_ivp per sample."""
-    dwdu = _backlash_dwdu(alpha, B, c)
+    dwdu = backlash_dwdu(alpha, B, c)
     x = np.zeros((t.size, 2))
     x[0] = x0
     w = np.zeros(t.size)
     wk, u_prev = 0.0, 0.0
     for k in range(t.size):
-        wk = _jump(wk, u_prev, u[k], dwdu)
+        wk = jump(wk, u_prev, u[k], dwdu)
         w[k], u_prev = wk, u[k]
         if k + 1 < t.size:
             sol = solve_ivp(lambda _, z, wk=wk: [z[1], -0.5 * z[1] - z[0] ** 3 + (1 + 0.2 * np.sin(z[0])) * wk],
@@ -105,7 +51,7 @@ def _cubic(alpha=1.0, B=0.345, c=3.1635):
 
 
 def test_open_loop_sampled_matches_scipy_of_2_and_the_plant():
-    t, u = _input(200, 0.01)
+    t, u = make_input(200, 0.01)
     x_ref, w_ref = _cubic_scipy(t, u, [0.2, 0.0], 1.0, 0.345, 3.1635)
     res = hf.simulate_open_loop(_cubic(), t, u, x0=[0.2, 0.0], omega0=0.0, u0=0.0)
     assert np.max(np.abs(res.w - w_ref)) < 1e-9
@@ -117,7 +63,7 @@ def test_open_loop_sampled_matches_scipy_of_2_and_the_plant():
 
 
 def test_open_loop_continuous_mode_matches_scipy_with_linear_interpolation():
-    t, u = _input(100, 0.01)
+    t, u = make_input(100, 0.01)
     alpha, B, c = 1.0, 0.345, 3.1635
     z = np.array([0.2, 0.0, c * u[0]])
     out = [z]
@@ -146,15 +92,15 @@ def test_open_loop_continuous_mode_matches_scipy_with_linear_interpolation():
     (dict(t=np.r_[0.0, 0.1, 0.2, 0.35]), "evenly sampled"),
     (dict(u=np.r_[0.0, np.nan, 1.0, 2.0]), "u must be finite"),
 ])
-def test_open_loop_refuses_bad_input(bad, match):
+def test_open_loop_refuses_badmake_input(bad, match):
     args = {"t": np.arange(4) * 0.1, "u": np.arange(4.0), **bad}
     with pytest.raises(ParameterError, match=match):
         hf.simulate_open_loop(_cubic(), args["t"], args["u"])
 
 
 # ------------------------------------------------------------------------------------- identification
-def test_every_estimate_within_three_standard_errors_of_the_truth():
-    res = hf.identify(_noisy(0), build, NAMES)
+def test_every_estimate_within_three_standard_errors_of_thetruth():
+    res = hf.identify(noisy(0), build, NAMES)
     assert res.status == "Solve_Succeeded"
     for n in NAMES:
         assert abs(res.estimates[n] - TRUE[n]) < 3 * res.std_errors[n], (n, res.estimates[n], res.std_errors[n])
@@ -170,33 +116,18 @@ def test_every_estimate_within_three_standard_errors_of_the_truth():
 def test_the_95_percent_intervals_cover_the_truth_in_85_percent_of_20_seeds():
     hits = dict.fromkeys(NAMES, 0)
     for seed in range(20):
-        res = hf.identify(_noisy(100 + seed), build, NAMES)
+        res = hf.identify(noisy(100 + seed), build, NAMES)
         for n in NAMES:
             lo, hi = res.interval(n)
             hits[n] += lo <= TRUE[n] <= hi
     assert all(h >= 17 for h in hits.values()), hits
 
 
-def _bouc_wen_dwdu(k=3.0, a=0.3, A=1.0, beta=0.5, gamma=0.5):
-    """Bouc-Wen: w = a k u + (1 - a) k z, dz/du = A - |z| (beta s sgn z + gamma) (n = 1), as dw/du."""
-    def dwdu(uu, ww, s):
-        z = (ww - a * k * uu) / ((1 - a) * k)
-        return a * k + (1 - a) * k * (A - abs(z) * (beta * s * np.sign(z) + gamma))
-    return dwdu
-
-
-@functools.cache
-def _bouc_wen_truth():
-    t, u = _input()
-    x, w = _linear_log(t, u, TRUE["a1"], TRUE["a2"], 1.0, _bouc_wen_dwdu())
-    return t, u, x, w
-
-
 def test_a_wrong_model_fits_worse_and_leaves_a_coloured_residual_which_the_report_says():
     # a passive Bouc-Wen loop runs clockwise, the backlash-like loop (alpha > 0) counter-clockwise: the best
     # backlash-like fit has no loop at all (c = B or alpha = 0: on a constraint), and the report says all three
-    right = hf.identify(_noisy(0), build, NAMES)  # (seed 1's noise fails the 5 % test: p = 0.03)
-    wrong = hf.identify(_noisy(0, _bouc_wen_truth()), build, NAMES)
+    right = hf.identify(noisy(0), build, NAMES)  # (seed 1's noise fails the 5 % test: p = 0.03)
+    wrong = hf.identify(noisy(0, bouc_wen_truth()), build, NAMES)
     assert wrong.nrmse_validation > 5 * right.nrmse_validation
     assert right.whiteness["white"] and not wrong.whiteness["white"]
     notes = wrong.report()["notes"]
@@ -208,7 +139,7 @@ def test_a_wrong_model_fits_worse_and_leaves_a_coloured_residual_which_the_repor
 
 
 def test_the_scenario_with_the_estimates():
-    res = hf.identify(_noisy(2), build, NAMES)
+    res = hf.identify(noisy(2), build, NAMES)
     hy = res.scenario.plant.hysteresis
     assert (hy.alpha, hy.B, hy.c) == (res.estimates["alpha"], res.estimates["B"], res.estimates["c"])
     sim = hf.simulate_open_loop(res.scenario, res.t, res.u)
@@ -221,7 +152,7 @@ def test_the_scenario_with_the_estimates():
 
 
 def test_names_are_the_sweeps_plus_the_hysteresis_parameters():
-    t, u, _, _ = _truth()
+    t, u, _, _ = truth()
     sc = hf.examples.example1()
     y = hf.simulate_open_loop(sc.replace(x0=[0.0, 0.0]), t, u).y
     data = {"t": t, "u": u, "y": y + NOISE * np.random.default_rng(7).standard_normal(t.size)}
@@ -238,15 +169,15 @@ def test_names_are_the_sweeps_plus_the_hysteresis_parameters():
 
 # ------------------------------------------------------------------------------------------- refusals
 def _data(**change):
-    d = _noisy(3)
+    d = noisy(3)
     d.update(change)
     return d
 
 
 @pytest.mark.parametrize("change, match", [
-    (dict(y=np.r_[np.nan, _noisy(3)["y"][1:]]), "y must be finite"),
-    (dict(u=_noisy(3)["u"][:-1]), "u must have as many samples as t"),
-    (dict(t=_noisy(3)["t"][::-1]), "strictly increasing"),
+    (dict(y=np.r_[np.nan, noisy(3)["y"][1:]]), "y must be finite"),
+    (dict(u=noisy(3)["u"][:-1]), "u must have as many samples as t"),
+    (dict(t=noisy(3)["t"][::-1]), "strictly increasing"),
     (dict(t=np.r_[0.0, np.cumsum(np.full(N, TS)) * (1 + 1e-3 * (np.arange(N) % 2 == 0))]), "evenly sampled"),
     (dict(u=np.full(N + 1, 0.5)), "u must not be constant"),
     (dict(x7=np.zeros(3)), "as many samples"),
@@ -267,13 +198,13 @@ def test_an_input_that_never_reverses_is_refused_naming_the_unexcited_parameters
 def test_parameters_that_cannot_be_told_apart_are_named():
     # x2' = ... + b w with w = c u + d(u): only b c, b B and alpha reach y
     with pytest.raises(ParameterError, match="cannot tell b, c, B apart"):
-        hf.identify(_noisy(4), build, ["b", "alpha", "c", "B"])
+        hf.identify(noisy(4), build, ["b", "alpha", "c", "B"])
 
 
 def test_ipopt_failure_names_its_status_and_the_iterate():
     with pytest.raises(IdentificationError, match="Maximum_Iterations_Exceeded after 1 iterations; the iterate "
                                                   "reached: a1="):
-        hf.identify(_noisy(5), build, NAMES, max_iter=1)
+        hf.identify(noisy(5), build, NAMES, max_iter=1)
 
 
 def test_the_constraints_agree_with_the_constructors():

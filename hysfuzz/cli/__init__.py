@@ -7,7 +7,7 @@ own module (:mod:`hysfuzz.cli.run`, :mod:`hysfuzz.cli.sweep`, ...), registered o
 
 from __future__ import annotations
 
-from . import codegen, design, reproduce, run, study, sweep  # noqa: F401  (registers the verbs on main)
+from . import codegen, design, identify, reproduce, run, study, sweep  # noqa: F401  (registers the verbs on main)
 from .base import HysfuzzCommand, HysfuzzGroup, NumberListOption, main
 
 __all__ = ["main", "HysfuzzGroup", "HysfuzzCommand", "NumberListOption"]
