@@ -93,12 +93,14 @@ nav:
       - C code generation: notebooks/05_codegen.ipynb
       - Other hysteresis models: notebooks/06_hysteresis_models.ipynb
       - Your own plant: notebooks/07_own_plant.ipynb
+      - Identification: notebooks/09_identification.ipynb
   - Differences from the paper: differences.md
   - Modelling choices: modelling-choices.md
   - Reproduction results: results.md
   - Code generation: codegen.md
   - Failure modes: failure-modes.md
   - Sweeps: sweep.md
+  - Identification: identification.md
   - Performance: performance.md
   - Architecture: architecture.md
   - API reference: api.md
