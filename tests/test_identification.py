@@ -224,3 +224,41 @@ def test_the_constraints_agree_with_the_constructors():
         assert any(e <= 0 for _, e in model.constraints(v)) or v["beta"] - v["gamma"] < 0
         with pytest.raises(ParameterError):
             hf.BoucWen(**v)
+
+
+def test_measured_states_enter_the_fit():
+    t, u, x, _ = truth()
+    data = {**noisy(6), "x2": x[:, 1] + NOISE * np.random.default_rng(16).standard_normal(t.size)}
+    with_x2 = hf.identify(data, build, NAMES)
+    y_only = hf.identify(noisy(6), build, NAMES)
+    for n in NAMES:
+        assert abs(with_x2.estimates[n] - TRUE[n]) < 3 * with_x2.std_errors[n]
+    assert sum(with_x2.std_errors.values()) < sum(y_only.std_errors.values())
+
+
+def test_a_builder_keyword_that_does_not_reach_the_model_is_refused():
+    def horizon_build(T=1.0, alpha=1.0):
+        sc = build(alpha=alpha)
+        return sc.replace(T=float(T))
+
+    with pytest.raises(ParameterError, match="cannot identify 'T': the builder takes only numbers for T"):
+        hf.identify(noisy(0), horizon_build, ["T"])
+    res = hf.identify(noisy(0), horizon_build, ["alpha"])  # passed on to BacklashLike(alpha=...): found
+    assert res.names == ["alpha"]
+
+
+def test_excitation_signals():
+    t = np.arange(2001) * 1e-3
+    A = hf.excitation.reversal_amplitude(2.0, depth=0.95)
+    assert A == pytest.approx(-np.log(0.05) / 4.0)
+    u = hf.excitation.multisine(t, [1.0, 3.0, 7.0], A, offset=0.5)
+    assert np.max(np.abs(u - 0.5)) == pytest.approx(A)
+    assert hf.excitation.reversals(u) >= 2 * 7 - 2  # the highest tone reverses twice a period
+    c = hf.excitation.chirp(t, 1.0, 5.0, 0.7)
+    assert np.max(np.abs(c)) <= 0.7 and hf.excitation.reversals(c) == hf.identification.LogData(
+        t=t, u=c, y=c).reversals
+    for bad in (dict(frequencies=[600.0]), dict(frequencies=[-1.0]), dict(amplitude=0.0)):
+        with pytest.raises(ParameterError):
+            hf.excitation.multisine(t, **{"frequencies": [1.0], "amplitude": 1.0, **bad})
+    with pytest.raises(ParameterError, match="depth"):
+        hf.excitation.reversal_amplitude(1.0, depth=1.0)

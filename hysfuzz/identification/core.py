@@ -44,6 +44,7 @@ import numpy as np
 from scipy import stats
 
 from .._cache import BoundedCache
+from .._validate import positive_integer
 from ..errors import IdentificationError, ParameterError
 from ..scenario import Scenario
 from ..simulation.open_loop import sample_function
@@ -306,9 +307,8 @@ def identify(
     log = as_log(data)
     if isinstance(validation, bool) or not isinstance(validation, (int, float)) or not 0 <= validation <= 0.9:
         raise ParameterError(f"validation must be a fraction in [0, 0.9] (got {validation!r})")
-    for nm, v, lo in (("interval", interval, 1), ("substeps", substeps, 1), ("max_iter", max_iter, 1)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-            raise ParameterError(f"{nm} must be a positive integer (got {v!r})")
+    interval, substeps, max_iter = (positive_integer(nm, v) for nm, v in
+                                    (("interval", interval), ("substeps", substeps), ("max_iter", max_iter)))
     src = as_source(scenario)
     unk = resolve(src, list(params))
     if log.reversals == 0 and unk.hysteresis_names:

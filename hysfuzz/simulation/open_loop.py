@@ -22,7 +22,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._validate import finite_scalar
+from .._validate import finite_scalar, positive_integer
 from ..errors import ParameterError, SimulationError
 from ..hysteresis import HysteresisModel
 from ..plant import Plant
@@ -143,8 +143,7 @@ def simulate_open_loop(
     t, u, Ts = check_input_log(t, u)
     if mode not in OPEN_LOOP_MODES:
         raise ParameterError(f"mode must be one of {OPEN_LOOP_MODES} (got {mode!r})")
-    if not isinstance(substeps, (int, np.integer)) or isinstance(substeps, bool) or substeps < 1:
-        raise ParameterError(f"substeps must be a positive integer (got {substeps!r})")
+    substeps = positive_integer("substeps", substeps)
     if plant.has_free_symbols:
         raise ParameterError("the plant has free CasADi symbols (a parametric build); give numbers")
     x0 = plant.check_state(np.zeros(plant.n) if x0 is None and sc is None else (sc.x0 if x0 is None else x0))
