@@ -32,7 +32,7 @@ COMMANDS = _commands()
 
 
 def test_the_tree_has_every_verb():
-    assert {p[0] for p, _ in COMMANDS} == {"codegen", "design", "reproduce", "run", "study", "sweep"}
+    assert {p[0] for p, _ in COMMANDS} == {"codegen", "design", "identify", "reproduce", "run", "study", "sweep"}
 
 
 @pytest.mark.parametrize("path, cmd", COMMANDS, ids=[" ".join(p) for p, _ in COMMANDS])

@@ -115,12 +115,21 @@ def test_every_estimate_within_three_standard_errors_of_thetruth():
 
 def test_the_95_percent_intervals_cover_the_truth_in_85_percent_of_20_seeds():
     hits = dict.fromkeys(NAMES, 0)
+    est = {n: [] for n in NAMES}
+    se = {n: [] for n in NAMES}
     for seed in range(20):
         res = hf.identify(noisy(100 + seed), build, NAMES)
         for n in NAMES:
             lo, hi = res.interval(n)
             hits[n] += lo <= TRUE[n] <= hi
+            est[n].append(res.estimates[n])
+            se[n].append(res.std_errors[n])
     assert all(h >= 17 for h in hits.values()), hits
+    # and the intervals are not merely wide: the standard error is the spread of the estimates over the seeds
+    # (a factor 0.6-1.6 allows for 20 draws: the sample std of 20 normals lies within it with ~99 % probability)
+    for n in NAMES:
+        ratio = np.std(est[n], ddof=1) / np.mean(se[n])
+        assert 0.6 < ratio < 1.6, (n, ratio)
 
 
 def test_a_wrong_model_fits_worse_and_leaves_a_coloured_residual_which_the_report_says():
