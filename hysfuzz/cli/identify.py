@@ -11,16 +11,12 @@ from .base import SCENARIO_METAVAR, echo_json, main
 
 def _spec_for_file(spec: str) -> str:
     """``spec`` with an absolute file path, so that ``identified.py`` finds the scenario from anywhere."""
-    from ..scenario_loader import is_example
+    from ..scenario_loader import _split, is_example
 
     if is_example(spec):
         return spec
-    where, sep, func = spec.rpartition(":")
-    if not sep or not func.isidentifier():
-        where, func = spec, "build"
-    if where.endswith(".py") or os.sep in where or "/" in where or os.path.isfile(where):
-        return f"{os.path.abspath(where)}:{func}"
-    return f"{where}:{func}"
+    where, func = _split(spec)
+    return f"{os.path.abspath(where)}:{func}" if os.path.isfile(where) else spec
 
 
 @main.command()

@@ -195,11 +195,8 @@ class _Problem:
         if free:
             raise ParameterError(f"the model has free CasADi symbols other than the unknowns: {free}")
         self.s0 = ca.Function("s0", [p], [ca.densify(ca.vertcat(x0, ca.SX(h0)))])
-        cvals = {**{k: v for k, v in hy.parameters.items()}}
-        for i, nm in enumerate(unk.names):
-            if unk.kind[nm] == "hysteresis":
-                cvals[unk.target[nm]] = p[i]
-        cons = [(rule, ca.SX(e)) for rule, e in hy.constraints(cvals)]
+        # the template's parameters hold the unknowns' symbols (HysteresisModel.parametric)
+        cons = [(rule, ca.SX(e)) for rule, e in hy.constraints(dict(hy.parameters))]
         cons = [(rule, e) for rule, e in cons if ca.depends_on(e, p)]
         self.rules = [rule for rule, _ in cons]
         self.cons = ca.Function("constraints", [p], [ca.vertcat(*[e for _, e in cons]) if cons else ca.SX(0, 1)])
@@ -374,7 +371,7 @@ def identify(
     corr = cov / np.outer(se, se)
     estimates = {n: float(v) for n, v in zip(unk.names, theta, strict=True)}
     try:
-        sc_id = identified_scenario(scenario if not isinstance(scenario, Scenario) else src.scenario, estimates)
+        sc_id = identified_scenario(scenario, estimates)
     except ParameterError as exc:
         raise IdentificationError(f"the estimates are not a valid scenario ({reached}): {exc}") from None
     S_all = prob.simulate(theta, N)

@@ -16,7 +16,7 @@ Anything else is refused before any work, with the reason.
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -275,7 +275,3 @@ def identified_scenario(scenario: Any, estimates: Mapping[str, float]) -> Scenar
             rest["omega0"] = v
     return sc.replace(**rest) if rest else sc
 
-
-def builder_callable(scenario: Any) -> Callable[..., Scenario] | None:
-    """The builder of ``scenario`` (None for a fixed Scenario)."""
-    return as_source(scenario).builder
