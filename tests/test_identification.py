@@ -145,6 +145,19 @@ def test_a_wrong_model_fits_worse_and_leaves_a_coloured_residual_which_the_repor
     assert any("NOT white" in line for line in wrong.lines())
     assert all(np.isnan(v) for v in wrong.std_errors.values())
     assert not right.notes
+    # the same Bouc-Wen data fitted with the Bouc-Wen model: the truth within 3 standard errors, a white residual
+    bw = hf.identify(noisy(0, bouc_wen_truth()), bouc_wen_build, ["a1", "a2", "k", "a", "beta", "gamma"])
+    truth_bw = {"a1": TRUE["a1"], "a2": TRUE["a2"], "k": 3.0, "a": 0.3, "beta": 0.5, "gamma": 0.5}
+    for n, v in truth_bw.items():
+        assert abs(bw.estimates[n] - v) < 3 * bw.std_errors[n], n
+    assert bw.whiteness["white"] and 5 * bw.nrmse_validation < wrong.nrmse_validation
+
+
+def bouc_wen_build(a1=5.0, a2=1.2, k=2.5, a=0.4, beta=0.6, gamma=0.4):
+    """The linear plant with a Bouc-Wen input stage (A = 1, n = 1), start values off by 15-30 %."""
+    hyst = hf.BoucWen(k=k, a=a, A=1.0, beta=beta, gamma=gamma)
+    plant = hf.Plant(2, F=lambda x, t: -a1 * x[0] - a2 * x[1], g=lambda x, t: 1.0, hysteresis=hyst, name="bw")
+    return hf.Scenario(name="bw", plant=plant, reference=hf.sinusoid(0.5, 1.0), x0=[0.0, 0.0], T=1.0)
 
 
 def test_the_scenario_with_the_estimates():
@@ -243,6 +256,11 @@ def test_measured_states_enter_the_fit():
     for n in NAMES:
         assert abs(with_x2.estimates[n] - TRUE[n]) < 3 * with_x2.std_errors[n]
     assert sum(with_x2.std_errors.values()) < sum(y_only.std_errors.values())
+
+
+def test_a_parameter_the_model_needs_as_a_number_is_refused():
+    with pytest.raises(ParameterError, match="cannot identify n: BoucWen's update branches on their values"):
+        hf.identify(noisy(0), bouc_wen_build, ["n"])  # Bouc-Wen's |z|^n is written for n = 1 as a special case
 
 
 def test_a_builder_keyword_that_does_not_reach_the_model_is_refused():

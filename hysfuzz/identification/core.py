@@ -189,7 +189,12 @@ class _Problem:
         h0 = rest_state(hy, u0, omega0, "omega0" in unk.names)
         self.n, self.nh = plant.n, hy.n_states
         self.ns = self.n + self.nh
-        self.step = sample_function(plant, hy, log.Ts, substeps, p)
+        try:
+            self.step = sample_function(plant, hy, log.Ts, substeps, p)
+        except (RuntimeError, TypeError, NotImplementedError):  # a formula branches on the value
+            raise ParameterError(f"cannot identify {', '.join(unk.hysteresis_names) or 'these unknowns'}: "
+                                 f"{type(hy).__name__}'s update branches on their values (it needs numbers)"
+                                 ) from None
         # every symbol in the model must be an unknown (a parametric builder may leave other free symbols)
         free = [str(s) for s in self.step.free_sx()]
         if free:
