@@ -243,7 +243,7 @@ def test_the_constraints_agree_with_the_constructors():
     assert min(e for _, e in model.constraints(bw)) >= 0
     for bad in ({"k": -1.0}, {"a": 1.2}, {"A": -1.0}, {"beta": 0.1, "gamma": 0.4}, {"n": 0.5}):
         v = {**bw, **bad}
-        assert any(e <= 0 for _, e in model.constraints(v)) or v["beta"] - v["gamma"] < 0
+        assert any(e <= 0 for _, e in model.constraints(v))
         with pytest.raises(ParameterError):
             hf.BoucWen(**v)
 
