@@ -289,3 +289,13 @@ def test_excitation_signals():
             hf.excitation.multisine(t, **{"frequencies": [1.0], "amplitude": 1.0, **bad})
     with pytest.raises(ParameterError, match="depth"):
         hf.excitation.reversal_amplitude(1.0, depth=1.0)
+
+
+def test_an_unknown_the_output_does_not_feel_is_named():
+    def faint(a1=4.0, k=1.0):  # k reaches F, scaled far below anything the log can show
+        plant = hf.Plant(2, F=lambda x, t: -a1 * x[0] - 1.5 * x[1] + 1e-300 * k, g=lambda x, t: 1.0,
+                         hysteresis=hf.BacklashLike(1.0, 0.345, 3.1635))
+        return hf.Scenario(name="faint", plant=plant, reference=hf.sinusoid(0.5, 1.0), x0=[0.0, 0.0], T=1.0)
+
+    with pytest.raises(ParameterError, match="cannot identify k: the output does not depend on it at the start"):
+        hf.identify(noisy(0), faint, ["a1", "k"])

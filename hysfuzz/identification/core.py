@@ -235,24 +235,20 @@ def _measured(log: LogData, measured: list[int], N: int) -> list[np.ndarray]:
     return [log.y[: N + 1] if i == 0 else log.states[i][: N + 1] for i in measured]
 
 
-def _rank_check(J: np.ndarray, unk: Unknowns, log: LogData, scale: np.ndarray, where: str) -> None:
+def _rank_check(J: np.ndarray, unk: Unknowns, scale: np.ndarray, where: str) -> None:
     """Refuse when the column-scaled Jacobian is rank-deficient, naming the unknowns that cannot be told apart."""
     Js = J * scale
     norms = np.linalg.norm(Js, axis=0)
-    hint = ""
-    hyst = unk.hysteresis_names
-    if log.reversals == 0 and hyst:
-        hint = f"u never reverses: {', '.join(hyst)} are not excited (the loop is never closed); "
     dead = [unk.names[i] for i in np.flatnonzero(norms <= 1e-12 * max(norms.max(), 1e-300))]
     if dead:
-        raise ParameterError(f"{hint}cannot identify {', '.join(dead)}: the output does not depend on "
+        raise ParameterError(f"cannot identify {', '.join(dead)}: the output does not depend on "
                              f"{'it' if len(dead) == 1 else 'them'} {where} (zero column of the Jacobian)")
     Jn = Js / norms
     _, s, Vt = np.linalg.svd(Jn, full_matrices=False)
     if s[-1] < RANK_TOL * s[0]:
         v = Vt[-1] / norms  # the direction that leaves y unchanged, in relative changes of the unknowns
         tied = [unk.names[i] for i in np.flatnonzero(np.abs(v) >= 0.2 * np.abs(v).max())]
-        raise ParameterError(f"{hint}cannot tell {', '.join(tied)} apart {where}: the Jacobian of the output is "
+        raise ParameterError(f"cannot tell {', '.join(tied)} apart {where}: the Jacobian of the output is "
                              f"rank-deficient (condition {s[0] / s[-1]:.3g}); fix one of them or excite the "
                              "system differently")
 
@@ -335,7 +331,7 @@ def identify(
     if not np.all(np.isfinite(Y0)) or not np.all(np.isfinite(J0)):
         raise ParameterError("the model's response at the start values is not finite over the log (it diverges); "
                              "give start values closer to the system's")
-    _rank_check(J0, unk, log, scale, "at the start values")
+    _rank_check(J0, unk, scale, "at the start values")
     S_init = prob.simulate(theta0, Ne)
     solver = _solver(prob, K, nint, scale, S_init, int(max_iter), float(tol))
     nodes0 = S_init[:, K:Ne:K] / solver.sscale[:, None]
@@ -366,7 +362,7 @@ def identify(
         cov = np.full((n_p, n_p), np.nan)
     else:
         Y, J = (np.asarray(a, dtype=float) for a in jac(theta))
-        _rank_check(J, unk, log, scale, "at the estimate")
+        _rank_check(J, unk, scale, "at the estimate")
         wts = np.repeat(1.0 / sig, Ne + 1)
         r = (np.concatenate(meas) - Y.ravel()) * wts
         Jw = J * wts[:, None]
