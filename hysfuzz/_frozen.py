@@ -7,7 +7,9 @@ computed from the constructor's arguments by the constructor, once. The metaclas
   build a changed copy through the constructor again (so no derived quantity can be left stale);
 - freezes the object when the outermost constructor returns: assigning or deleting an attribute raises
   :class:`ImmutableError`, and every numpy array it holds (also inside tuples, lists and dicts) is made
-  read-only, so ``ctrl.k[0] = 5`` raises too.
+  read-only for good (:func:`readonly`: not even ``setflags(write=True)`` makes it writeable again), so
+  ``ctrl.k[0] = 5`` raises too; the recorded arguments are frozen copies (:func:`_freeze_argument`), so the
+  caller's own list or array, changed later, changes neither the key nor what ``replace`` builds.
 
 Caches of derived CasADi Functions (``functools.cached_property``) still fill in lazily: they write the instance
 ``__dict__`` directly, which the guard allows (a cache is a pure function of the frozen value).
@@ -39,14 +41,34 @@ _FROZEN_FLAG = "_hysfuzz_frozen"
 
 
 
+def _locked(a: np.ndarray) -> bool:
+    """Whether ``a`` is read-only for good: no array on its chain of bases is writeable or can be made so, the
+    memory at its root being an immutable ``bytes`` object (what :func:`readonly` builds)."""
+    b: Any = a
+    while isinstance(b, np.ndarray):
+        if b.flags.writeable:
+            return False
+        b = b.base
+    return isinstance(b, bytes)
+
+
 def readonly(a: Any) -> Any:
-    """A read-only version of a numpy array (a read-only copy when ``a`` is writeable), else ``a`` itself."""
-    if isinstance(a, np.ndarray):
-        if a.flags.writeable:
-            a = a.copy()
-            a.setflags(write=False)
+    """A read-only version of a numpy array that cannot be made writeable again, else ``a`` itself.
+
+    A read-only array that owns its memory can be switched back with ``a.setflags(write=True)`` (and so can its
+    ``base``), which would let a caller change a frozen object's value behind its key and behind the CasADi
+    Functions built from it (issue #23). The array returned here is a copy whose memory is an immutable
+    ``bytes`` object: numpy refuses ``setflags(write=True)`` on it and on every array on its chain of bases
+    (ValueError). Object arrays (no byte buffer) get a copy per call of this function, flagged read-only.
+    """
+    if not isinstance(a, np.ndarray) or _locked(a):
         return a
-    return a
+    if a.dtype.hasobject:
+        a = a.copy()
+        a.setflags(write=False)
+        return a
+    c = np.ascontiguousarray(a)
+    return np.frombuffer(c.tobytes(), dtype=c.dtype).reshape(c.shape)
 
 
 def _freeze_value(v: Any) -> Any:
@@ -87,8 +109,22 @@ class FrozenDict(dict):
 
 
 def freeze_mapping(m: Mapping[str, Any]) -> FrozenDict:
-    """A :class:`FrozenDict` of ``m`` with nested dicts frozen too and arrays made read-only."""
-    return FrozenDict({k: freeze_mapping(v) if isinstance(v, Mapping) else _freeze_value(v) for k, v in m.items()})
+    """A :class:`FrozenDict` of ``m`` with nested dicts frozen too, lists tuples and arrays read-only."""
+    return _freeze_argument(m)
+
+
+def _freeze_argument(v: Any) -> Any:
+    """A constructor argument as the object records it: arrays read-only copies (:func:`readonly`), lists and
+    tuples tuples, dicts :class:`FrozenDict`, all the way down. The caller's own list, dict or array stays
+    theirs and writeable; changing it later can change neither the object's :attr:`~Frozen.key` nor what
+    :meth:`~Frozen.replace` builds."""
+    if isinstance(v, np.ndarray):
+        return readonly(v)
+    if isinstance(v, (list, tuple)) and type(v) in (list, tuple):
+        return tuple(_freeze_argument(e) for e in v)
+    if isinstance(v, Mapping):
+        return FrozenDict({k: _freeze_argument(e) for k, e in v.items()})
+    return v
 
 
 # ------------------------------------------------------------------------------------------- value keys
@@ -252,6 +288,8 @@ class Frozen(metaclass=FrozenMeta):
 
     def _freeze(self) -> None:
         d = self.__dict__
+        if "_init_args" in d:
+            d["_init_args"] = {nm: _freeze_argument(v) for nm, v in d["_init_args"].items()}
         for nm, v in list(d.items()):
             # arrays, and the tuples and lists that may hold them (_freeze_value); other values are kept as they are
             if nm != "_init_args" and isinstance(v, (np.ndarray, tuple, list)):

@@ -329,3 +329,138 @@ def test_the_fast_argument_record_equals_inspects_binding():
     assert list(pos) == list(iafc._init_args) and all(pos[k] is v for k, v in iafc._init_args.items())
     assert _fast_arguments(type(iafc), (iafc.basis_f,), {"basis_f": iafc.basis_f}) is None  # given twice
     assert inspect.signature(type(iafc).__init__).parameters["direction_width"].default is None
+
+
+# ----------------------------------------------------------------------------------------- numpy re-flagging (#23)
+def _frozen_objects():
+    """Every frozen object the examples build (scenarios, plants, hysteresis, fuzzy bases, controllers, their
+    frozen dataclasses), found by walking their attributes, plus the Design of every IAFC's k and Q."""
+    import dataclasses
+    from collections.abc import Mapping
+
+    from hysfuzz._frozen import Frozen
+    from hysfuzz.design import design
+
+    seen: dict[int, object] = {}
+
+    def walk(o):
+        if isinstance(o, Frozen) or (dataclasses.is_dataclass(o) and not isinstance(o, type)):
+            if id(o) not in seen:
+                seen[id(o)] = o
+                for v in vars(o).values():
+                    walk(v)
+        elif isinstance(o, (list, tuple)):
+            for v in o:
+                walk(v)
+        elif isinstance(o, Mapping):
+            for v in o.values():
+                walk(v)
+
+    scenarios = [build() for build in examples.EXAMPLES.values()]
+    for sc in scenarios:
+        walk(sc)
+    for o in list(seen.values()):
+        if isinstance(o, IAFC):
+            walk(design(o.k, o.Q))
+            walk(design(o.k, o.Q, strict=False))
+    return scenarios, list(seen.values())
+
+
+def _array_attributes(o):
+    """``(path, array)`` of every array an attribute, property or cached property of ``o`` hands out (also
+    inside tuples, lists and dicts)."""
+    import functools
+    from collections.abc import Mapping
+
+    def arrays(path, v):
+        if isinstance(v, np.ndarray):
+            yield path, v
+        elif isinstance(v, (list, tuple)):
+            for i, e in enumerate(v):
+                yield from arrays(f"{path}[{i}]", e)
+        elif isinstance(v, Mapping):
+            for k, e in v.items():
+                yield from arrays(f"{path}[{k!r}]", e)
+
+    names = set(vars(o)) | {nm for nm in dir(type(o)) if nm != "key"
+                            and isinstance(getattr(type(o), nm, None), (property, functools.cached_property))}
+    for nm in sorted(names):
+        try:
+            v = getattr(o, nm)
+        except Exception:  # a property that needs what this object lacks (e.g. a design without P)
+            continue
+        yield from arrays(nm, v)
+
+
+def _get(o, path):
+    """The value at ``path`` (``name[0]['k']...``) of ``o``, fetched again."""
+    import re
+
+    nm, rest = re.match(r"(\w+)(.*)", path).groups()
+    v = getattr(o, nm)
+    for idx in re.findall(r"\[([^\]]+)\]", rest):
+        v = v[eval(idx)]
+    return v
+
+
+def test_no_array_a_frozen_object_hands_out_can_be_made_writeable():
+    """An adversary: every array attribute of every frozen object, setflags(write=True) then a write. Either
+    numpy refuses the flag, or the write does not reach the object; the keys and a run stay as they were."""
+    scenarios, objs = _frozen_objects()
+    names = {type(o).__name__ for o in objs}
+    assert {"Scenario", "Plant", "BacklashLike", "FuzzyBasis", "IAFC", "AdaptiveBackstepping", "Reference",
+            "Design"} <= names, names
+    keys0 = [o.key for o in objs if isinstance(o, hysfuzz._frozen.Frozen)]
+    sc1 = scenarios[0]
+    run0 = hysfuzz.simulate(sc1, "iafc", mode="sampled", T=0.05, dt=1e-3)
+    # what the constructor builds again from the recorded arguments (replace) must not move either
+    rebuilt0 = [o.replace().key for o in objs if isinstance(o, hysfuzz._frozen.Frozen)]
+    checked = refused = 0
+    for o in objs:
+        for path, a in list(_array_attributes(o)):
+            checked += 1
+            before = np.array(a, copy=True)
+            try:
+                a.setflags(write=True)
+            except ValueError:
+                refused += 1
+                continue
+            # only a property computing a fresh array may hand out a writeable one (Design.b, .feedback_gains)
+            assert path.split("[")[0] not in vars(o), f"{type(o).__name__}.{path} held and re-flaggable"
+            if a.size and a.dtype.kind in "fc":
+                a[...] = a + 1.0
+            elif a.size and a.dtype.kind == "b":
+                a[...] = ~a
+            np.testing.assert_array_equal(_get(o, path), before, err_msg=f"{type(o).__name__}.{path}")
+    assert checked >= 100 and refused >= 100, (checked, refused)
+    assert [o.key for o in objs if isinstance(o, hysfuzz._frozen.Frozen)] == keys0
+    assert [o.replace().key for o in objs if isinstance(o, hysfuzz._frozen.Frozen)] == rebuilt0 == keys0
+    run1 = hysfuzz.simulate(sc1, "iafc", mode="sampled", T=0.05, dt=1e-3)
+    np.testing.assert_array_equal(run1.x, run0.x)
+    np.testing.assert_array_equal(run1.z, run0.z)
+
+
+def test_the_issue_23_recipe_is_refused():
+    sc = examples.example1()
+    P = sc.controller("iafc").P
+    for a in (P, P.base, sc.x0, sc.x0.base, sc.controller("abc").c):
+        if a is not None:
+            with pytest.raises(ValueError, match="WRITEABLE"):
+                a.setflags(write=True)
+    np.testing.assert_array_equal(sc.controller("iafc").P, PAPER_P)
+
+
+def test_constructor_arguments_are_recorded_as_copies():
+    """The caller's list or array, changed after the constructor returned, changes neither the key nor what
+    replace builds (the recorded arguments were the caller's own objects before #23)."""
+    iafc = examples.example1().controller("iafc")
+    for k in (np.array([10.0, 1.0]), [10.0, 1.0]):
+        ctrl = iafc.replace(k=k)
+        k[0] = 3.0
+        assert ctrl.key == iafc.key
+        np.testing.assert_array_equal(ctrl.replace(gamma1=35.0).k, [10.0, 1.0])
+    centres = [[-1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]]
+    b = FuzzyBasis(centres)
+    key = b.key
+    centres[0][0] = -5.0
+    assert b.key == key and b.replace().key == key

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .._frozen import readonly
 from ..errors import DesignError
 from .lyapunov import as_Q, lyapunov_P
 from .poles import _b, _k, companion, error_poles, error_polynomial, feedback_gains
@@ -83,12 +84,6 @@ class Design:
         }
 
 
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.array(a)
-    a.setflags(write=False)
-    return a
-
-
 def design(k: Any, Q: Any = 50.0, *, strict: bool = True) -> Design:
     """Design the linear part of the IAFC: Lambda (22), its poles (15) and P of (28).
 
@@ -131,11 +126,11 @@ def design(k: Any, Q: Any = 50.0, *, strict: bool = True) -> Design:
             P = None
             pd = False
     return Design(
-        k=_ro(a),
-        Lambda=_ro(L),
-        Q=_ro(Qm),
-        P=None if P is None else _ro(P),
-        poles=_ro(poles),
+        k=readonly(a),
+        Lambda=readonly(L),
+        Q=readonly(Qm),
+        P=None if P is None else readonly(P),
+        poles=readonly(poles),
         hurwitz=hurwitz,
         P_positive_definite=pd,
     )

@@ -10,7 +10,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._frozen import Frozen
+from .._frozen import Frozen, readonly
 from .._validate import finite_vector
 from ..errors import ParameterError
 from .memberships import _clip_range, _clip_range_sets
@@ -284,9 +284,7 @@ class FuzzyBasis(Frozen):
         """The width of every set, one read-only array per input (shape ``(p_i,)``, units of the input)."""
         out = []
         for c, wi, sw in zip(self._centres, self._widths, self._set_widths, strict=True):
-            a = np.full(c.size, float(wi)) if sw is None else sw
-            a.setflags(write=False)
-            out.append(a)
+            out.append(readonly(np.full(c.size, float(wi)) if sw is None else sw))
         return tuple(out)
 
     @property
@@ -298,7 +296,7 @@ class FuzzyBasis(Frozen):
     def rule_centres(self) -> np.ndarray:
         """Centres of the rules, shape ``(size, n)``, in C order (last input fastest)."""
         grids = np.meshgrid(*self._centres, indexing="ij")
-        return np.stack([g.ravel() for g in grids], axis=1)
+        return readonly(np.stack([g.ravel() for g in grids], axis=1))
 
     # ------------------------------------------------------------------ numpy
     def _factor(self, i: int, xi: np.ndarray) -> np.ndarray:
@@ -410,9 +408,7 @@ class FuzzyBasis(Frozen):
     def at_origin(self) -> np.ndarray:
         """xi(0), paper (17) at x = 0 (read-only, shape ``(size,)``): what a controller checks its initial
         estimate at (the IAFC's g-hat(0) > 0); kept, as the basis is a value."""
-        v = self(np.zeros(self.n_inputs))
-        v.setflags(write=False)
-        return v
+        return readonly(self(np.zeros(self.n_inputs)))
 
     @cached_property
     def function(self) -> ca.Function:
