@@ -18,6 +18,7 @@ import casadi as ca
 import control
 import numpy as np
 
+from ._validate import label, positive
 from .controllers.base import Controller
 from .errors import ParameterError
 from .scenario import Scenario
@@ -28,8 +29,6 @@ __all__ = ["closed_loop_nlsys", "closed_loop_initial_state", "reference_inputs"]
 
 
 def _settings(tau: float, tau_s: float | None) -> dict[str, Any]:
-    from ._validate import positive
-
     tau = positive("tau", tau)
     tau_s = tau if tau_s is None else positive("tau_s", tau_s)
     # the integrator options are not used here (python-control integrates), only the ODE's shape
@@ -89,6 +88,7 @@ def closed_loop_nlsys(
     >>> resp = control.input_output_response(sys, t, hysfuzz.interop.reference_inputs(sc, t),
     ...     hysfuzz.interop.closed_loop_initial_state(sc, "abc"), solve_ivp_method="LSODA")  # doctest: +SKIP
     """
+    name = label("name", name, optional=True)
     ctrl = _resolve(scenario, controller)
     loop = _Continuous(scenario, ctrl, _settings(tau, tau_s))
     n = scenario.plant.n

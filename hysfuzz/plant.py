@@ -12,7 +12,7 @@ import numpy as np
 
 from ._frozen import Frozen
 from ._symbolic import scalar_expression
-from ._validate import finite_scalar, finite_vector
+from ._validate import finite_scalar, finite_vector, label
 from .errors import ParameterError
 from .hysteresis import HysteresisModel
 
@@ -78,9 +78,11 @@ class Plant(Frozen):
         if disturbance is not None and not callable(disturbance):
             raise ParameterError(f"disturbance must be a callable d(x, t) or None (got {disturbance!r})")
         self.n = int(n)
-        self.name = name
+        self.name = label("name", name)
         self.hysteresis = hysteresis
         names = list(state_names) if state_names is not None else [f"x{i + 1}" for i in range(self.n)]
+        for i, nm in enumerate(names):
+            label(f"state_names[{i}]", nm)
         if len(names) != self.n:
             raise ParameterError(f"state_names must have {self.n} names (got {len(names)})")
         self.state_names = tuple(names)
@@ -243,6 +245,7 @@ class Plant(Frozen):
             rest at ``u0``, ``omega0``: ``numpy.concatenate([x0, plant.hysteresis.initial_state(u0, omega0)])``
             (and ``[u0]`` after it with ``tau``).
         """
+        name = label("name", name, optional=True)
         hy = self.hysteresis
         h = ca.SX.sym("h", hy.n_states)
         if tau is None:

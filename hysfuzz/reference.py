@@ -10,6 +10,7 @@ import numpy as np
 
 from ._frozen import Frozen
 from ._symbolic import scalar_expression
+from ._validate import label
 from .errors import ParameterError
 
 __all__ = ["Reference", "sinusoid"]
@@ -47,7 +48,7 @@ class Reference(Frozen):
     ) -> None:
         if (fn is None) == (derivatives is None):
             raise ParameterError("Reference needs exactly one of fn or derivatives")
-        self.name = name
+        self.name = label("name", name)
         self._t = ca.SX.sym("t")
         if fn is not None:
             if not callable(fn):

@@ -14,7 +14,7 @@ import numpy as np
 
 from ._cache import BoundedCache
 from ._frozen import Frozen, FrozenDict, freeze_mapping, value_key
-from ._validate import finite_scalar, horizon
+from ._validate import finite_scalar, horizon, label
 from .controllers.base import Controller
 from .controllers.limits import ActuatorLimits
 from .errors import ParameterError
@@ -196,6 +196,8 @@ class Scenario(Frozen):
     check_gain_sign: bool = True
 
     def __post_init__(self) -> None:
+        label("name", self.name)
+        label("description", self.description)
         if not isinstance(self.plant, Plant):
             raise ParameterError(f"plant must be a Plant (got {type(self.plant).__name__})")
         if not isinstance(self.reference, Reference):

@@ -9,6 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 import scipy.linalg
+from frozen_helpers import array_attributes, frozen_objects, get_path
 
 import hysfuzz
 from hysfuzz import examples
@@ -332,81 +333,10 @@ def test_the_fast_argument_record_equals_inspects_binding():
 
 
 # ----------------------------------------------------------------------------------------- numpy re-flagging (#23)
-def _frozen_objects():
-    """Every frozen object the examples build (scenarios, plants, hysteresis, fuzzy bases, controllers, their
-    frozen dataclasses), found by walking their attributes, plus the Design of every IAFC's k and Q."""
-    import dataclasses
-    from collections.abc import Mapping
-
-    from hysfuzz._frozen import Frozen
-    from hysfuzz.design import design
-
-    seen: dict[int, object] = {}
-
-    def walk(o):
-        if isinstance(o, Frozen) or (dataclasses.is_dataclass(o) and not isinstance(o, type)):
-            if id(o) not in seen:
-                seen[id(o)] = o
-                for v in vars(o).values():
-                    walk(v)
-        elif isinstance(o, (list, tuple)):
-            for v in o:
-                walk(v)
-        elif isinstance(o, Mapping):
-            for v in o.values():
-                walk(v)
-
-    scenarios = [build() for build in examples.EXAMPLES.values()]
-    for sc in scenarios:
-        walk(sc)
-    for o in list(seen.values()):
-        if isinstance(o, IAFC):
-            walk(design(o.k, o.Q))
-            walk(design(o.k, o.Q, strict=False))
-    return scenarios, list(seen.values())
-
-
-def _array_attributes(o):
-    """``(path, array)`` of every array an attribute, property or cached property of ``o`` hands out (also
-    inside tuples, lists and dicts)."""
-    import functools
-    from collections.abc import Mapping
-
-    def arrays(path, v):
-        if isinstance(v, np.ndarray):
-            yield path, v
-        elif isinstance(v, (list, tuple)):
-            for i, e in enumerate(v):
-                yield from arrays(f"{path}[{i}]", e)
-        elif isinstance(v, Mapping):
-            for k, e in v.items():
-                yield from arrays(f"{path}[{k!r}]", e)
-
-    names = set(vars(o)) | {nm for nm in dir(type(o)) if nm != "key"
-                            and isinstance(getattr(type(o), nm, None), (property, functools.cached_property))}
-    for nm in sorted(names):
-        try:
-            v = getattr(o, nm)
-        except Exception:  # a property that needs what this object lacks (e.g. a design without P)
-            continue
-        yield from arrays(nm, v)
-
-
-def _get(o, path):
-    """The value at ``path`` (``name[0]['k']...``) of ``o``, fetched again."""
-    import re
-
-    nm, rest = re.match(r"(\w+)(.*)", path).groups()
-    v = getattr(o, nm)
-    for idx in re.findall(r"\[([^\]]+)\]", rest):
-        v = v[eval(idx)]
-    return v
-
-
 def test_no_array_a_frozen_object_hands_out_can_be_made_writeable():
     """An adversary: every array attribute of every frozen object, setflags(write=True) then a write. Either
     numpy refuses the flag, or the write does not reach the object; the keys and a run stay as they were."""
-    scenarios, objs = _frozen_objects()
+    scenarios, objs = frozen_objects()
     names = {type(o).__name__ for o in objs}
     assert {"Scenario", "Plant", "BacklashLike", "FuzzyBasis", "IAFC", "AdaptiveBackstepping", "Reference",
             "Design"} <= names, names
@@ -417,7 +347,7 @@ def test_no_array_a_frozen_object_hands_out_can_be_made_writeable():
     rebuilt0 = [o.replace().key for o in objs if isinstance(o, hysfuzz._frozen.Frozen)]
     checked = refused = 0
     for o in objs:
-        for path, a in list(_array_attributes(o)):
+        for path, a in list(array_attributes(o)):
             checked += 1
             before = np.array(a, copy=True)
             try:
@@ -431,7 +361,7 @@ def test_no_array_a_frozen_object_hands_out_can_be_made_writeable():
                 a[...] = a + 1.0
             elif a.size and a.dtype.kind == "b":
                 a[...] = ~a
-            np.testing.assert_array_equal(_get(o, path), before, err_msg=f"{type(o).__name__}.{path}")
+            np.testing.assert_array_equal(get_path(o, path), before, err_msg=f"{type(o).__name__}.{path}")
     assert checked >= 100 and refused >= 100, (checked, refused)
     assert [o.key for o in objs if isinstance(o, hysfuzz._frozen.Frozen)] == keys0
     assert [o.replace().key for o in objs if isinstance(o, hysfuzz._frozen.Frozen)] == rebuilt0 == keys0

@@ -204,3 +204,120 @@ def test_cli_errors_of_the_other_verbs_are_one_line(args, fragments, tmp_path, m
         args = [*args, "--out", str(tmp_path / "study")]
     assert_cli_error(args, *fragments)
     assert not any(tmp_path.iterdir())
+
+
+# ----------------------------------------------------------------------------------------- bools and names (#23)
+def _numeric_parameters():
+    """``(object, parameter, bad value)`` for every numeric constructor parameter of every frozen object the
+    examples build and of the other hysteresis models, compensators and option classes: a bool for a number, a
+    bool in the first place of a vector or matrix."""
+    import dataclasses
+    import numbers
+
+    from frozen_helpers import frozen_objects
+
+    from hysfuzz._frozen import Frozen
+    from hysfuzz.controllers.iafc import Modification, Projection
+    from hysfuzz.controllers.limits import ActuatorLimits
+
+    _, objs = frozen_objects()
+    inner = CTRL.replace(c=1.0, d=0.0)
+    objs += [h.BoucWen(k=1.0, a=0.5), h.DeadZone(m_r=1.0, b_r=0.2, m_l=1.1, b_l=-0.3), h.Backlash(r=0.2),
+             h.PrandtlIshlinskii([0.0, 0.1, 0.2], [1.0, 0.5, 0.25]),
+             h.GeneralizedDuhem.backlash_like(1.0, 0.345, 3.1635),
+             h.FeedForwardCompensated(inner, h.PrandtlIshlinskii.uniform(3.1635, 2.8).inverse()),
+             Projection(0.05, M_g=10.0, M_f=10.0), Modification(0.1, 0.1, 0.1), ActuatorLimits(2.0, 5.0)]
+    out, seen = [], set()
+    for o in objs:
+        if type(o).__name__ == "Design" or type(o) in seen:  # Design: a result of design(), not a constructor
+            continue
+        seen.add(type(o))
+        args = o._init_args if isinstance(o, Frozen) else {f.name: getattr(o, f.name) for f in dataclasses.fields(o)}
+        for nm, v in args.items():
+            if isinstance(v, (bool, np.bool_)) or v is None:
+                continue
+            if isinstance(v, numbers.Real):
+                bad = True
+            elif isinstance(v, (np.ndarray, list, tuple)) and np.asarray(v).dtype.kind in "iuf" and np.size(v):
+                a = np.asarray(v).astype(object)
+                a.flat[0] = True
+                bad = a.tolist()
+            else:
+                continue
+            out.append((o, nm, bad))
+    return out
+
+
+def test_every_numeric_constructor_parameter_refuses_a_bool():
+    """``sc.replace(u_max=True)`` was accepted while ``tau=True`` was refused: every numeric parameter goes
+    through hysfuzz._validate, which refuses a bool (also one hidden in a list: ``[True, 1.0]``)."""
+    import dataclasses
+
+    from hysfuzz._frozen import Frozen
+
+    cases = _numeric_parameters()
+    names = {(type(o).__name__, nm) for o, nm, _ in cases}
+    for must in [("Scenario", "u_max"), ("Scenario", "du_max"), ("Scenario", "x0"), ("Scenario", "T"),
+                 ("IAFC", "k"), ("IAFC", "theta_f0"), ("IAFC", "gamma1"), ("FuzzyBasis", "widths"),
+                 ("AdaptiveBackstepping", "c"), ("AdaptiveBackstepping", "Gamma"), ("BacklashLike", "alpha"),
+                 ("ActuatorLimits", "u_max"), ("PrandtlIshlinskii", "p"), ("FeedForwardCompensated", "tau")]:
+        assert must in names, must
+    accepted = []
+    for o, nm, bad in cases:
+        try:
+            o.replace(**{nm: bad}) if isinstance(o, Frozen) else dataclasses.replace(o, **{nm: bad})
+        except ParameterError as e:
+            assert "\n" not in str(e)
+            continue
+        accepted.append(f"{type(o).__name__}.{nm}={bad!r}")
+    assert not accepted, accepted
+    assert len(cases) >= 40
+
+
+@pytest.mark.parametrize("kw", [dict(T=True), dict(dt=True), dict(tau=True), dict(tau_s=True), dict(rtol=True),
+                                dict(atol=True), dict(max_step=True), dict(chunk=True), dict(state_bound=True),
+                                dict(max_num_steps=True), dict(substeps=True), dict(x0=[True, 0.0])])
+def test_simulate_refuses_a_bool_for_a_number(kw):
+    with pytest.raises(ParameterError, match=next(iter(kw))):
+        h.simulate(SC, "iafc", **kw)
+
+
+def test_the_validators_refuse_bools_inside_arrays():
+    from hysfuzz import _validate
+
+    for fn, v in [(_validate.finite_vector, [True, 1.0]), (_validate.finite_vector, np.array([True, False])),
+                  (_validate.finite_matrix, [[1.0, 0.0], [0.0, True]]), (_validate.real_array, "1"),
+                  (_validate.positive_or_inf, True), (_validate.real_number, np.bool_(False))]:
+        with pytest.raises(ParameterError, match="x must"):
+            fn("x", v)
+    assert _validate.finite_vector("x", [1, 2.5]).tolist() == [1.0, 2.5]
+    assert _validate.positive_or_inf("x", float("inf")) == float("inf")
+
+
+@pytest.mark.parametrize("call", [
+    lambda: PLANT.to_nlsys(name=5), lambda: PLANT.to_nlsys(tau=1e-3, name=5),
+    lambda: h.interop.closed_loop_nlsys(SC, name=5), lambda: PLANT.replace(name=5),
+    lambda: SC.reference.replace(name=5), lambda: SC.replace(name=5),
+    lambda: h.GeneralizedDuhem.backlash_like(1.0, 0.345, 3.1635).replace(name=5),
+])
+def test_a_name_that_is_not_a_string_is_a_parameter_error(call):
+    with pytest.raises(ParameterError, match=r"^name must be a string \(got 5 of type int\)$"):
+        call()
+
+
+def test_state_names_must_be_strings():
+    with pytest.raises(ParameterError, match=r"state_names\[1\] must be a string"):
+        PLANT.replace(state_names=["x1", 2])
+
+
+@pytest.mark.parametrize("widths", [1e-300, [1e-300, 1.0], [[1e-300, 1.0, 1.0], [1.0, 1.0, 1.0]],
+                                    [[1.0, 1.0, 1.0], [1.0, 1e-300, 1.0]], 5e-324])
+def test_too_narrow_widths_are_refused_without_a_warning(widths):
+    """Refused before any arithmetic that warns; a width per set is checked set by set (the narrowest one
+    1e-300 with the others 1 was accepted, with a RuntimeWarning, and gave NaN memberships at its centre)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ParameterError, match=r"widths\[\d\]=.* is too small"):
+            h.FuzzyBasis([[-3.0, 0.0, 3.0], [-3.0, 0.0, 3.0]], widths=widths)

@@ -14,7 +14,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._validate import finite_vector, nonnegative, positive
+from .._validate import finite_vector, nonnegative, positive, real_array
 from ..errors import ParameterError
 from .base import Controller
 
@@ -124,8 +124,8 @@ class AdaptiveBackstepping(Controller):
             raise ParameterError(f"n must be a positive integer (got n={n!r})")
         self._n = int(n)
         # the gains c_1..c_n
-        c_arr = np.asarray(c, dtype=float) if not isinstance(c, str) else None
-        if c_arr is None or c_arr.ndim > 1:
+        c_arr = real_array("c", c)
+        if c_arr.ndim > 1:
             raise ParameterError(f"c must be a positive number or {self._n} positive numbers (got {c!r})")
         if c_arr.ndim == 0:
             c_arr = np.full(self._n, positive("c", float(c_arr)))
@@ -168,8 +168,8 @@ class AdaptiveBackstepping(Controller):
         self._phi_expr = ph
         p = ph.shape[0]
         self.p = int(p)
-        G = np.asarray(Gamma, dtype=float) if not isinstance(Gamma, str) else None
-        if G is None or G.ndim > 1:
+        G = real_array("Gamma", Gamma)
+        if G.ndim > 1:
             raise ParameterError(f"Gamma must be a positive number or {p} positive numbers (got {Gamma!r})")
         if G.ndim == 0:
             G = np.full(p, positive("Gamma", float(G)))

@@ -43,22 +43,13 @@ from typing import Any
 
 import casadi as ca
 
+from .._validate import positive_or_inf
 from ..errors import ParameterError
 
 __all__ = ["ActuatorLimits", "ADAPTATION_RULES"]
 
 #: what the adaptive laws see while the input is clamped (module docstring)
 ADAPTATION_RULES = ("applied", "command", "freeze")
-
-
-def _limit(name: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a positive number or inf for none (got {value!r})") from None
-    if math.isnan(v) or v <= 0:
-        raise ParameterError(f"{name} must be a positive number or inf for none (got {name}={value!r})")
-    return v
 
 
 def clip(u: Any, lo: Any, hi: Any) -> Any:
@@ -100,8 +91,8 @@ class ActuatorLimits:
     adaptation: str = "applied"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "u_max", _limit("u_max", self.u_max))
-        object.__setattr__(self, "du_max", _limit("du_max", self.du_max))
+        object.__setattr__(self, "u_max", positive_or_inf("u_max", self.u_max))
+        object.__setattr__(self, "du_max", positive_or_inf("du_max", self.du_max))
         if self.adaptation not in ADAPTATION_RULES:
             raise ParameterError(f"adaptation must be one of {ADAPTATION_RULES} (got {self.adaptation!r})")
 

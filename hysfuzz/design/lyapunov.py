@@ -17,7 +17,7 @@ import control
 import numpy as np
 
 from .._cache import BoundedCache
-from .._validate import finite_scalar
+from .._validate import finite_scalar, real_array
 from ..errors import DesignError
 from .poles import _fmt_list, check_hurwitz, companion, error_poles
 
@@ -64,10 +64,7 @@ def check_positive_definite(name: str, M: Any, *, rtol: float = SYMMETRY_RTOL) -
     DesignError
         If ``M`` is not square, not finite, not symmetric or not positive definite.
     """
-    try:
-        a = np.asarray(M, dtype=float)
-    except (TypeError, ValueError):
-        raise DesignError(f"{name} must be a matrix of real numbers (got {M!r})") from None
+    a = real_array(name, M)
     if a.ndim != 2 or a.shape[0] != a.shape[1] or a.size == 0:
         raise DesignError(f"{name} must be a non-empty square matrix (got shape {a.shape})")
     if not np.all(np.isfinite(a)):
@@ -116,7 +113,7 @@ def as_Q(Q: Any, n: int) -> np.ndarray:
         if q <= 0:
             raise DesignError(f"Q must be positive definite: a scalar Q must be > 0 (got Q={q:g})")
         return q * np.eye(n)
-    a = np.asarray(Q, dtype=float)
+    a = real_array("Q", Q)
     if a.shape != (n, n):
         raise DesignError(f"Q must have shape ({n}, {n}) to match k (got shape {a.shape})")
     return check_positive_definite("Q", a)
@@ -242,9 +239,10 @@ def check_lyapunov(k: Any, P: Any, Q: Any = None, *, rtol: float = P_RTOL) -> np
         ``Lambda^T P + P Lambda`` (which must be negative).
     """
     a = check_hurwitz(k)
-    try:  # the cache key: the bytes of the arguments as float arrays (none for arguments that are not numbers)
-        Pk = np.asarray(P, dtype=float)
-        Qk = None if Q is None else np.asarray(Q, dtype=float)
+    # the cache key: the bytes of the arguments as float arrays (bools and strings refused first)
+    Pk = real_array("P", P)
+    Qk = None if Q is None else real_array("Q", Q)
+    try:
         key = (a.tobytes(), Pk.shape, Pk.tobytes(), None if Qk is None else (Qk.shape, Qk.tobytes()), float(rtol))
     except (TypeError, ValueError):
         key = None

@@ -11,7 +11,7 @@ import casadi as ca
 import numpy as np
 
 from .._frozen import Frozen, readonly
-from .._validate import finite_vector
+from .._validate import finite_vector, positive_integer, real_array
 from ..errors import ParameterError
 from .memberships import _clip_range, _clip_range_sets
 
@@ -120,7 +120,7 @@ class FuzzyBasis(Frozen):
                 raise ParameterError(f"widths must have one list of widths per input, {n} (got {len(widths)})")
             per_input = []
             for i, (ci, wi) in enumerate(zip(cs, widths, strict=True)):
-                a = finite_vector(f"widths[{i}]", np.atleast_1d(np.asarray(wi, dtype=float)))
+                a = finite_vector(f"widths[{i}]", np.atleast_1d(real_array(f"widths[{i}]", wi)))
                 if a.size == 1:
                     a = np.full(ci.size, float(a[0]))
                 if a.size != ci.size:
@@ -135,11 +135,7 @@ class FuzzyBasis(Frozen):
                     set_w[i] = a
                     per_input.append(float(np.max(a)))
             widths = per_input
-        w = np.asarray(widths, dtype=float) if not isinstance(widths, str) else None
-        if w is None:
-            raise ParameterError(
-                f"widths must be a number or one number per input (got {widths!r})"
-            )
+        w = real_array("widths", widths)
         if w.ndim == 0:
             w = np.full(n, float(w))
         if w.ndim != 1 or w.size != n:
@@ -150,9 +146,11 @@ class FuzzyBasis(Frozen):
         if not np.all(np.isfinite(w)) or np.any(w <= 0):
             raise ParameterError(f"widths must be finite and > 0 (got widths={w.tolist()})")
         limit = float(np.finfo(float).max) / 10.0
-        for i, (c, wi) in enumerate(zip(cs, w, strict=True)):
+        for i, (c, w_max, sw) in enumerate(zip(cs, w, set_w, strict=True)):
             span = float(c[-1] - c[0])
-            # the exponents d_j = (c_j - c_1)(2 x - c_j - c_1) / (2 w^2) reach about span^2 / w^2 on the clip range
+            # the exponents d_j = (c_j - c_1)(2 x - c_j - c_1) / (2 w^2) reach about span^2 / w^2 on the clip range;
+            # with a width per set every set's width is checked (the narrowest one overflows first)
+            wi = float(w_max if sw is None else np.min(sw))
             if 2.0 * wi * wi < np.finfo(float).tiny or (span > 0 and span / wi > np.sqrt(limit)):
                 raise ParameterError(
                     f"widths[{i}]={wi:g} is too small for the centres of input {i} (span {span:g}): the exponents "
@@ -214,21 +212,20 @@ class FuzzyBasis(Frozen):
         >>> [c.tolist() for c in b.centres]
         [[-1.0, -0.5, 0.0, 0.5, 1.0], [-2.0, -1.0, 0.0, 1.0, 2.0]]
         """
-        if not (isinstance(crossing, (int, float, np.floating)) and 0.0 < float(crossing) < 1.0):
+        if not (isinstance(crossing, (int, float, np.floating)) and not isinstance(crossing, bool)
+                and 0.0 < float(crossing) < 1.0):
             raise ParameterError(f"crossing must be a number in (0, 1) (got crossing={crossing!r})")
         sizes = [np.size(v) for v in (lo, hi, n) if np.ndim(v) > 0]
         if inputs is not None:
-            if not isinstance(inputs, (int, np.integer)) or inputs < 1:
-                raise ParameterError(f"inputs must be a positive integer (got inputs={inputs!r})")
-            sizes.append(int(inputs))
+            sizes.append(positive_integer("inputs", inputs))
         m = sizes[0] if sizes else 1
         if any(s != m for s in sizes):
             raise ParameterError(
                 f"lo, hi, n (and inputs) must give the same number of inputs (got lo={np.asarray(lo).tolist()}, "
                 f"hi={np.asarray(hi).tolist()}, n={np.asarray(n).tolist()}, inputs={inputs})"
             )
-        los = finite_vector("lo", np.broadcast_to(np.asarray(lo, dtype=float), (m,)))
-        his = finite_vector("hi", np.broadcast_to(np.asarray(hi, dtype=float), (m,)))
+        los = finite_vector("lo", np.broadcast_to(real_array("lo", lo), (m,)))
+        his = finite_vector("hi", np.broadcast_to(real_array("hi", hi), (m,)))
         ns = list(np.broadcast_to(np.asarray(n, dtype=object), (m,)))
         centres, widths = [], []
         k = 2.0 * np.sqrt(-2.0 * np.log(float(crossing)))

@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 
 from .._symbolic import is_symbolic, ops, scalar_expression
-from .._validate import finite_scalar, nonnegative, positive
+from .._validate import finite_scalar, label, nonnegative, positive
 from ..errors import ParameterError
 from .backlash import BacklashLike
 from .base import HysteresisModel, check_substeps, rk4_in_u
@@ -79,7 +79,7 @@ class GeneralizedDuhem(HysteresisModel):
         self._slope = None if slope is None else positive("slope", slope)
         self._bound = None if displacement_bound is None else nonnegative("displacement_bound", displacement_bound)
         self.substeps = check_substeps(substeps)
-        self.name = name
+        self.name = label("name", name)
         # the constructor numbers of a named family (backlash_like), for parameters and reports only
         self._extra: dict[str, float] = dict(_extra or {})
 

@@ -169,20 +169,21 @@ def simulate(
     x0 = scenario.plant.check_state(scenario.x0 if x0 is None else x0, "x0")
     z0 = ctrl.check_state(ctrl.initial_state() if z0 is None else z0, "z0")
     state_bound = positive("state_bound", state_bound)
+    # every argument is checked in both modes (one mode's options are ignored by the other, but never a bad value)
+    tau = positive("tau", tau)
+    tau_s = tau if tau_s is None else positive("tau_s", tau_s)
+    positive("rtol", rtol)
+    positive("atol", atol)
+    chunk = positive("chunk", chunk)
+    max_num_steps = positive_integer("max_num_steps", max_num_steps)
+    if max_step is not None:
+        positive("max_step", max_step)
+    substeps = positive_integer("substeps", substeps)
     if mode == "continuous":
-        tau = positive("tau", tau)
-        tau_s = tau if tau_s is None else positive("tau_s", tau_s)
-        positive("rtol", rtol)
-        positive("atol", atol)
-        chunk = positive("chunk", chunk)
-        max_num_steps = positive_integer("max_num_steps", max_num_steps)
-        if max_step is not None:
-            positive("max_step", max_step)
         settings = dict(dt=dt, tau=tau, tau_s=tau_s, rtol=rtol, atol=atol,
                         max_num_steps=max_num_steps, max_step=max_step, chunk=chunk)
         cls: type[_Loop] = _Continuous
     else:
-        substeps = positive_integer("substeps", substeps)
         settings = dict(dt=dt, substeps=substeps)
         cls = _Sampled
     check_samples(T, dt, signals(scenario, ctrl))  # before any allocation: T=1e300 or dt=1e-300 is refused here
