@@ -206,3 +206,23 @@ def test_nan_reference_is_caught():
     r = h.simulate(sc, mode="sampled", T=0.2, raise_on_failure=False)
     assert r.status == "failed" and "non-finite" in r.message
     assert r.t[-1] <= 0.05 + 1e-12
+
+
+@pytest.mark.parametrize("case", ["too_much_work", "ghat_stall", "wrong_sign"])
+def test_a_failing_continuous_run_prints_nothing_but_raises_the_error(case, capfd):
+    """CVODES printed its own lines ("mxstep steps taken before reaching tout", a "t + h = t" warning per step,
+    ~40 lines for the g-hat stall) on the C-level stderr before the one-line error (#23): now nothing at all,
+    and the error still says when, in which state, and the CVODES flag."""
+    sc, ctrl, kw = {
+        "too_much_work": (SC, "iafc", dict(T=0.1, max_num_steps=1)),
+        "ghat_stall": (SC, GHAT_TO_ZERO, dict(T=1.0, max_num_steps=5000)),
+        "wrong_sign": (SC.replace(plant=_wrong_sign_plant(), check_gain_sign=False), "iafc", dict(T=5.0)),
+    }[case]
+    capfd.readouterr()
+    with pytest.raises(SimulationError, match="the integrator failed") as info:
+        h.simulate(sc, ctrl, mode="continuous", **kw)
+    out, err = capfd.readouterr()
+    assert out == "" and err == "", (out[:500], err[:500])
+    e = info.value
+    _check_error(e, "continuous")
+    assert 'CVode returned "CV_TOO_MUCH_WORK"' in e.hint and f"and {e.time:g} s" in e.hint

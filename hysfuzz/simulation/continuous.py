@@ -83,6 +83,10 @@ class _Continuous(_Loop):
             # a NaN in the right-hand side or its Jacobian is a failed evaluation CVODES recovers from or reports
             # (the SimulationError names its flag); CasADi's warning per evaluation would print it hundreds of times
             "show_eval_warnings": False,
+            # CVODES's own error handler printed its messages on the C-level stderr ("t + h = t on the next
+            # step" per step of a stall, "mxstep steps taken before reaching tout"): the SimulationError says
+            # when (the output step), in which state and with which flag (CV_TOO_MUCH_WORK, ...), once (#23)
+            "disable_internal_warnings": True,
         }
         if settings["max_step"] is not None:
             opts["max_step_size"] = settings["max_step"]
