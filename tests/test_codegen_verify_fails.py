@@ -124,3 +124,18 @@ def test_a_wrong_initial_state_fails_in_the_closed_loop_only(base, tmp_path):
         return t[:a] + t[a:b].split("= {", 1)[0] + "= {" + body + t[b:]
     rep = _verify(base, _broken(base, tmp_path, "{name}.c", change))
     assert rep.failed_signals and all(s.startswith("closed loop") for s in rep.failed_signals), rep.failed_signals
+
+
+def test_a_1e_11_relative_difference_fails_at_the_default_tolerance(base, tmp_path):
+    """The default tolerance of double is 1e-12 (#23 mutation audit: loosening it to 1e-9 passed every test, each
+    injected fault being >= 1e-9). The law's output scaled by 1 + 1e-11: FAILED at the default, and the measured
+    difference is that injection (between 1e-12 and 1e-10, so a 1e-10 tolerance passes it)."""
+    def change(t):
+        return re.sub(r"(res\[0\]\[0\]=)(w\[\d+\]);", r"\1(\2*1.00000000001);", t, count=1)
+    broken = _broken(base, tmp_path, "{name}_casadi.c", change, index=0)
+    rep = _verify(base, broken)
+    assert rep.tolerance == 1e-12 and rep.failed_signals == ["law u"]
+    assert 1e-12 < rep.signals["law u"] <= 1.01e-11
+    sc, ctrl, _ = base
+    loose = codegen.verify(ctrl, broken, scenario=None, n_points=64, tolerance=1e-10)
+    assert loose.ok and loose.failed_signals == [], "\n".join(loose.lines())
