@@ -91,3 +91,28 @@ def test_the_compiled_continuous_mode_writes_nothing_into_the_working_directory(
     a = {"jit": True, "jit_options": {"flags": ["-O1"], "directory": "/tmp/a/"}}
     b = {"jit": True, "jit_options": {"flags": ["-O1"], "directory": "/tmp/b/"}}
     assert _options_key(a) == _options_key(b) != _options_key({"jit": True, "jit_options": {"flags": ["-O2"]}})
+
+
+def test_two_models_differing_in_one_constant_get_their_own_compiled_integrators(tmp_path, monkeypatch):
+    """The disk cache of compiled integrators is keyed by the model (#23 mutation audit: dropping the model's
+    serialisation from the key passed every test). Example 1 with the plant coefficient a = 1 and a = 1.5, one
+    cache folder, one process: each compiled run equals its own uncompiled (virtual machine) run, and the two
+    differ (so a compiled integrator loaded for the wrong model would show)."""
+    from hysfuzz.codegen import find_compiler
+
+    if find_compiler() is None:
+        pytest.skip("no C compiler: the continuous mode does not compile")
+    monkeypatch.setenv("HYSFUZZ_CACHE_DIR", str(tmp_path / "cache"))
+    scs = [hf.examples.example1(a=1.0), hf.examples.example1(a=1.5)]
+    runs = {}
+    for flag in (True, False):
+        for i, sc in enumerate(scs):
+            sim.clear_cache()
+            with sim.use_compiled_loop(flag):
+                runs[flag, i] = hf.simulate(sc, "iafc", mode="continuous", T=2.0)  # two full 1-s chunks
+    sim.clear_cache()
+    for i in range(2):
+        np.testing.assert_allclose(runs[True, i].x, runs[False, i].x, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(runs[True, i].z, runs[False, i].z, rtol=0, atol=1e-5)
+    assert np.max(np.abs(runs[False, 0].x - runs[False, 1].x)) > 1e-4  # 100 times the agreement asked above
+    assert len(list((tmp_path / "cache").glob("cvodes_*.casadi"))) == 2  # one compiled integrator per model
