@@ -55,3 +55,40 @@ def test_a_failing_notebook_is_reported(tmp_path):
     run = execute(tmp_path / "bad.ipynb", tmp_path / "out")
     assert "ZeroDivisionError" in run.error and run.left_files == ["left.txt"] and not run.ok
     assert (tmp_path / "out" / "bad.ipynb").is_file()
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_asserts_its_claims(path):
+    """Notebooks 01-06 printed their numbers and asserted nothing (#23: 05 printed ``ok = False`` and passed).
+    Each now checks what it prints and states (assertions in its code cells, run by test_notebook_executes)."""
+    nb = nbformat.read(path, as_version=4)
+    code = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
+    n = sum(code.count(s) for s in ("assert ", "assert_allclose(", "assert_array_equal(", "raise AssertionError"))
+    assert n >= 5, f"{path.name}: {n} checks"
+
+
+def test_a_notebook_assertion_fires_on_a_wrong_input(tmp_path):
+    """The checks can fail: notebook 02 run with the other reading of k ([1, 10] instead of the paper's [10, 1]),
+    injected into its ``parameters`` cell (papermill's convention, tools/notebook_runner.inject_parameters), stops
+    at the first claim about the paper's poles and P."""
+    from tools.notebook_runner import execute
+
+    path = ROOT / "notebooks" / "02_design_checks.ipynb"
+    run = execute(path, tmp_path / "out", parameters={"k": [1.0, 10.0]})
+    assert not run.ok and "AssertionError" in run.error
+    nb = nbformat.read(run.executed, as_version=4)
+    assert any("injected-parameters" in c.metadata.get("tags", []) for c in nb.cells)
+
+
+def test_parameters_are_injected_only_where_declared(tmp_path):
+    from tools.notebook_runner import inject_parameters
+
+    nb = nbformat.read(ROOT / "notebooks" / "02_design_checks.ipynb", as_version=4)
+    with pytest.raises(ValueError, match="'kk' is not a parameter"):
+        inject_parameters(nb, {"kk": [1.0, 10.0]})
+    inject_parameters(nb, {"k": [1.0, 10.0], "Q": 2.0})
+    i = next(i for i, c in enumerate(nb.cells) if "parameters" in c.metadata.get("tags", []))
+    assert nb.cells[i + 1].source == "k = [1.0, 10.0]\nQ = 2.0"
+    bare = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("x = 1")])
+    with pytest.raises(ValueError, match="no cell tagged 'parameters'"):
+        inject_parameters(bare, {"x": 2})

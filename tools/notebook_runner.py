@@ -11,6 +11,7 @@ test run executes each notebook once.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import tempfile
 import threading
@@ -19,6 +20,7 @@ import traceback
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
@@ -76,13 +78,40 @@ def _environment(**values: str):
                 os.environ[k] = v
 
 
-def execute(path: Path, out_dir: Path) -> Run:
-    """Execute the notebook ``path`` and write the executed copy (outputs and all) to ``out_dir/path.name``."""
+def inject_parameters(nb: Any, parameters: dict[str, Any]) -> None:
+    """Papermill's convention: a code cell ``name = value`` (``repr``) after the cell tagged ``parameters``.
+
+    Raises ValueError when the notebook has no such cell, or when a name is not assigned in it (a typo would
+    otherwise run the notebook unchanged).
+    """
+    import nbformat
+
+    cells = [i for i, c in enumerate(nb.cells) if "parameters" in c.get("metadata", {}).get("tags", [])]
+    if not cells:
+        raise ValueError("the notebook has no cell tagged 'parameters'")
+    i = cells[0]
+    src = nb.cells[i].source
+    for name in parameters:
+        if not re.search(rf"^{re.escape(name)}\s*=", src, flags=re.M):
+            raise ValueError(f"{name!r} is not a parameter of the notebook (its parameters cell: {src!r})")
+    cell = nbformat.v4.new_code_cell("\n".join(f"{k} = {v!r}" for k, v in parameters.items()))
+    cell.metadata["tags"] = ["injected-parameters"]
+    nb.cells.insert(i + 1, cell)
+
+
+def execute(path: Path, out_dir: Path, parameters: dict[str, Any] | None = None) -> Run:
+    """Execute the notebook ``path`` and write the executed copy (outputs and all) to ``out_dir/path.name``.
+
+    ``parameters``: values that replace those of the notebook's cell tagged ``parameters``
+    (:func:`inject_parameters`), e.g. a wrong input that the notebook's assertions must catch.
+    """
     import nbclient
     import nbformat
 
     out_dir.mkdir(parents=True, exist_ok=True)
     nb = nbformat.read(path, as_version=4)
+    if parameters:
+        inject_parameters(nb, parameters)
     error = None
     start = time.perf_counter()
     path_env = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
