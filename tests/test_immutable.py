@@ -291,25 +291,10 @@ def test_the_fast_argument_record_equals_inspects_binding():
 
     from hysfuzz._frozen import Frozen, _fast_arguments, _signature
 
-    seen = {}
-
-    def walk(o):
-        if isinstance(o, Frozen) and type(o) not in seen:
-            seen[type(o)] = o
-            for v in o._init_args.values():
-                walk(v)
-        elif isinstance(o, (list, tuple)):
-            for v in o:
-                walk(v)
-        elif isinstance(o, dict):
-            for v in o.values():
-                walk(v)
-
-    for build in hysfuzz.examples.EXAMPLES.values():
-        sc = build()
-        walk(sc)
-        for c in sc.controllers.values():
-            walk(c)
+    seen: dict[type, object] = {}
+    for o in frozen_objects()[1]:
+        if isinstance(o, Frozen):
+            seen.setdefault(type(o), o)
     assert len(seen) >= 6
     for cls, obj in seen.items():
         kw = dict(obj._init_args)
