@@ -61,6 +61,8 @@ def check_positive_definite(name: str, M: Any, *, rtol: float = SYMMETRY_RTOL) -
 
     Raises
     ------
+    ParameterError
+        If ``M`` holds something other than real numbers (a bool, a string).
     DesignError
         If ``M`` is not square, not finite, not symmetric or not positive definite.
     """
