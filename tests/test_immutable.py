@@ -363,6 +363,12 @@ def test_the_issue_23_recipe_is_refused():
             with pytest.raises(ValueError, match="WRITEABLE"):
                 a.setflags(write=True)
     np.testing.assert_array_equal(sc.controller("iafc").P, PAPER_P)
+    # a pickled or deep-copied object comes back with writeable arrays, which it locks again
+    b = sc.controller("iafc").basis_g
+    for again in (pickle.loads(pickle.dumps(b)), copy.deepcopy(b)):
+        for a in (again.widths, again.centres[0], again.at_origin):
+            with pytest.raises(ValueError, match="WRITEABLE"):
+                a.setflags(write=True)
 
 
 def test_constructor_arguments_are_recorded_as_copies():
