@@ -9,6 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 import scipy.linalg
+from frozen_helpers import array_attributes, frozen_objects, get_path
 
 import hysfuzz
 from hysfuzz import examples
@@ -290,25 +291,10 @@ def test_the_fast_argument_record_equals_inspects_binding():
 
     from hysfuzz._frozen import Frozen, _fast_arguments, _signature
 
-    seen = {}
-
-    def walk(o):
-        if isinstance(o, Frozen) and type(o) not in seen:
-            seen[type(o)] = o
-            for v in o._init_args.values():
-                walk(v)
-        elif isinstance(o, (list, tuple)):
-            for v in o:
-                walk(v)
-        elif isinstance(o, dict):
-            for v in o.values():
-                walk(v)
-
-    for build in hysfuzz.examples.EXAMPLES.values():
-        sc = build()
-        walk(sc)
-        for c in sc.controllers.values():
-            walk(c)
+    seen: dict[type, object] = {}
+    for o in frozen_objects()[1]:
+        if isinstance(o, Frozen):
+            seen.setdefault(type(o), o)
     assert len(seen) >= 6
     for cls, obj in seen.items():
         kw = dict(obj._init_args)
@@ -329,3 +315,73 @@ def test_the_fast_argument_record_equals_inspects_binding():
     assert list(pos) == list(iafc._init_args) and all(pos[k] is v for k, v in iafc._init_args.items())
     assert _fast_arguments(type(iafc), (iafc.basis_f,), {"basis_f": iafc.basis_f}) is None  # given twice
     assert inspect.signature(type(iafc).__init__).parameters["direction_width"].default is None
+
+
+# ----------------------------------------------------------------------------------------- numpy re-flagging (#23)
+def test_no_array_a_frozen_object_hands_out_can_be_made_writeable():
+    """An adversary: every array attribute of every frozen object, setflags(write=True) then a write. Either
+    numpy refuses the flag, or the write does not reach the object; the keys and a run stay as they were."""
+    scenarios, objs = frozen_objects()
+    names = {type(o).__name__ for o in objs}
+    assert {"Scenario", "Plant", "BacklashLike", "FuzzyBasis", "IAFC", "AdaptiveBackstepping", "Reference",
+            "Design"} <= names, names
+    keys0 = [o.key for o in objs if isinstance(o, hysfuzz._frozen.Frozen)]
+    sc1 = scenarios[0]
+    run0 = hysfuzz.simulate(sc1, "iafc", mode="sampled", T=0.05, dt=1e-3)
+    # what the constructor builds again from the recorded arguments (replace) must not move either
+    rebuilt0 = [o.replace().key for o in objs if isinstance(o, hysfuzz._frozen.Frozen)]
+    checked = refused = 0
+    for o in objs:
+        for path, a in list(array_attributes(o)):
+            checked += 1
+            before = np.array(a, copy=True)
+            try:
+                a.setflags(write=True)
+            except ValueError:
+                refused += 1
+                continue
+            # only a property computing a fresh array may hand out a writeable one (Design.b, .feedback_gains)
+            assert path.split("[")[0] not in vars(o), f"{type(o).__name__}.{path} held and re-flaggable"
+            if a.size and a.dtype.kind in "fc":
+                a[...] = a + 1.0
+            elif a.size and a.dtype.kind == "b":
+                a[...] = ~a
+            np.testing.assert_array_equal(get_path(o, path), before, err_msg=f"{type(o).__name__}.{path}")
+    assert checked >= 100 and refused >= 100, (checked, refused)
+    assert [o.key for o in objs if isinstance(o, hysfuzz._frozen.Frozen)] == keys0
+    assert [o.replace().key for o in objs if isinstance(o, hysfuzz._frozen.Frozen)] == rebuilt0 == keys0
+    run1 = hysfuzz.simulate(sc1, "iafc", mode="sampled", T=0.05, dt=1e-3)
+    np.testing.assert_array_equal(run1.x, run0.x)
+    np.testing.assert_array_equal(run1.z, run0.z)
+
+
+def test_the_issue_23_recipe_is_refused():
+    sc = examples.example1()
+    P = sc.controller("iafc").P
+    for a in (P, P.base, sc.x0, sc.x0.base, sc.controller("abc").c):
+        if a is not None:
+            with pytest.raises(ValueError, match="WRITEABLE"):
+                a.setflags(write=True)
+    np.testing.assert_array_equal(sc.controller("iafc").P, PAPER_P)
+    # a pickled or deep-copied object comes back with writeable arrays, which it locks again
+    b = sc.controller("iafc").basis_g
+    for again in (pickle.loads(pickle.dumps(b)), copy.deepcopy(b)):
+        for a in (again.widths, again.centres[0], again.at_origin):
+            with pytest.raises(ValueError, match="WRITEABLE"):
+                a.setflags(write=True)
+
+
+def test_constructor_arguments_are_recorded_as_copies():
+    """The caller's list or array, changed after the constructor returned, changes neither the key nor what
+    replace builds (the recorded arguments were the caller's own objects before #23)."""
+    iafc = examples.example1().controller("iafc")
+    for k in (np.array([10.0, 1.0]), [10.0, 1.0]):
+        ctrl = iafc.replace(k=k)
+        k[0] = 3.0
+        assert ctrl.key == iafc.key
+        np.testing.assert_array_equal(ctrl.replace(gamma1=35.0).k, [10.0, 1.0])
+    centres = [[-1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]]
+    b = FuzzyBasis(centres)
+    key = b.key
+    centres[0][0] = -5.0
+    assert b.key == key and b.replace().key == key
