@@ -13,11 +13,13 @@ imply, and checks the assumptions the design rests on, on the region the fuzzy b
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from ._text import complex_num, num
 from .controllers.iafc import IAFC
 from .design import companion, error_poles
 from .errors import ParameterError
@@ -71,20 +73,18 @@ class DesignReport:
         def mat(a: np.ndarray) -> str:
             return np.array2string(np.asarray(a, dtype=float), precision=6, suppress_small=True, separator=", ")
 
-        def pole(z: complex) -> str:
-            return f"{z.real:.6g}" if z.imag == 0 else f"{z.real:.6g} {'+' if z.imag > 0 else '-'} {abs(z.imag):.6g}j"
-
-        out = [f"{self.scenario} / {self.controller}: k = [{', '.join(f'{v:g}' for v in self.k)}]",
-               f"error poles (15): {', '.join(pole(complex(z)) for z in self.poles)}",
+        s = self.speeds
+        slow = s["slowest_pole"]
+        out = [f"{self.scenario} / {self.controller}: k = [{', '.join(num(v, 'g') for v in self.k)}]",
+               f"error poles (15): {', '.join(complex_num(z) for z in self.poles)}",
                f"Lambda (22) = {mat(self.Lambda)}"]
         if self.Q is not None:
             out.append(f"Q = {mat(self.Q)}")
         out += [f"P (28) = {mat(self.P)}", f"P b = {mat(self.Pb)}  (the weight of e in e^T P b, (26)-(27))"]
-        s = self.speeds
-        out.append(f"adaptation speed per unit e^T P b: theta_f {s['theta_f']:.4g}/s (gamma1), theta_g "
-                   f"{s['theta_g']:.4g}/s per unit u (gamma2 c); per unit e1: theta_f {s['theta_f_per_e1']:.4g}/s")
-        out.append(f"slowest error pole: {s['slowest_pole']:.4g} 1/s (time constant {1 / s['slowest_pole']:.4g} s)")
-        out.append(f"g over the g-basis span and t in [0, T]: [{self.g_range[0]:.4g}, {self.g_range[1]:.4g}]")
+        out.append(f"adaptation speed per unit e^T P b: theta_f {num(s['theta_f'])}/s (gamma1), theta_g "
+                   f"{num(s['theta_g'])}/s per unit u (gamma2 c); per unit e1: theta_f {num(s['theta_f_per_e1'])}/s")
+        out.append(f"slowest error pole: {num(slow)} 1/s (time constant {num(1 / slow if slow else math.inf)} s)")
+        out.append(f"g over the g-basis span and t in [0, T]: [{num(self.g_range[0])}, {num(self.g_range[1])}]")
         for name, (ok, msg) in self.checks.items():
             out.append(f"{'ok  ' if ok else 'FAIL'} {name}: {msg}")
         for name, (ok, msg) in self.advice.items():

@@ -14,6 +14,17 @@ function runs (a typo, a bad ``Plant(...)`` argument) becomes a :class:`~hysfuzz
 message is one line naming the innermost line *of the user's file* involved,
 ``my_plant.py:14: ParameterError: n must be a positive integer (got n=0) (while calling build)``;
 the original exception is chained (``--debug`` prints its traceback).
+
+While the user's code runs (loading the file or module, and every call of its function) :func:`user_code` holds:
+
+* what it prints on ``sys.stdout`` goes to ``sys.stderr``, so that a verb's ``--json`` output stays one JSON object;
+* a ``SystemExit`` (``sys.exit()`` in the file) is a :class:`~hysfuzz.errors.UserCodeError` naming the file and
+  line, never a silent exit of the verb; a ``KeyboardInterrupt`` passes through (the CLI exits 130);
+* for a file: its folder is first on ``sys.path``, as Python does for a script, so that it can import a module
+  beside it (``import my_stage`` for ``my_stage.py``); ``sys.path`` is restored afterwards. An imported sibling
+  stays in ``sys.modules`` under its name (as in a script), but a module of the same name imported from
+  elsewhere (another scenario file's folder, the working directory) is set aside while the file runs and put
+  back afterwards: two files with a ``my_stage.py`` each, in two folders, each get their own.
 """
 
 from __future__ import annotations
@@ -25,7 +36,8 @@ import inspect
 import os
 import sys
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, redirect_stdout
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +45,7 @@ from . import examples as _examples
 from .errors import ParameterError, UserCodeError
 from .scenario import Scenario
 
-__all__ = ["ScenarioBuilder", "load_builder", "load_scenario", "is_example", "SCENARIO_HELP"]
+__all__ = ["ScenarioBuilder", "load_builder", "load_scenario", "is_example", "user_code", "SCENARIO_HELP"]
 
 #: the help text of a scenario argument on the command line
 SCENARIO_HELP = (
@@ -70,10 +82,62 @@ def _user_error(exc: BaseException, filename: str | None, shown: str, what: str)
         frames = [f for f in traceback.extract_tb(exc.__traceback__) if _same_file(f.filename, filename)]
         if frames:
             line = frames[-1].lineno
-        text = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        if isinstance(exc, SystemExit):  # sys.exit() in a scenario: an error of the file, not the verb's exit
+            text = f"SystemExit: the code called sys.exit({exc.code!r}); a scenario must return a Scenario or raise"
+        else:
+            text = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
     where = f"{shown}:{line}" if line is not None else shown
     err = UserCodeError(_one_line(f"{where}: {text} (while {what})"), filename=filename, lineno=line)
     return err
+
+
+_KEEP = frozenset(sys.stdlib_module_names) | {"hysfuzz"}  # never set aside: the standard library and us
+
+
+def _inside(path: str | None, folder: Path) -> bool:
+    if not path:
+        return False
+    try:
+        return Path(path).resolve().is_relative_to(folder)
+    except (OSError, ValueError):
+        return False
+
+
+@contextmanager
+def user_code(folder: str | os.PathLike | None = None) -> Iterator[None]:
+    """The frame in which the user's code runs (module docstring): stdout to stderr; ``folder`` first on sys.path.
+
+    ``folder`` (the scenario file's, or None for an importable module): while inside, a module imported earlier
+    under the name of a module in ``folder`` (``folder/NAME.py`` or ``folder/NAME/``) but from elsewhere is set
+    aside, so that ``import NAME`` gets the sibling; on exit ``sys.path`` is restored and the set-aside modules are
+    put back (the sibling stays referenced by the code that imported it).
+    """
+    hidden: dict[str, Any] = {}
+    entry = None
+    if folder is not None:
+        folder = Path(folder).resolve()
+        try:
+            names = {p.stem if p.suffix == ".py" else p.name for p in folder.iterdir()
+                     if (p.suffix == ".py" and p.is_file()) or (p / "__init__.py").is_file()}
+        except OSError:
+            names = set()
+        names -= _KEEP
+        for name in [n for n in sys.modules if n.partition(".")[0] in names]:
+            if not _inside(getattr(sys.modules[name], "__file__", None), folder):
+                hidden[name] = sys.modules.pop(name)
+        entry = str(folder)
+        sys.path.insert(0, entry)
+    try:
+        with redirect_stdout(sys.stderr):
+            yield
+    finally:
+        if entry is not None:
+            try:
+                sys.path.remove(entry)  # the first occurrence: the one put there
+            except ValueError:  # the user's code removed it itself
+                pass
+        for name, mod in hidden.items():
+            sys.modules[name] = mod
 
 
 class ScenarioBuilder:
@@ -93,8 +157,10 @@ class ScenarioBuilder:
         The file the function lives in (None for the paper's examples).
     """
 
-    def __init__(self, spec: str, fn: Callable[..., Any], filename: str | None, shown: str) -> None:
+    def __init__(self, spec: str, fn: Callable[..., Any], filename: str | None, shown: str,
+                 folder: str | None = None) -> None:
         self.spec = spec
+        self._folder = folder
         self.name = spec
         self.fn = fn
         self.filename = filename
@@ -136,8 +202,9 @@ class ScenarioBuilder:
         if self.is_example:
             return _examples.get(self.spec, **kwargs)
         try:
-            sc = self.fn(**kwargs)
-        except Exception as exc:
+            with user_code(self._folder):
+                sc = self.fn(**kwargs)
+        except (Exception, SystemExit) as exc:
             raise _user_error(exc, self.filename, self._shown, f"calling {self._func_label()}") from exc
         if not isinstance(sc, Scenario):
             raise UserCodeError(
@@ -197,8 +264,9 @@ def _load_file(path_text: str) -> tuple[Any, str]:
     module = importlib.util.module_from_spec(spec)
     sys.modules[modname] = module  # so that dataclasses, pickling by reference and relative look-ups work
     try:
-        spec.loader.exec_module(module)
-    except Exception as exc:
+        with user_code(path.resolve().parent):
+            spec.loader.exec_module(module)
+    except (Exception, SystemExit) as exc:
         sys.modules.pop(modname, None)
         raise _user_error(exc, full, path_text, f"loading {path_text}") from exc
     return module, full
@@ -213,8 +281,9 @@ def _load_module(modname: str) -> tuple[Any, str | None]:
         raise ParameterError(f"scenario module {modname!r} cannot be found (is it installed or on PYTHONPATH?)")
     origin = found.origin if found.origin and os.path.exists(found.origin) else None
     try:
-        module = importlib.import_module(modname)
-    except Exception as exc:
+        with user_code():
+            module = importlib.import_module(modname)
+    except (Exception, SystemExit) as exc:
         raise _user_error(exc, origin, origin or modname, f"importing {modname}") from exc
     return module, origin
 
@@ -248,10 +317,10 @@ def load_builder(spec: str) -> ScenarioBuilder:
     is_file = where.endswith(".py") or os.sep in where or "/" in where or Path(where).is_file()
     if is_file:
         module, filename = _load_file(where)
-        shown = where
+        shown, folder = where, os.path.dirname(filename)
     else:
         module, filename = _load_module(where)
-        shown = filename or where
+        shown, folder = filename or where, None
     fn = getattr(module, func, None)
     if fn is None:
         public = sorted(k for k, v in vars(module).items() if callable(v) and not k.startswith("_")
@@ -259,7 +328,7 @@ def load_builder(spec: str) -> ScenarioBuilder:
         raise ParameterError(f"{where} has no function {func!r} (its functions: {public})")
     if not callable(fn):
         raise ParameterError(f"{where}:{func} must be a function returning a Scenario (got {type(fn).__name__})")
-    return ScenarioBuilder(spec, fn, filename, shown)
+    return ScenarioBuilder(spec, fn, filename, shown, folder)
 
 
 def load_scenario(spec: str | Scenario, **kwargs: Any) -> Scenario:

@@ -4,6 +4,8 @@ The CLI is thin: every verb parses its options, calls the library and prints the
 
 Conventions shared by every verb
 --------------------------------
+* Exit statuses: 0 done; 1 a check the verb ran failed (``codegen --verify``, ``design --scenario``); 2 bad input
+  or an error (one line on stderr, below); 130 interrupted (Ctrl-C: one line ``hysfuzz <verb>: interrupted``).
 * Any :class:`~hysfuzz.errors.HysfuzzError` raised by a verb is printed as ONE line on stderr,
   ``hysfuzz <verb>: error: <message>``, and the exit status is 2 (no traceback). This is done once,
   in :class:`HysfuzzGroup`; click's own usage errors keep click's format and exit status 2. With
@@ -39,10 +41,12 @@ from typing import Any
 import click
 
 from .._io import atomic_write, dumps
+from .._text import bound, complex_num, num
 from ..errors import HysfuzzError
 
 __all__ = ["main", "HysfuzzGroup", "HysfuzzCommand", "NumberListOption", "write_json", "echo_json", "cli_words",
-           "T_HELP", "DT_HELP", "QUIET_HELP", "load_scenario_arg", "SCENARIO_METAVAR"]
+           "T_HELP", "DT_HELP", "QUIET_HELP", "load_scenario_arg", "SCENARIO_METAVAR", "Summary",
+           "num", "bound", "complex_num"]
 
 
 #: help texts of the options every verb spells alike
@@ -164,21 +168,30 @@ class HysfuzzGroup(click.Group):
     def invoke(self, ctx: click.Context) -> Any:
         try:
             return super().invoke(ctx)
+        except KeyboardInterrupt:  # Ctrl-C anywhere (the user's code too): one line and 130, not "Aborted!" 1
+            if ctx.find_root().params.get("debug"):
+                import traceback
+
+                traceback.print_exc()
+            click.echo(f"{self._where(ctx)}: interrupted", err=True)
+            ctx.exit(130)
         except (HysfuzzError, OSError) as exc:
             if ctx.find_root().params.get("debug"):
                 raise
-            where = ctx.command_path
             sub = self.get_command(ctx, ctx.invoked_subcommand) if ctx.invoked_subcommand else None
-            if ctx.invoked_subcommand:
-                where = f"{where} {ctx.invoked_subcommand}"
             if isinstance(exc, HysfuzzError):
                 msg = str(exc)
-            else:  # an OS error no check foresaw: the path and the reason, not a traceback
+            else:  # an OS error no check foresaw: the path and the reason (what was being done is not known)
                 path = exc.filename if exc.filename is not None else ""
-                msg = f"cannot write {path}: {exc.strerror or exc}" if path else (exc.strerror or str(exc))
+                msg = f"{path}: {exc.strerror or exc}" if path else (exc.strerror or str(exc))
             msg = cli_words(" ".join(msg.split()), sub)  # one line, whatever the message, in the CLI's words
-            click.echo(f"{where}: error: {msg}", err=True)
+            click.echo(f"{self._where(ctx)}: error: {msg}", err=True)
             ctx.exit(2)
+
+    @staticmethod
+    def _where(ctx: click.Context) -> str:
+        """``hysfuzz <verb>`` (``hysfuzz study hysteresis``): who speaks in a one-line message."""
+        return f"{ctx.command_path} {ctx.invoked_subcommand}" if ctx.invoked_subcommand else ctx.command_path
 
 
 _API_FLAGS = re.compile(r"\b(force|resume)=True\b")
@@ -224,6 +237,29 @@ def load_scenario_arg(spec: str, **kwargs: Any) -> Any:
     from ..scenario_loader import load_scenario
 
     return load_scenario(spec, **kwargs)
+
+class Summary:
+    """What a verb prints on stdout: rendered first (inside the verb's staging), printed when everything succeeded.
+
+    The one text-output path of the verbs: a verb renders its result with :meth:`render` (its JSON object with
+    ``--json``, else its lines, whose numbers are written with :func:`hysfuzz._text.num` / :func:`~hysfuzz._text.bound`)
+    *before* its ``--out`` files are moved into place, and :meth:`echo` prints it afterwards. A summary that cannot
+    be rendered therefore fails the verb before any file is committed.
+    """
+
+    def __init__(self, as_json: bool) -> None:
+        self.as_json = as_json
+        self.text: str | None = None
+
+    def render(self, obj: Callable[[], Any], lines: Callable[[], list[str]]) -> None:
+        """Render ``obj()`` as one line of strict JSON (``--json``) or ``lines()`` as text."""
+        self.text = dumps(obj()) if self.as_json else "\n".join(lines())
+
+    def echo(self) -> None:
+        """Print what :meth:`render` rendered (nothing if it was not called)."""
+        if self.text is not None:
+            click.echo(self.text)
+
 
 def write_json(path: Any, obj: Any, force: bool) -> None:
     """Write ``obj`` as strict JSON (NaN and inf as null) to ``path``, atomically."""

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import click
 
-from .base import SCENARIO_METAVAR, echo_json, load_scenario_arg, main
+from .base import SCENARIO_METAVAR, Summary, load_scenario_arg, main
 
 
 @main.command()
@@ -68,25 +71,36 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
     if do_verify:  # every check of --verify before anything is written
         _codegen.check_verify(ctrl, sample_time, scenario=sc, n_points=points, T=horizon, precision=precision,
                               target=target)
+    import dataclasses
     import shlex
     import sys
 
     cmd = "hysfuzz " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["codegen"] else None
-    res = _codegen.export(ctrl, out, sample_time, name, scenario=sc, force=force, precision=precision,
-                          invocation=cmd)
-    rep = _codegen.verify(ctrl, res, scenario=sc, n_points=points, T=horizon, target=target) if do_verify else None
-    if as_json:
-        echo_json({"out": str(res.out_dir), "files": res.files, "sizes": res.sizes,
-                   "verify": rep.to_dict() if rep else None})
-    else:
-        click.echo(f"wrote {len(res.files)} files to {res.out_dir}: {', '.join(res.files)}")
-        st = res.sizes["step"]
-        click.echo(f"step work arrays: sz_w={st['sz_w']} reals, sz_iw={st['sz_iw']}, sz_arg={st['sz_arg']}, "
-                   f"sz_res={st['sz_res']}, all in the instance {res.name}_t; {res.sizes['n_params']} runtime "
-                   f"parameters ({res.manifest['precision']})")
-        click.echo(f"build: cd {res.out_dir} && make")
-        if rep is not None:
-            for line in rep.lines():
-                click.echo(line)
-    if rep is not None and not rep.ok:
+    summary = Summary(as_json)
+    reports: list[Any] = []
+
+    def finish(staged: Any) -> None:  # the files are still staged: a failure here leaves --out as it was
+        rep = _codegen.verify(ctrl, staged, scenario=sc, n_points=points, T=horizon, target=target) \
+            if do_verify else None
+        reports.append(rep)
+        final = dataclasses.replace(staged, out_dir=Path(out))  # what is printed: where the files will be
+        summary.render(lambda: {"out": str(final.out_dir), "files": final.files, "sizes": final.sizes,
+                                "verify": rep.to_dict() if rep else None},
+                       lambda: _lines(final, rep))
+
+    _codegen.export(ctrl, out, sample_time, name, scenario=sc, force=force, precision=precision, invocation=cmd,
+                    before_commit=finish)
+    summary.echo()
+    if reports[0] is not None and not reports[0].ok:  # a failed verify: the files stay, to be looked at
         raise SystemExit(1)
+
+
+def _lines(res: Any, rep: Any) -> list[str]:
+    """The plain-text summary of an export (and of its verification, when one ran)."""
+    st = res.sizes["step"]
+    return [f"wrote {len(res.files)} files to {res.out_dir}: {', '.join(res.files)}",
+            f"step work arrays: sz_w={st['sz_w']} reals, sz_iw={st['sz_iw']}, sz_arg={st['sz_arg']}, "
+            f"sz_res={st['sz_res']}, all in the instance {res.name}_t; {res.sizes['n_params']} runtime "
+            f"parameters ({res.manifest['precision']})",
+            f"build: cd {res.out_dir} && make",
+            *(rep.lines() if rep is not None else [])]

@@ -8,7 +8,7 @@ from typing import Any
 import click
 import numpy as np
 
-from .base import SCENARIO_METAVAR, NumberListOption, echo_json, load_scenario_arg, main
+from .base import SCENARIO_METAVAR, NumberListOption, Summary, complex_num, load_scenario_arg, main, num
 
 
 def _matrix(a: Any) -> str:
@@ -16,28 +16,21 @@ def _matrix(a: Any) -> str:
                            separator=", ", prefix="  ")
 
 
-def _pole_str(z: complex) -> str:
-    z = complex(z)
-    if z.imag == 0:
-        return f"{z.real:.6g}"
-    return f"{z.real:.6g} {'+' if z.imag > 0 else '-'} {abs(z.imag):.6g}j"
-
-
-def _print_design(d: Any) -> None:
+def _lines(d: Any) -> list[str]:
+    """The plain-text summary of a :class:`~hysfuzz.design.Design` (numbers by :mod:`hysfuzz._text`)."""
     from ..design import format_polynomial
 
     yes = {True: "yes", False: "no"}
-    click.echo(f"k = [{', '.join(f'{v:g}' for v in d.k)}]")
-    click.echo(f"error polynomial (15): {format_polynomial(d.error_polynomial)}")
-    click.echo(f"error poles: {', '.join(_pole_str(z) for z in d.poles)}")
-    click.echo(f"k Hurwitz: {yes[bool(d.hurwitz)]}")
-    click.echo(f"Lambda (22) =\n  {_matrix(d.Lambda)}")
-    click.echo(f"Q =\n  {_matrix(d.Q)}")
-    if d.P is None:
-        click.echo("P (28): none (k is not Hurwitz)")
-    else:
-        click.echo(f"P (28), Lambda^T P + P Lambda = -Q =\n  {_matrix(d.P)}")
-    click.echo(f"P positive definite: {yes[bool(d.P_positive_definite)]}")
+    out = [f"k = [{', '.join(num(v, 'g') for v in d.k)}]",
+           f"error polynomial (15): {format_polynomial(d.error_polynomial)}",
+           f"error poles: {', '.join(complex_num(z) for z in d.poles)}",
+           f"k Hurwitz: {yes[bool(d.hurwitz)]}",
+           f"Lambda (22) =\n  {_matrix(d.Lambda)}",
+           f"Q =\n  {_matrix(d.Q)}",
+           "P (28): none (k is not Hurwitz)" if d.P is None else
+           f"P (28), Lambda^T P + P Lambda = -Q =\n  {_matrix(d.P)}",
+           f"P positive definite: {yes[bool(d.P_positive_definite)]}"]
+    return out
 
 
 @main.command()
@@ -66,17 +59,15 @@ def design(k: Sequence[float], poles: Sequence[complex], q: float, scenario: str
     """
     from .. import design as _design
 
+    summary = Summary(as_json)
     if scenario is not None:
         if k or poles:
             raise click.UsageError("give either --scenario or --k/--poles, not both")
         from ..design_report import design_report
 
         rep = design_report(load_scenario_arg(scenario), controller)
-        if as_json:
-            echo_json(rep.to_dict())
-        else:
-            for line in rep.lines():
-                click.echo(line)
+        summary.render(rep.to_dict, rep.lines)
+        summary.echo()
         if not rep.ok:
             raise SystemExit(1)
         return
@@ -84,7 +75,5 @@ def design(k: Sequence[float], poles: Sequence[complex], q: float, scenario: str
         raise click.UsageError("give exactly one of --k and --poles")
     gains = _design.gains_from_poles(poles) if poles else k
     d = _design.design(gains, q, strict=True)
-    if as_json:
-        echo_json(d.to_dict())
-    else:
-        _print_design(d)
+    summary.render(d.to_dict, lambda: _lines(d))
+    summary.echo()

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import click
 
-from .base import DT_HELP, QUIET_HELP, T_HELP, echo_json, main
+from .base import DT_HELP, QUIET_HELP, T_HELP, Summary, main, num
 
 
 @main.command()
@@ -28,8 +31,6 @@ def reproduce(out: str, mode: str, T: float | None, dt: float, force: bool, docs
 
     Example: hysfuzz reproduce --out results/
     """
-    from pathlib import Path
-
     from .. import reproduction as _rep
     from .._preflight import check_file, check_folder
 
@@ -37,28 +38,42 @@ def reproduce(out: str, mode: str, T: float | None, dt: float, force: bool, docs
         check_folder(docs, name="--docs")
         check_file(Path(docs) / "results.md", name="--docs", force=force)
         check_folder(Path(docs) / "img" / "results", name="--docs")
-    report = _rep.reproduce(mode=mode, out=out, force=force, progress=not quiet, T=T, dt=dt, u_max=u_max)
-    page = None
-    if docs is not None:
+    summary = Summary(as_json)
+    page: Path | None = None
+
+    def render(r: Any) -> None:  # before --out is moved into place (and again with the --docs page)
+        summary.render(lambda: _dict(r, page), lambda: _lines(r, out, page))
+
+    report = _rep.reproduce(mode=mode, out=out, force=force, progress=not quiet, T=T, dt=dt, u_max=u_max,
+                            before_commit=render)
+    if docs is not None:  # from the figures of the committed --out folder (the page copies them)
         cmd = f"hysfuzz reproduce --docs {docs}" + (f" --mode {mode}" if mode != "continuous" else "")
         page = _rep.write_results_page(report, docs, command=cmd, force=force)
-    if as_json:
-        d = report.to_dict()
-        if page is not None:
-            d["files"]["results_page"] = str(page)
-        echo_json(d)
-        return
-    click.echo(report.markdown(), nl=False)
+        render(report)
+    if not as_json:
+        for r in report.records:
+            if r.status != "ok":
+                click.echo(f"{r.example} {r.controller} failed: {r.message}", err=True)
+    summary.echo()
+
+
+def _dict(report: Any, page: Any) -> dict[str, Any]:
+    d = report.to_dict()
+    if page is not None:
+        d["files"]["results_page"] = str(page)
+    return d
+
+
+def _lines(report: Any, out: str, page: Any) -> list[str]:
+    """The plain-text summary of a :class:`~hysfuzz.reproduction.ReproductionReport`: the table(s) and winners."""
+    lines = report.markdown().splitlines()
     if report.unbounded is not None:
-        click.echo("\nWithout the input bound (u_max = inf):\n")
-        click.echo(report.unbounded.markdown(), nl=False)
+        lines += ["", "Without the input bound (u_max = inf):", "", *report.unbounded.markdown().splitlines()]
     for ex, w in report.winners().items():
         failed = [r.controller for r in report.records if r.example == ex and r.status != "ok"]
         ours = w["ours"] or ("- (" + ", ".join(failed) + " failed)" if failed else "- (one controller)")
-        click.echo(f"{ex}: lower MSE ours: {ours}; paper: {w['paper'] or 'not given'}")
-    for r in report.records:
-        if r.status != "ok":
-            click.echo(f"{r.example} {r.controller} failed: {r.message}", err=True)
-    click.echo(f"wrote {len(report.files)} files into {out} in {report.wall_s:.1f} s")
+        lines.append(f"{ex}: lower MSE ours: {ours}; paper: {w['paper'] or 'not given'}")
+    lines.append(f"wrote {len(report.files)} files into {out} in {num(report.wall_s, '.1f')} s")
     if page is not None:
-        click.echo(f"wrote {page}")
+        lines.append(f"wrote {page}")
+    return lines

@@ -6,11 +6,24 @@ from typing import Any
 
 import click
 
-from .base import DT_HELP, SCENARIO_METAVAR, T_HELP, echo_json, main
+from .base import DT_HELP, SCENARIO_METAVAR, T_HELP, Summary, bound, main, num
 
 
-def _e(v: Any) -> str:
-    return "not given" if v is None else f"{v:.4e}"
+def _lines(rep: Any) -> list[str]:
+    """The plain-text summary of a :class:`~hysfuzz.reproduction.RunReport` (numbers by :mod:`hysfuzz._text`)."""
+    rec = rep.record
+    ratio = "" if rec.ratio is None else f"   ours/paper: {num(rec.ratio, '.3g')}"
+    paper = f"paper ({rec.paper_table})" if rec.paper_table else "paper"
+    return [
+        f"{rec.example} / {rec.controller}, {rec.mode} mode, 0-{num(rec.T, 'g')} s, dt = {num(rec.dt, 'g')} s",
+        f"MSE (0-{num(rec.T, 'g')} s):  {num(rec.mse, '.4e')}   {paper}: "
+        f"{num(rec.paper_mse, '.4e', missing='not given')}{ratio}",
+        f"MSE (1-{num(rec.T, 'g')} s):  {num(rec.mse_after_1s, '.4e', missing='-')}",
+        f"max |u|:  {num(rec.max_abs_u)} (u_max = {bound(rec.u_max)})   reversals of u per 20 s: "
+        f"{num(rec.reversals)}",
+        f"wall time:  {num(rec.wall_s, '.3g')} s simulation, {num(rep.total_s, '.3g')} s in all",
+        *(f"wrote {nm}: {path}" for nm, path in rep.files.items()),
+    ]
 
 
 @main.command()
@@ -53,21 +66,15 @@ def run(example: str, controller: str, mode: str, T: float | None, dt: float, se
             else:
                 notes.append(f"{example} takes no seed: seed={seed} ignored")
         source, seed = builder(**kw), None
-    rep = run_example(source, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force, u_max=u_max)
-    rep.notes[:0] = notes
-    rec = rep.record
-    if as_json:
-        echo_json(rep.to_dict())
-        return
-    for note in rep.notes:
-        click.echo(f"note: {note}", err=True)
-    ratio = "" if rec.ratio is None else f"   ours/paper: {rec.ratio:.3g}"
-    click.echo(f"{rec.example} / {rec.controller}, {rec.mode} mode, 0-{rec.T:g} s, dt = {rec.dt:g} s")
-    paper = f"paper ({rec.paper_table})" if rec.paper_table else "paper"
-    click.echo(f"MSE (0-{rec.T:g} s):  {_e(rec.mse)}   {paper}: {_e(rec.paper_mse)}{ratio}")
-    click.echo(f"MSE (1-{rec.T:g} s):  {'-' if rec.mse_after_1s is None else _e(rec.mse_after_1s)}")
-    click.echo(f"max |u|:  {rec.max_abs_u:.4g} (u_max = {rec.u_max:g})   reversals of u per 20 s: "
-               f"{rec.reversals:.4g}")
-    click.echo(f"wall time:  {rec.wall_s:.3g} s simulation, {rep.total_s:.3g} s in all")
-    for nm, path in rep.files.items():
-        click.echo(f"wrote {nm}: {path}")
+    summary = Summary(as_json)
+
+    def finish(r: Any) -> None:  # before --out's files are moved into place: a failure here writes nothing
+        r.notes[:0] = notes
+        summary.render(r.to_dict, lambda: _lines(r))
+
+    rep = run_example(source, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force, u_max=u_max,
+                      before_commit=finish)
+    if not as_json:
+        for note in rep.notes:
+            click.echo(f"note: {note}", err=True)
+    summary.echo()

@@ -10,7 +10,7 @@ from .base import (
     SCENARIO_METAVAR,
     T_HELP,
     HysfuzzGroup,
-    echo_json,
+    Summary,
     load_scenario_arg,
     main,
     write_json,
@@ -52,6 +52,7 @@ def study_hysteresis(out: str, mode: str, T: float | None, dt: float, scenario: 
 
     modes = MODES if mode == "both" else (mode,)
     echo = (lambda msg: click.echo(msg, err=True)) if not (as_json or quiet) else None
+    summary = Summary(as_json)
     sc = load_scenario_arg(scenario)  # before the folder is locked: a broken file is one line, nothing written
     # complete folder or none: checked and locked before the first run, renamed into place when complete
     with staged_folder(out, name="--out", force=force, replace=True) as st:
@@ -62,8 +63,6 @@ def study_hysteresis(out: str, mode: str, T: float | None, dt: float, scenario: 
             _plots.save_figure(_plots.study_figure(res, mode=md), paths[md])
         _plots.save_figure(_plots.loops_figure(res.models, res.models.get("backlash_like")), paths["models.png"])
         write_json(paths["study.json"], res.to_dict(), True)
-    if as_json:
-        echo_json(res.to_dict())
-    else:
-        click.echo(res.table())
-        click.echo(f"figures and table written to {out}/")
+        # rendered before the folder is moved into place: a summary that fails leaves no folder
+        summary.render(res.to_dict, lambda: [res.table(), f"figures and table written to {out}/"])
+    summary.echo()

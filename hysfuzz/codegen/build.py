@@ -61,14 +61,29 @@ def find_compilers() -> dict[str, list[str]]:
 
 
 def _start_cc(args: list[str]) -> tuple[list[str], subprocess.Popen]:
-    return args, subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        return args, subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    except OSError as exc:  # the compiler itself cannot be started (not executable, vanished, ...)
+        raise CompileError(f"cannot run the C compiler {args[0]}: {exc.strerror or exc}") from None
+
+
+def _output(args: list[str]) -> Path | None:
+    """The file a compiler command writes (the argument of ``-o``)."""
+    return Path(args[args.index("-o") + 1]) if "-o" in args[:-1] else None
 
 
 def _wait_cc(job: tuple[list[str], subprocess.Popen]) -> None:
+    """Wait for a compilation; CompileError with the compiler's own output and exit status when it failed, or
+    when it exited 0 without writing its output file."""
     args, proc = job
     output, _ = proc.communicate()
+    said = output.strip() or "(no output)"
     if proc.returncode != 0:
-        raise CompileError(f"{' '.join(args)} failed:\n{output}")
+        raise CompileError(f"{' '.join(args)} failed with exit status {proc.returncode}:\n{said}")
+    target = _output(args)
+    if target is not None and not target.is_file():
+        raise CompileError(f"the C compiler {args[0]} exited with status 0 but wrote no {target} "
+                           f"(its output: {said})")
 
 
 def _check_precision(precision: str) -> str:

@@ -10,10 +10,8 @@ import json
 import math
 import os
 import re
-import shutil
-import stat
-import tempfile
 import textwrap
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -22,6 +20,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .._preflight import staged_folder
 from .._validate import positive
 from ..controllers.base import Controller
 from ..controllers.limits import ActuatorLimits
@@ -158,6 +157,7 @@ def export(
     invocation: str | None = None,
     u_max: float | None = None,
     du_max: float | None = None,
+    before_commit: Callable[[ExportResult], Any] | None = None,
 ) -> ExportResult:
     """Generate C code of ``controller``'s law and sampled step, a wrapper, an example program and a Makefile.
 
@@ -195,6 +195,10 @@ def export(
         clamps the held value with the same expressions as the ``sampled`` mode
         (:meth:`~hysfuzz.controllers.Controller.limited_step_expressions`), its adaptation rule being the
         scenario's ``adaptation_when_saturated`` (``"applied"`` without a scenario).
+    before_commit : callable, optional
+        Called with the export while its files are still staged (its ``out_dir`` the staging folder), e.g. to
+        compile and verify them (``hysfuzz codegen --verify`` does): if it raises, nothing is written into
+        ``out_dir``.
 
     Returns
     -------
@@ -206,6 +210,8 @@ def export(
         Bad arguments (before anything is written).
     OutputExistsError
         ``out_dir`` has files in it and ``force`` is False.
+    OutputLockedError
+        Another process is writing ``out_dir``.
     """
     if not isinstance(controller, Controller):
         raise ParameterError(f"controller must be a Controller (got {type(controller).__name__})")
@@ -304,11 +310,10 @@ def export(
                                 "default": [_inf_str(v) for v in defaults[f.name].tolist()]} for f in flds],
     }
 
-    parent = out.parent if str(out.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.", suffix=".tmp"))
-    try:
-        os.chmod(tmp, _new_dir_mode(out))  # mkdtemp makes 0700: the folder gets the mode mkdir would give it
+    # every file is written into a staging folder beside out (hysfuzz._preflight.staged_folder, under a lock) and
+    # moved into place when all are written and before_commit has returned: a failure leaves out as it was
+    with staged_folder(out, name="out_dir", replace=False) as st:
+        tmp = st.folder
         # avoid_stack: the intermediates live in the work array w (static in the wrapper), not on the stack
         opts = {"with_header": True, "casadi_int": "int", "casadi_real": real, "avoid_stack": True,
                 "verbose": False}
@@ -340,35 +345,9 @@ def export(
         for fn, text in texts.items():
             (tmp / fn).write_text(text)
         files += list(texts)
-        _move_into_place(tmp, out, files)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        if before_commit is not None:
+            before_commit(ExportResult(out_dir=tmp, name=name, files=files, sizes=sizes, manifest=manifest))
     return ExportResult(out_dir=out, name=name, files=files, sizes=sizes, manifest=manifest)
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def _new_dir_mode(out: Path) -> int:
-    """The mode of the output folder: an existing (empty) folder's own mode, else 0777 minus the umask."""
-    if out.is_dir():
-        return stat.S_IMODE(out.stat().st_mode)
-    return 0o777 & ~_umask()
-
-
-def _move_into_place(tmp: Path, out: Path, files: list[str]) -> None:
-    if out.is_dir() and not any(out.iterdir()):
-        out.rmdir()
-    if not out.exists():
-        os.replace(tmp, out)  # one rename: the directory appears complete or not at all
-        return
-    for fn in files:  # force into a non-empty directory: each file replaced atomically
-        os.replace(tmp / fn, out / fn)
-    shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _prepend(path: Path, banner: str, precision: str) -> None:

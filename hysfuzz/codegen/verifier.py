@@ -18,7 +18,8 @@ from ..controllers.base import Controller
 from ..controllers.limits import ActuatorLimits
 from ..errors import HysfuzzError, ParameterError
 from ..scenario import Scenario
-from ..simulation import sampled_plant_step, simulate
+from ..simulation import check_size, sampled_plant_step, simulate
+from ..simulation.run import check_horizon
 from . import parameters, pil
 from .build import CompileError, _check_precision, _compiler, compile_both
 from .ctypes_wrapper import CompiledController
@@ -91,8 +92,8 @@ def check_verify(
 ) -> str:
     """Every check of :func:`verify` that needs no compiled code, so that a caller can run it before exporting.
 
-    Raises ParameterError (a bad argument, a closed-loop horizon shorter than one sample) or CompileError (no
-    C compiler); returns the compiler's path.
+    Raises ParameterError (a bad argument, a closed-loop horizon shorter than one sample or not a whole number of
+    samples, a run too large to hold) or CompileError (no C compiler); returns the compiler's path.
     """
     _check_precision(precision)
     if not isinstance(controller, Controller):
@@ -113,6 +114,8 @@ def check_verify(
                 f"T (the closed-loop horizon) must be at least one sample time (got T={horizon:g} s, "
                 f"sample time {Ts:g} s)"
             )
+        check_horizon(horizon, Ts)  # the sampled run's rules (T a whole number of samples), before any export
+        check_size(scenario, controller, horizon, Ts)
     elif T is not None:
         positive("T", T)
     if pil.check_target(target) is not None:
@@ -199,9 +202,13 @@ def verify(
     bdir.mkdir(parents=True, exist_ok=True)
     try:
         lib, prog = compile_both(exported, bdir, cc=comp, extra_flags=("-fstack-usage",))  # each source once
-        info = subprocess.run([str(prog), "--info"], capture_output=True, text=True, timeout=60)
+        try:
+            info = subprocess.run([str(prog), "--info"], capture_output=True, text=True, timeout=60)
+        except OSError as exc:  # built but not runnable here: say so, not "cannot write"
+            raise CompileError(f"cannot run the compiled example program {prog}: {exc.strerror or exc}") from None
         if info.returncode != 0:
-            raise CompileError(f"the example program failed: {info.stderr.strip()}")
+            raise CompileError(f"the example program {prog} --info failed with exit status {info.returncode}: "
+                               f"{info.stderr.strip() or '(no output)'}")
         cc_ctrl = CompiledController(lib, exported.name, m, precision)
         rep = _compare(controller, exported, cc_ctrl, scenario, int(n_points), seed, T, precision, tol, comp,
                        cl_tol, int(n_param_sets))

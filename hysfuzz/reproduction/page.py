@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .. import examples as _examples
+from .._text import num
 from ..errors import ParameterError
 from ._files import _atomic_write, _refuse_existing
 from .metrics import residual_error, settling_time
@@ -80,7 +81,7 @@ def write_results_page(
 
 
 def _sci(v: float | None) -> str:
-    return NOT_GIVEN if v is None else f"{v:.3e}"
+    return num(v, ".3e", missing=NOT_GIVEN)
 
 
 def _page(

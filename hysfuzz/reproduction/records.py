@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .._text import num
 from ..simulation import SimulationResult
 
 __all__ = ["RunRecord", "RunReport", "ReproductionReport", "NOT_GIVEN"]
@@ -82,7 +83,7 @@ class RunRecord:
 
 
 def _fmt(v: float | None, spec: str = ".4e") -> str:
-    return NOT_GIVEN if v is None else format(v, spec)
+    return num(v, spec, missing=NOT_GIVEN)
 
 
 def _winner(values: dict[str, float | None]) -> str | None:

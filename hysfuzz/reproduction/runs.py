@@ -16,7 +16,7 @@ import inspect
 import math
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -119,6 +119,7 @@ def run_example(
     force: bool = False,
     data: Sequence[str] = ("npz", "csv"),
     u_max: float | None = None,
+    before_commit: Callable[[RunReport], Any] | None = None,
 ) -> RunReport:
     """Run one example with one controller, and optionally write its figures and time series.
 
@@ -148,6 +149,10 @@ def run_example(
     u_max : float, optional
         Actuator saturation (units of u; ``inf`` for none); default the scenario's (the examples: the
         paper's u_s = 10).
+    before_commit : callable, optional
+        Called with the finished report (its ``files`` the final paths in ``out``) while the files are still
+        staged: if it raises, nothing is moved into ``out`` (the CLI renders its summary here, so that a summary
+        that cannot be printed leaves no files behind). Called without ``out`` too.
 
     Returns
     -------
@@ -175,29 +180,34 @@ def run_example(
     check_size(sc, controller, T, dt)
     if sc.paper_mse.get(controller) is not None and abs(T - sc.T) > 1e-12:
         notes.append(f"the paper's MSE covers 0-{sc.T:g} s and this run 0-{T:g} s: the ratio is not a comparison")
-    files: dict[str, Path] = {}
     if out is None:
         res = _run_one(sc, controller, mode, T, dt, strict=True)
+        rep = RunReport(result=res, record=_record(sc, controller, res, T, dt), notes=notes,
+                        total_s=time.perf_counter() - t0)
+        if before_commit is not None:
+            before_commit(rep)
+        return rep
+    # the run's files are written into a staging folder and moved into out/ when all are complete (and
+    # before_commit has returned); other files in out/ stay (several runs share a folder)
+    with staged_folder(out, name="out", replace=False) as st:
+        d = st.target
+        stem = f"{sc.name}_{controller}_{mode}"
+        targets = {k: d / f"{stem}_{k}.png" for k in ("tracking", "control", "error", "loop")}
+        targets.update({k: d / f"{stem}.{k}" for k in data})
+        _refuse_existing(targets.values(), force)
+        res = _run_one(sc, controller, mode, T, dt, strict=True)
         rec = _record(sc, controller, res, T, dt)
-    else:
-        # the run's files are written into a staging folder and moved into out/ when all are complete;
-        # other files in out/ stay (several runs share a folder)
-        with staged_folder(out, name="out", replace=False) as st:
-            d = st.target
-            stem = f"{sc.name}_{controller}_{mode}"
-            targets = {k: d / f"{stem}_{k}.png" for k in ("tracking", "control", "error", "loop")}
-            targets.update({k: d / f"{stem}.{k}" for k in data})
-            _refuse_existing(targets.values(), force)
-            res = _run_one(sc, controller, mode, T, dt, strict=True)
-            rec = _record(sc, controller, res, T, dt)
-            for k, fig in _figure_set(sc.name, [res], [controller]).items():
-                _save_figure(fig, st.path(targets[k]))
-            if "npz" in data:
-                res.save(st.path(targets["npz"]))
-            if "csv" in data:
-                res.to_csv(st.path(targets["csv"]))
+        for k, fig in _figure_set(sc.name, [res], [controller]).items():
+            _save_figure(fig, st.path(targets[k]))
+        if "npz" in data:
+            res.save(st.path(targets["npz"]))
+        if "csv" in data:
+            res.to_csv(st.path(targets["csv"]))
         files = {k: targets[k] for k in (*("tracking", "control", "error", "loop"), *data)}
-    return RunReport(result=res, record=rec, files=files, notes=notes, total_s=time.perf_counter() - t0)
+        rep = RunReport(result=res, record=rec, files=files, notes=notes, total_s=time.perf_counter() - t0)
+        if before_commit is not None:
+            before_commit(rep)  # still staged: a failure here leaves out/ as it was
+    return rep
 
 
 # ------------------------------------------------------------------------------------------------ reproduce
@@ -238,6 +248,7 @@ def reproduce(
     dt: float = 1e-3,
     u_max: float | None = None,
     unbounded: bool = True,
+    before_commit: Callable[[ReproductionReport], Any] | None = None,
 ) -> ReproductionReport:
     """Run every example with every controller it defines and compare with the paper's Tables 1, 4 and 5.
 
@@ -269,6 +280,9 @@ def reproduce(
     unbounded : bool
         Also run every bounded scenario without its bound (``u_max = du_max = inf``), in
         ``report.unbounded`` (nothing is written for it but its table in the summary).
+    before_commit : callable, optional
+        Called with the finished report while ``out`` is still staged: if it raises, ``out`` is left as it was
+        (the CLI renders its summary here). Called without ``out`` too.
 
     Returns
     -------
@@ -282,10 +296,16 @@ def reproduce(
         for c in sc.controllers:
             check_size(sc, c, Tx, dtx)
     if out is None:
-        return _reproduce(scenarios, mode, None, progress, T, dt, unbounded)
+        report = _reproduce(scenarios, mode, None, progress, T, dt, unbounded)
+        if before_commit is not None:
+            before_commit(report)
+        return report
     # complete folder or none: built in a staging folder under a lock, renamed into place when complete
     with staged_folder(out, name="out", force=force, replace=True) as st:
-        return _reproduce(scenarios, mode, st, progress, T, dt, unbounded)
+        report = _reproduce(scenarios, mode, st, progress, T, dt, unbounded)
+        if before_commit is not None:
+            before_commit(report)  # still staged: a failure here leaves out as it was
+    return report
 
 
 def _reproduce(scenarios: list[Scenario], mode: str, st: Any, progress: bool, T: float | None,

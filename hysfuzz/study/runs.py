@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from .._text import num
 from .._validate import positive
 from ..controllers.feedforward import FeedForwardCompensated
 from ..errors import ParameterError
@@ -135,8 +136,8 @@ class HysteresisStudy:
         nominal = {(r.controller, r.mode): r.mse for r in self.runs if r.model == "backlash_like"}
         head = f"{'model':<20} {'controller':<12} {'mode':<11} {'MSE':>11} {'/nominal':>9} {'MSE t>1s':>11} " \
                f"{'d_rms':>7} {'sgn agree':>9}  status"
-        lines = [f"{self.scenario}, T = {self.T:g} s; controllers designed for the backlash-like model "
-                 f"(c = {self.c:g}, d = {self.rho:g})", head, "-" * len(head)]
+        lines = [f"{self.scenario}, T = {num(self.T, 'g')} s; controllers designed for the backlash-like model "
+                 f"(c = {num(self.c, 'g')}, d = {num(self.rho, 'g')})", head, "-" * len(head)]
         for r in self.runs:
             ref = nominal.get((r.controller, r.mode), nominal.get((r.controller.removesuffix("_ff"), r.mode)))
             ok = r.status == "ok"
@@ -161,10 +162,8 @@ class HysteresisStudy:
 
 
 def _num(v: float | None, width: int, fmt: str) -> str:
-    """``v`` formatted, or "n/a" (right-aligned in ``width``) when it is missing or not finite."""
-    if v is None or not np.isfinite(v):
-        return f"{'n/a':>{width}}"
-    return f"{v:{width}{fmt}}"
+    """``v`` formatted right-aligned in ``width`` (:func:`hysfuzz._text.num`), "n/a" when missing or NaN."""
+    return num(v, fmt, nan="n/a", width=width)
 
 
 def _assumption_measures(u: np.ndarray, omega: np.ndarray, c: float, rho: float) -> tuple[float, float]:
