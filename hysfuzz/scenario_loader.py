@@ -92,6 +92,8 @@ def _user_error(exc: BaseException, filename: str | None, shown: str, what: str)
 
 
 _KEEP = frozenset(sys.stdlib_module_names) | {"hysfuzz"}  # never set aside: the standard library and us
+#: per scenario folder, its own modules that were set aside for a same-named module (put back on its next run)
+_OWN: dict[Path, dict[str, Any]] = {}
 
 
 def _inside(path: str | None, folder: Path) -> bool:
@@ -103,41 +105,46 @@ def _inside(path: str | None, folder: Path) -> bool:
         return False
 
 
+def _module_names(folder: Path) -> set[str]:
+    """The top-level modules a script in ``folder`` can import from it: ``NAME.py`` and packages ``NAME/``."""
+    try:
+        return {p.stem if p.suffix == ".py" else p.name for p in folder.iterdir()
+                if (p.suffix == ".py" and p.is_file()) or (p / "__init__.py").is_file()} - _KEEP
+    except OSError:
+        return set()
+
+
 @contextmanager
 def user_code(folder: str | os.PathLike | None = None) -> Iterator[None]:
     """The frame in which the user's code runs (module docstring): stdout to stderr; ``folder`` first on sys.path.
 
     ``folder`` (the scenario file's, or None for an importable module): while inside, a module imported earlier
     under the name of a module in ``folder`` (``folder/NAME.py`` or ``folder/NAME/``) but from elsewhere is set
-    aside, so that ``import NAME`` gets the sibling; on exit ``sys.path`` is restored and the set-aside modules are
-    put back (the sibling stays referenced by the code that imported it).
+    aside, so that ``import NAME`` gets the sibling (the one this folder imported before, if any); on exit
+    ``sys.path`` is restored and the set-aside modules are put back.
     """
     hidden: dict[str, Any] = {}
-    entry = None
-    if folder is not None:
-        folder = Path(folder).resolve()
-        try:
-            names = {p.stem if p.suffix == ".py" else p.name for p in folder.iterdir()
-                     if (p.suffix == ".py" and p.is_file()) or (p / "__init__.py").is_file()}
-        except OSError:
-            names = set()
-        names -= _KEEP
+    root = None if folder is None else Path(folder).resolve()
+    if root is not None:
+        names = _module_names(root)
         for name in [n for n in sys.modules if n.partition(".")[0] in names]:
-            if not _inside(getattr(sys.modules[name], "__file__", None), folder):
+            if not _inside(getattr(sys.modules[name], "__file__", None), root):
                 hidden[name] = sys.modules.pop(name)
-        entry = str(folder)
-        sys.path.insert(0, entry)
+        sys.modules.update(_OWN.pop(root, {}))
+        sys.path.insert(0, str(root))
     try:
         with redirect_stdout(sys.stderr):
             yield
     finally:
-        if entry is not None:
+        if root is not None:
             try:
-                sys.path.remove(entry)  # the first occurrence: the one put there
+                sys.path.remove(str(root))  # the first occurrence: the one put there
             except ValueError:  # the user's code removed it itself
                 pass
-        for name, mod in hidden.items():
-            sys.modules[name] = mod
+            own = {n: sys.modules.pop(n) for n in hidden if n in sys.modules}
+            if own:
+                _OWN[root] = own
+        sys.modules.update(hidden)
 
 
 class ScenarioBuilder:

@@ -18,7 +18,6 @@ import pytest
 from adversarial_helpers import listing, strict_json
 from cli_helpers import invoke
 
-from hysfuzz._text import bound, complex_num, num
 from hysfuzz.cli import base
 
 CUBIC = str(Path(__file__).resolve().parent / "data" / "cubic_plant.py")
@@ -69,6 +68,8 @@ def _both(args: list[str]) -> tuple[str, dict]:
 
 # ------------------------------------------------------------------------------------------------ the writer
 def test_num_and_bound_write_missing_infinite_and_nan_as_words():
+    from hysfuzz._text import bound, complex_num, num
+
     assert num(None) == "n/a" and num(None, missing="not given") == "not given"
     assert num(float("nan")) == "NaN" and num(float("nan"), nan="n/a", width=5) == "  n/a"
     assert (num(math.inf), num(-math.inf)) == ("inf", "-inf")
