@@ -161,3 +161,15 @@ def test_a_program_that_cannot_run_is_named(tmp_path, fake_cc, monkeypatch):
     with pytest.raises(CompileError, match=r"cannot run the compiled example program .*example1_iafc_demo: "
                                            r"Permission denied"):
         codegen.verify(sc.controller("iafc"), res, scenario=sc, n_points=5, T=0.01)
+
+
+def test_an_os_error_no_check_foresaw_names_the_path_and_reason_not_a_write(tmp_path, monkeypatch):
+    """The CLI's last resort for an OSError does not guess the action ("cannot write" pointed at the wrong cause)."""
+    import errno
+
+    def broken(*a, **k):
+        raise OSError(errno.EIO, os.strerror(errno.EIO), "/dev/odd")
+
+    monkeypatch.setattr(codegen, "export", broken)
+    msg = one_line_error([*CG, "--out", str(tmp_path / "g")], f"error: /dev/odd: {os.strerror(errno.EIO)}")
+    assert "cannot write" not in msg
