@@ -35,6 +35,7 @@ import importlib.util
 import inspect
 import os
 import sys
+import threading
 import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, redirect_stdout
@@ -94,6 +95,9 @@ def _user_error(exc: BaseException, filename: str | None, shown: str, what: str)
 _KEEP = frozenset(sys.stdlib_module_names) | {"hysfuzz"}  # never set aside: the standard library and us
 #: per scenario folder, its own modules that were set aside for a same-named module (put back on its next run)
 _OWN: dict[Path, dict[str, Any]] = {}
+#: user code runs one call at a time: sys.stdout, sys.path and sys.modules are process-wide, and a sweep builds its
+#: runs' scenarios on several threads (re-entrant: a build may load another scenario)
+_LOCK = threading.RLock()
 
 
 def _inside(path: str | None, folder: Path) -> bool:
@@ -121,8 +125,13 @@ def user_code(folder: str | os.PathLike | None = None) -> Iterator[None]:
     ``folder`` (the scenario file's, or None for an importable module): while inside, a module imported earlier
     under the name of a module in ``folder`` (``folder/NAME.py`` or ``folder/NAME/``) but from elsewhere is set
     aside, so that ``import NAME`` gets the sibling (the one this folder imported before, if any); on exit
-    ``sys.path`` is restored and the set-aside modules are put back.
+    ``sys.path`` is restored and the set-aside modules are put back. One thread at a time is inside (a lock).
     """
+    with _LOCK:
+        yield from _user_code(folder)
+
+
+def _user_code(folder: str | os.PathLike | None) -> Iterator[None]:
     hidden: dict[str, Any] = {}
     root = None if folder is None else Path(folder).resolve()
     if root is not None:

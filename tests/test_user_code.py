@@ -150,3 +150,20 @@ def test_a_module_of_the_same_name_elsewhere_does_not_shadow_the_sibling(tmp_pat
 def _forget_my_stage():
     yield
     sys.modules.pop("my_stage", None)
+
+
+def test_builds_on_several_threads_restore_stdout_and_sys_path(tmp_path, capsys):
+    """A sweep builds its runs on threads: the process-wide stdout and sys.path come back as they were."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    f = _plant(tmp_path / "a", 0.25)
+    _write(tmp_path / "a" / "plant.py", (tmp_path / "a" / "plant.py").read_text().replace(
+        "def build():", "def build():\n    print('building')"))
+    b = load_builder(str(f))
+    out_before, path_before = sys.stdout, list(sys.path)
+    with ThreadPoolExecutor(8) as pool:
+        Ts = list(pool.map(lambda _: b().T, range(32)))
+    assert Ts == [0.25] * 32
+    assert sys.stdout is out_before and sys.path == path_before
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("building") == 32
