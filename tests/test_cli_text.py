@@ -99,6 +99,17 @@ def test_run_text(kind):
     assert lines[4].startswith("wall time:  ") and len(lines) == 5
 
 
+@pytest.mark.parametrize("spec", [f"{CUBIC}:build", "example1 --u-max inf"])
+def test_the_issues_run_commands_print_and_write(spec, tmp_path):
+    """#23: ``run my_plant.py:build`` and ``run example1 --u-max inf`` crashed in the text (exit 1) after writing
+    --out; now the text is complete and the files are written."""
+    out = tmp_path / "r"
+    r = invoke(["run", *spec.split(), "--mode", "sampled", "--T", "0.2", "--out", str(out)])
+    assert r.exit_code == 0, (r.stdout, r.stderr, r.exception)
+    assert "(u_max = none)" in r.stdout and r.stdout.count("wrote ") == 6
+    assert len(listing(out)) == 6
+
+
 # ------------------------------------------------------------------------------------------------ design
 @pytest.mark.parametrize("kind", ["bounded", "own_file", "module"])
 def test_design_scenario_text(kind):

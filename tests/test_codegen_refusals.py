@@ -95,6 +95,16 @@ def test_a_full_folder_without_force_and_a_locked_one_are_refused(tmp_path):
     assert listing(tmp_path) == [".h.hysfuzz-lock", "g", "g/x.txt"]
 
 
+def test_an_out_that_is_a_file_and_a_missing_target_toolchain_are_refused(tmp_path, monkeypatch):
+    (tmp_path / "f").write_text("x")
+    one_line_error([*CG, "--out", str(tmp_path / "f")], "is a file where a folder goes")
+    assert listing(tmp_path) == ["f"]
+    monkeypatch.setattr("hysfuzz.codegen.pil.pil_missing", lambda: "qemu-system-arm not found")
+    one_line_error([*CG, "--out", str(tmp_path / "g"), *VERIFY, "--target", "cortex-m4f"],
+                   "needs the ARM toolchain and QEMU: qemu-system-arm not found")
+    assert listing(tmp_path) == ["f"]
+
+
 def test_no_compiler_is_refused_before_anything_is_written(tmp_path, monkeypatch):
     monkeypatch.setattr(build, "find_compiler", lambda cc=None: None)
     one_line_error([*CG, "--out", str(tmp_path / "g"), *VERIFY], "no C compiler found")
