@@ -225,3 +225,23 @@ def test_a_failing_summary_leaves_an_existing_out_as_it_was(tmp_path, monkeypatc
     r = invoke(["run", "example1", "--mode", "sampled", "--T", "0.2", "--out", str(out)])
     assert r.exit_code != 0
     assert listing(tmp_path) == ["o", "o/keep.txt"] and (out / "keep.txt").read_text() == "mine"
+
+
+def test_the_verify_report_labels_a_number_that_could_not_be_computed():
+    """A closed loop that produced no finite sample has max |u| NaN: the report says NaN, never "nan" or a crash."""
+    from hysfuzz.codegen import VerifyReport
+
+    nan = float("nan")
+    rep = VerifyReport(precision="double", n_points=5, law_max_abs=0.0, step_u_max_abs=0.0, step_z_max_abs=0.0,
+                       step_m_max_abs=0.0, max_rel=0.0, closed_loop_max_abs=0.0, closed_loop_max_rel=0.0,
+                       closed_loop_T=0.01, invalid_input_ok=True, tolerance=1e-12, compiler="cc",
+                       details={"closed_loop_status": "failed", "closed_loop_t_end": 0.0, "closed_loop_samples": 1,
+                                "closed_loop_message": "diverged", "closed_loop_clamped": 0,
+                                "closed_loop_max_u_c": nan, "closed_loop_max_u_python": nan,
+                                "closed_loop_mse_c": nan, "closed_loop_mse_python": nan,
+                                "closed_loop_mse_rel": nan, "measured": {"instance_bytes": 1, "work_bytes": 1}})
+    text = "\n".join(rep.lines())
+    assert "closed loop max |u|: C NaN, Python NaN" in text
+    assert "tracking MSE of the closed loop: C (double) NaN, Python (double) NaN" in text
+    assert "n/a ns per step" in text
+    assert not re.search(r"\bnan\b", text) and "None" not in text  # Python's own spelling never shows

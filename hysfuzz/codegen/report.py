@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from .._text import num
+
 __all__ = ["VerifyReport"]
 
 
@@ -133,73 +135,76 @@ class VerifyReport:
         }
 
     def lines(self) -> list[str]:
-        """Human-readable report lines (what ``hysfuzz codegen --verify`` prints)."""
+        """Human-readable report lines (what ``hysfuzz codegen --verify`` prints; numbers by :mod:`hysfuzz._text`)."""
         out = [
             f"compiled with {self.compiler} ({self.precision})",
             f"random points: {self.n_points}",
-            f"max |C - CasADi| law u: {self.law_max_abs:.3e}",
-            f"max |C - CasADi| step u: {self.step_u_max_abs:.3e}",
-            f"max |C - CasADi| step z_next: {self.step_z_max_abs:.3e}",
-            f"max |C - CasADi| step m_next: {self.step_m_max_abs:.3e}",
-            f"max relative difference: {self.max_rel:.3e}",
+            f"max |C - CasADi| law u: {num(self.law_max_abs, '.3e')}",
+            f"max |C - CasADi| step u: {num(self.step_u_max_abs, '.3e')}",
+            f"max |C - CasADi| step z_next: {num(self.step_z_max_abs, '.3e')}",
+            f"max |C - CasADi| step m_next: {num(self.step_m_max_abs, '.3e')}",
+            f"max relative difference: {num(self.max_rel, '.3e')}",
         ]
+        d = self.details
         if self.closed_loop_max_abs is not None:
-            d = self.details
             if d.get("closed_loop_status") == "failed":
-                out.append(f"closed loop: the sampled simulation failed at t = {d['closed_loop_t_end']:g} s "
-                           f"(before the horizon {self.closed_loop_T:g} s): {d['closed_loop_message']}")
+                out.append(f"closed loop: the sampled simulation failed at t = {num(d['closed_loop_t_end'], 'g')} s "
+                           f"(before the horizon {num(self.closed_loop_T, 'g')} s): {d['closed_loop_message']}")
                 out.append(f"closed loop compared over the {d['closed_loop_samples']} samples before the failure, "
                            f"the compiled step in the loop diverges the same way")
-            out.append(f"closed loop over {d.get('closed_loop_t_end', self.closed_loop_T):g} s, "
-                       f"max |C - Python| of x, u, w, z: {self.closed_loop_max_abs:.3e} "
-                       f"(relative {self.closed_loop_max_rel:.3e}; y {d.get('closed_loop_max_abs_y', 0.0):.3e}, "
-                       f"u {d.get('closed_loop_max_abs_u', 0.0):.3e}, z {d.get('closed_loop_max_abs_z', 0.0):.3e}); "
+            out.append(f"closed loop over {num(d.get('closed_loop_t_end', self.closed_loop_T), 'g')} s, "
+                       f"max |C - Python| of x, u, w, z: {num(self.closed_loop_max_abs, '.3e')} "
+                       f"(relative {num(self.closed_loop_max_rel, '.3e')}; "
+                       f"y {num(d.get('closed_loop_max_abs_y', 0.0), '.3e')}, "
+                       f"u {num(d.get('closed_loop_max_abs_u', 0.0), '.3e')}, "
+                       f"z {num(d.get('closed_loop_max_abs_z', 0.0), '.3e')}); "
                        f"samples with another direction s: {d.get('closed_loop_s_mismatch', 0)}")
-        if "closed_loop_clamped" in self.details:
-            d = self.details
+        if "closed_loop_clamped" in d:
             lk = d.get("closed_loop_lockstep") or {}
-            out.append(f"closed loop max |u|: C {d['closed_loop_max_u_c']:.6g}, Python "
-                       f"{d['closed_loop_max_u_python']:.6g}; samples on an actuator limit: {d['closed_loop_clamped']}"
+            out.append(f"closed loop max |u|: C {num(d['closed_loop_max_u_c'], '.6g')}, Python "
+                       f"{num(d['closed_loop_max_u_python'], '.6g')}; samples on an actuator limit: "
+                       f"{d['closed_loop_clamped']}"
                        + ("" if not lk else "; lockstep (the Python step at the C's inputs) relative u "
-                          f"{lk['u']:.1e}, z_next {lk['z_next']:.1e}, m_next {lk['m_next']:.1e}"))
-        if d_mse := self.details.get("closed_loop_mse_c"):
-            out.append(f"tracking MSE of the closed loop: C ({self.precision}) {d_mse:.6e}, Python (double) "
-                       f"{self.details['closed_loop_mse_python']:.6e}, relative difference "
-                       f"{self.details['closed_loop_mse_rel']:.1e}")
-        if me := self.details.get("measured"):
+                          f"{num(lk['u'], '.1e')}, z_next {num(lk['z_next'], '.1e')}, "
+                          f"m_next {num(lk['m_next'], '.1e')}"))
+        if d.get("closed_loop_mse_c") is not None:
+            out.append(f"tracking MSE of the closed loop: C ({self.precision}) {num(d['closed_loop_mse_c'], '.6e')}, "
+                       f"Python (double) {num(d['closed_loop_mse_python'], '.6e')}, relative difference "
+                       f"{num(d['closed_loop_mse_rel'], '.1e')}")
+        if me := d.get("measured"):
             ob, st = me.get("host_object_bytes") or {}, me.get("host_stack_step_bytes")
-            ns = me.get("ns_per_step")
             out.append(f"measured on this host: code {ob.get('text', 'n/a')} B text (data {ob.get('data', 'n/a')}, "
                        f"bss {ob.get('bss', 'n/a')}), stack of one step {st if st is not None else 'n/a'} B, instance "
                        f"{me['instance_bytes']} B (work arrays {me['work_bytes']} B), "
-                       f"{f'{ns:.0f}' if ns is not None else 'n/a'} ns per step")
-        if p := self.details.get("pil"):
+                       f"{num(me.get('ns_per_step'), '.0f')} ns per step")
+        if p := d.get("pil"):
             same = "bit for bit" if p["bit_equal"] else (
-                f"to {p['max_rel_y']:.1e} relative in y (max |u| difference {p['max_abs_u']:.1e}; first difference "
-                f"at sample {p['first_difference']}: the libm of the target and of the host differ in last bits)")
+                f"to {num(p['max_rel_y'], '.1e')} relative in y (max |u| difference {num(p['max_abs_u'], '.1e')}; "
+                f"first difference at sample {p['first_difference']}: the libm of the target and of the host differ "
+                f"in last bits)")
             cb = p.get("code_bytes") or {}
-            ips = p.get("instructions_per_step")
             out.append(f"target {p['target']}: {p['samples']} samples, the host {self.precision} build's trajectory "
                        f"{same}; code {cb.get('text', 'n/a')} B text (data {cb.get('data', 'n/a')}, bss "
                        f"{cb.get('bss', 'n/a')}), stack of one step {p.get('stack_step_bytes') or 'n/a'} B, "
-                       f"{f'{ips:.0f}' if ips else 'n/a'} instructions per step")
+                       f"{num(p.get('instructions_per_step') or None, '.0f')} instructions per step")
         out.append(f"invalid measurement (NaN) held u, z and m: {'yes' if self.invalid_input_ok else 'NO'}")
-        out.append(f"max difference: {max(self.max_abs, self.closed_loop_max_abs or 0.0):.3e}")
+        out.append(f"max difference: {num(max(self.max_abs, self.closed_loop_max_abs or 0.0), '.3e')}")
         judged = self.closed_loop_signals or ({} if self.closed_loop_max_rel is None else
                                               {"x, u, w, z": self.closed_loop_max_rel})
-        cl = "" if not judged else (f", closed loop {max(judged.values()):.1e} relative ({', '.join(judged)}; "
-                                    f"tolerance {self.closed_loop_tolerance:.1e})")
+        cl = "" if not judged else (f", closed loop {num(max(judged.values()), '.1e')} relative "
+                                    f"({', '.join(judged)}; tolerance {num(self.closed_loop_tolerance, '.1e')})")
         bad = self.failed_signals
-        out.append(f"C equals Python: {'OK' if not bad else 'FAILED'}: random points {self.max_rel:.1e} relative "
-                   f"(tolerance {self.tolerance:.1e}){cl}" + (f"; differs: {', '.join(bad)}" if bad else ""))
+        out.append(f"C equals Python: {'OK' if not bad else 'FAILED'}: random points {num(self.max_rel, '.1e')} "
+                   f"relative (tolerance {num(self.tolerance, '.1e')}){cl}"
+                   + (f"; differs: {', '.join(bad)}" if bad else ""))
         end = self.ran_to_end
         if end is None:
             out.append("closed loop ran to the end: not run (no scenario)")
         elif end:
-            out.append(f"closed loop ran to the end: yes ({self.closed_loop_T:g} s)")
+            out.append(f"closed loop ran to the end: yes ({num(self.closed_loop_T, 'g')} s)")
         else:
-            out.append(f"closed loop ran to the end: NO (failed at t = {self.details.get('closed_loop_t_end', 0.0):g}"
-                       f" s of {self.closed_loop_T:g} s)")
+            out.append(f"closed loop ran to the end: NO (failed at t = "
+                       f"{num(d.get('closed_loop_t_end', 0.0), 'g')} s of {num(self.closed_loop_T, 'g')} s)")
         out.append("OK" if self.ok else "FAILED: " + ("; ".join(
             ([f"C differs from Python in {', '.join(bad)}"] if bad else [])
             + (["the closed loop did not run to the end"] if end is False else []))))
