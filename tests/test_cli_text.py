@@ -110,6 +110,18 @@ def test_the_issues_run_commands_print_and_write(spec, tmp_path):
     assert len(listing(out)) == 6
 
 
+def test_the_own_plant_guides_file_runs_with_its_text(tmp_path, monkeypatch):
+    """The first command of docs/guide/own-plant.md on the guide's own my_plant.py (its first Python block)."""
+    page = (Path(__file__).resolve().parents[1] / "docs" / "guide" / "own-plant.md").read_text()
+    code = re.search(r"```python\n(.*?)```", page, re.S).group(1)
+    (tmp_path / "my_plant.py").write_text(code)
+    monkeypatch.chdir(tmp_path)
+    r = invoke(["run", "my_plant.py:build", "--mode", "sampled", "--T", "0.2"])
+    assert r.exit_code == 0, (r.stdout, r.stderr, r.exception)
+    _clean(r.stdout)
+    assert r.stdout.startswith("cubic / iafc, sampled mode, 0-0.2 s") and "(u_max = none)" in r.stdout
+
+
 # ------------------------------------------------------------------------------------------------ design
 @pytest.mark.parametrize("kind", ["bounded", "own_file", "module"])
 def test_design_scenario_text(kind):
