@@ -92,7 +92,8 @@ def test_table_markdown_and_csv(cli_run):
     out, summary, r = cli_run
     md = (out / "table.md").read_text().strip().splitlines()
     assert len(md) == 2 + len(summary["records"])
-    assert md[0].startswith("| example | controller | MSE 0-2 s | MSE 1-2 s | paper MSE |")
+    assert md[0].startswith("| example | controller | MSE 0-2 s | MSE 1-2 s | reversals / s | TV(u) | RMS du/dt | "
+                            "time at bound | mean u^2 | chattering | paper MSE |")  # the effort beside the MSE
     assert "ours / paper" in md[0] and "winner (ours)" in md[0] and "winner (paper)" in md[0]
     ex3 = [ln for ln in md if ln.startswith("| example3 |")]
     assert ex3 and all(NOT_GIVEN in ln for ln in ex3)

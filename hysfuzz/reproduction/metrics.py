@@ -1,15 +1,17 @@
-"""Settling time, residual error and reversals of the input of a closed-loop run (the results page's discussion)."""
+"""Settling time, residual error and reversals of the input of a closed-loop run (the results page's discussion).
+
+:func:`reversals` and :data:`REVERSAL_REL_TOL` live in :mod:`hysfuzz.simulation.effort` (with the other effort
+measures of :meth:`~hysfuzz.SimulationResult.metrics`) and are re-exported here.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ..simulation import SimulationResult
+from ..simulation.effort import REVERSAL_REL_TOL, reversals
 
 __all__ = ["settling_time", "residual_error", "reversals", "REVERSAL_REL_TOL"]
-
-#: increments of u at or below this fraction of max |u| count as "not moving" in :func:`reversals`
-REVERSAL_REL_TOL = 1e-9
 
 
 def settling_time(result: SimulationResult, tol: float = 0.02) -> float | None:
@@ -30,36 +32,6 @@ def residual_error(result: SimulationResult, last: float = 0.25) -> float:
         return float("nan")
     mask = result.t >= result.t[0] + (1.0 - last) * (result.t[-1] - result.t[0]) - 1e-12
     return float(np.max(np.abs(result.e[mask])))
-
-
-def reversals(u: np.ndarray, *, rel_tol: float = REVERSAL_REL_TOL, abs_tol: float = 1e-12) -> int:
-    """Number of reversals of the input u: sign changes of its increments beyond numerical noise.
-
-    The increments :math:`\\Delta u_k = u_{k+1} - u_k` on the output grid with
-    :math:`|\\Delta u_k| \\le \\max(\\text{abs\\_tol},\\ \\text{rel\\_tol}\\,\\max|u|)` are dropped (u not
-    moving: a held or saturated input, or rounding of a constant); a reversal is a sign change between two
-    consecutive remaining increments. The threshold is far below any motion the hysteresis responds to
-    (1e-9 of the input's range) and far above rounding of u (1e-16 relative), so the count does not depend on
-    it within those decades. Use the same grid for both modes (the default 1 ms output grid).
-
-    Parameters
-    ----------
-    u : array_like
-        The input on a grid (e.g. ``SimulationResult.u``), units of u.
-    rel_tol, abs_tol : float
-        The noise threshold (relative to max |u|, absolute in units of u).
-
-    Returns
-    -------
-    int
-    """
-    u = np.asarray(u, dtype=float)
-    if u.size < 3:
-        return 0
-    du = np.diff(u)
-    thr = max(float(abs_tol), float(rel_tol) * float(np.max(np.abs(u))))
-    sg = np.sign(du[np.abs(du) > thr])
-    return int(np.count_nonzero(sg[1:] != sg[:-1]))
 
 
 def reversals_per_20s(result: SimulationResult) -> float:

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ..simulation import SimulationResult
+from ..simulation.effort import EFFORT_KEYS
 
 __all__ = ["RunRecord", "RunReport", "ReproductionReport", "NOT_GIVEN"]
 
@@ -49,6 +50,12 @@ class RunRecord:
         Reversals of u per 20 s (:func:`hysfuzz.reproduction.metrics.reversals`).
     u_max : float or None
         The actuator saturation of the run (None: unbounded).
+    tv_u, reversals_per_s, rms_du, time_at_bound, mean_u2 : float or None
+        The control effort of the run (:mod:`hysfuzz.simulation.effort`: total variation of u, reversals of u per
+        second, RMS of du/dt, fraction of the time at the bound, mean of u^2; None when the run failed, and
+        ``time_at_bound`` without a bound).
+    chattering : bool or None
+        u reverses faster than a tenth of the grid's rate (:func:`hysfuzz.simulation.effort.is_chattering`).
     """
 
     example: str
@@ -66,6 +73,12 @@ class RunRecord:
     max_abs_u: float | None = None
     reversals: float | None = None
     u_max: float | None = None
+    tv_u: float | None = None
+    reversals_per_s: float | None = None
+    rms_du: float | None = None
+    time_at_bound: float | None = None
+    mean_u2: float | None = None
+    chattering: bool | None = None
 
     @property
     def ratio(self) -> float | None:
@@ -178,6 +191,7 @@ class ReproductionReport:
                 "controller": r.controller,
                 f"MSE 0-{self.T:g} s": _fmt(r.mse) if r.status == "ok" else f"failed{_failed_at(r.message)}",
                 f"MSE 1-{self.T:g} s": _fmt(r.mse_after_1s) if r.mse_after_1s is not None else "-",
+                **_effort_cells(r),
                 "paper MSE": _fmt(r.paper_mse),
                 "paper table": table.split(" (")[0],
                 "ours / paper": _fmt(r.ratio, ".3g"),
@@ -198,14 +212,15 @@ class ReproductionReport:
         """The table as CSV, with numbers in full precision (``mse``, ``mse_after_1s``, ``paper_mse``, ...)."""
         buf = io.StringIO()
         win = self.winners()
-        cols = ["example", "controller", "mode", "T", "mse", "mse_after_1s", "paper_mse", "paper_table", "ratio",
-                "winner_ours", "winner_paper", "wall_s", "status"]
+        cols = ["example", "controller", "mode", "T", "mse", "mse_after_1s", *EFFORT_KEYS, "paper_mse",
+                "paper_table", "ratio", "winner_ours", "winner_paper", "wall_s", "status"]
         wr = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
         wr.writeheader()
         for r in self.records:
             wr.writerow({
                 "example": r.example, "controller": r.controller, "mode": r.mode, "T": r.T,
                 "mse": _csv_num(r.mse), "mse_after_1s": _csv_num(r.mse_after_1s),
+                **{k: _csv_effort(getattr(r, k)) for k in EFFORT_KEYS},
                 "paper_mse": _csv_num(r.paper_mse, NOT_GIVEN),
                 "paper_table": self.paper.get(r.example, {}).get("table", "").split(" (")[0],
                 "ratio": _csv_num(r.ratio, NOT_GIVEN), "winner_ours": win[r.example]["ours"] or "",
@@ -227,6 +242,25 @@ class ReproductionReport:
             "platform": {"python": platform.python_version(), "machine": platform.machine(),
                          "processor": platform.processor() or platform.machine()},
         }
+
+
+def _effort_cells(r: RunRecord) -> dict[str, str]:
+    """The effort columns of the Markdown table beside the MSE ("-": the run failed, or no bound)."""
+    def g(v: float | None, spec: str) -> str:
+        return "-" if v is None else format(v, spec)
+
+    return {
+        "reversals / s": g(r.reversals_per_s, ".4g"), "TV(u)": g(r.tv_u, ".4g"), "RMS du/dt": g(r.rms_du, ".4g"),
+        "time at bound": "-" if r.time_at_bound is None else f"{100 * r.time_at_bound:.1f} %",
+        "mean u^2": g(r.mean_u2, ".4g"),
+        "chattering": "-" if r.chattering is None else ("**yes**" if r.chattering else "no"),
+    }
+
+
+def _csv_effort(v: float | bool | None) -> str:
+    if v is None:
+        return ""
+    return str(v).lower() if isinstance(v, bool) else repr(float(v))
 
 
 def _finite(v: float) -> float | None:

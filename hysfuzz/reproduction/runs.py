@@ -28,6 +28,7 @@ from .._preflight import staged_folder
 from ..errors import ParameterError
 from ..scenario import Scenario
 from ..simulation import MODES, SimulationResult, check_size, simulate
+from ..simulation.effort import chattering_note, effort
 from ..simulation.run import check_horizon
 from ._files import _atomic_write, _refuse_existing, _save_figure
 from .metrics import reversals_per_20s
@@ -79,6 +80,7 @@ def _record(sc: Scenario, ctrl: str, res: SimulationResult, T: float, dt: float)
         max_abs_u=float(np.max(np.abs(res.u))) if ok else None,
         reversals=reversals_per_20s(res) if ok else None,
         u_max=sc.u_max if math.isfinite(sc.u_max) else None,
+        **(effort(res.t, res.u, res.u_max) if ok and res.t.size > 1 else {}),
     )
 
 
@@ -197,6 +199,8 @@ def run_example(
             if "csv" in data:
                 res.to_csv(st.path(targets["csv"]))
         files = {k: targets[k] for k in (*("tracking", "control", "error", "loop"), *data)}
+    if rec.chattering:
+        notes.append(chattering_note(res.t, rec.reversals_per_s, rec.time_at_bound, rec.u_max))
     return RunReport(result=res, record=rec, files=files, notes=notes, total_s=time.perf_counter() - t0)
 
 

@@ -15,6 +15,7 @@ from .._io import atomic_write, dumps, refuse_existing
 from .._preflight import check_file, os_error
 from .._validate import finite_vector
 from ..errors import HysfuzzError, OutputError, ParameterError
+from .effort import effort
 
 __all__ = ["SimulationResult", "check_grid"]
 
@@ -133,7 +134,10 @@ class SimulationResult:
             :math:`|e| \le` ``settling_threshold`` :math:`\max|y_m|` until the end (s; None if never);
             ``max_abs_u`` and ``max_abs_du``: :math:`\max|u|` and :math:`\max|\Delta u / \Delta t|`
             between output samples (units of u and u/s; in sampled mode u is the held value, so this is the
-            largest step divided by the sample time).
+            largest step divided by the sample time); the control effort ``tv_u`` (units of u),
+            ``reversals_per_s`` (1/s), ``rms_du`` (u/s), ``time_at_bound`` (fraction; None without a bound),
+            ``mean_u2`` (u^2) and ``chattering`` (bool), defined once in :mod:`hysfuzz.simulation.effort`
+            (:func:`~hysfuzz.simulation.effort.effort` on ``t``, ``u`` and the run's ``u_max``).
         """
         import control
         from scipy.integrate import trapezoid
@@ -177,7 +181,15 @@ class SimulationResult:
             if v is not None:
                 v = float(v)
                 out[k] = v if np.isfinite(v) else None
+        if t.size > 1:
+            out.update(effort(t, self.u, self.u_max))
         return out
+
+    @property
+    def u_max(self) -> float | None:
+        """The saturation |u| <= u_max of the run (units of u; None: none), from ``settings["limits"]``."""
+        v = (self.settings.get("limits") or {}).get("u_max")
+        return None if v is None else float(v)
 
     # -- python-control -------------------------------------------------------------------------------------
     def to_timeresponse(self) -> Any:
