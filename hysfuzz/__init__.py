@@ -8,32 +8,69 @@ reproduction, code generation.
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
+import importlib
+from typing import TYPE_CHECKING, Any
 
-from . import codegen, design, examples, interop, simulation, sweeps
-from .controllers import IAFC, AdaptiveBackstepping, Controller, FeedForwardCompensated, Modification, Projection
-from .design import Design, check_hurwitz, companion, gains_from_poles, lyapunov_P
-from .errors import DesignError, HysfuzzError, ImmutableError, OutputExistsError, ParameterError, SimulationError
-from .fuzzy import FuzzyApproximator, FuzzyBasis, gaussian
-from .hysteresis import (
-    Backlash,
-    BacklashLike,
-    BoucWen,
-    DeadZone,
-    GeneralizedDuhem,
-    HysteresisModel,
-    PrandtlIshlinskii,
-)
-from .plant import Plant
-from .reference import Reference, sinusoid
-from .scenario import Scenario
-from .simulation import SimulationResult, simulate
-from .sweeps import SweepResult, sweep
+#: where each public name lives: imported on first use (PEP 562), so that ``import hysfuzz`` and ``hysfuzz --help``
+#: start at once (CasADi, python-control, matplotlib and scipy's larger modules are loaded only by what needs them)
+_LAZY: dict[str, str] = {
+    **{m: f".{m}" for m in ("codegen", "design", "examples", "interop", "simulation", "sweeps")},
+    **dict.fromkeys(("IAFC", "AdaptiveBackstepping", "Controller", "FeedForwardCompensated", "Modification",
+                     "Projection"), ".controllers"),
+    **dict.fromkeys(("Design", "check_hurwitz", "companion", "gains_from_poles", "lyapunov_P"), ".design"),
+    **dict.fromkeys(("DesignError", "HysfuzzError", "ImmutableError", "OutputExistsError", "ParameterError",
+                     "SimulationError"), ".errors"),
+    **dict.fromkeys(("FuzzyApproximator", "FuzzyBasis", "gaussian"), ".fuzzy"),
+    **dict.fromkeys(("Backlash", "BacklashLike", "BoucWen", "DeadZone", "GeneralizedDuhem", "HysteresisModel",
+                     "PrandtlIshlinskii"), ".hysteresis"),
+    "Plant": ".plant", "Reference": ".reference", "sinusoid": ".reference", "Scenario": ".scenario",
+    "SimulationResult": ".simulation", "simulate": ".simulation", "SweepResult": ".sweeps", "sweep": ".sweeps",
+}
 
-try:
-    __version__ = version("hysfuzz")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.1.0"
+if TYPE_CHECKING:  # the same names, for type checkers and the API docs
+    from . import codegen, design, examples, interop, simulation, sweeps
+    from .controllers import IAFC, AdaptiveBackstepping, Controller, FeedForwardCompensated, Modification, Projection
+    from .design import Design, check_hurwitz, companion, gains_from_poles, lyapunov_P
+    from .errors import DesignError, HysfuzzError, ImmutableError, OutputExistsError, ParameterError, SimulationError
+    from .fuzzy import FuzzyApproximator, FuzzyBasis, gaussian
+    from .hysteresis import (
+        Backlash,
+        BacklashLike,
+        BoucWen,
+        DeadZone,
+        GeneralizedDuhem,
+        HysteresisModel,
+        PrandtlIshlinskii,
+    )
+    from .plant import Plant
+    from .reference import Reference, sinusoid
+    from .scenario import Scenario
+    from .simulation import SimulationResult, simulate
+    from .sweeps import SweepResult, sweep
+
+    __version__: str
+
+
+def __getattr__(name: str) -> Any:
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value: Any = version("hysfuzz")
+        except PackageNotFoundError:  # running from a source tree without installation
+            value = "0.1.0"
+    elif name in _LAZY:
+        module = importlib.import_module(_LAZY[name], __name__)
+        value = module if _LAZY[name] == f".{name}" else getattr(module, name)
+    else:
+        raise AttributeError(f"module 'hysfuzz' has no attribute {name!r}")
+    globals()[name] = value  # once: later lookups do not come here
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = [
     "AdaptiveBackstepping", "Backlash", "BacklashLike", "BoucWen", "Controller", "DeadZone", "Design", "DesignError",

@@ -8,8 +8,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
 __all__ = [
     "HysfuzzError", "ParameterError", "DesignError", "SimulationError", "OutputExistsError", "OutputError",
     "OutputLockedError", "UserCodeError", "StoreError",
@@ -114,6 +112,8 @@ class SimulationError(HysfuzzError, RuntimeError):
 
 
 def _fmt(v: Any) -> str:
+    import numpy as np  # here: the errors are imported by `hysfuzz --help`, which needs no numpy
+
     a = np.asarray(v, dtype=float)
     if a.size == 1:
         return f"{float(a.ravel()[0]):.6g}"

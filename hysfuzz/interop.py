@@ -12,10 +12,9 @@ python-control's conventions: signals are arrays ``(n_signals, N)`` (time last),
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
-import control
 import numpy as np
 
 from .controllers.base import Controller
@@ -25,6 +24,9 @@ from .simulation.continuous import _Continuous
 from .simulation.run import _resolve
 
 __all__ = ["closed_loop_nlsys", "closed_loop_initial_state", "reference_inputs"]
+
+if TYPE_CHECKING:  # python-control is imported where used: it takes a second to import
+    import control
 
 
 def _settings(tau: float, tau_s: float | None) -> dict[str, Any]:
@@ -109,6 +111,8 @@ def closed_loop_nlsys(
               + ["u_a"] + [f"{nm}[{j}]" for nm, size in ctrl.blocks.items() for j in range(size)] + ["p"])
     if len(states) != loop.nX:
         raise ParameterError(f"internal: {len(states)} state names for {loop.nX} states")
+    import control  # here, not at import: python-control takes a second to import
+
     return control.nlsys(
         updfcn, outfcn, inputs=["y_m"] + [f"y_m_d{i}" for i in range(1, n + 1)],
         outputs=["y", "e", "u", "u_cmd", "w"], states=states, name=name or f"{scenario.name}_{ctrl.name}",

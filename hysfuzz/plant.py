@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
-import control
 import numpy as np
 
 from ._frozen import Frozen
@@ -17,6 +16,9 @@ from .errors import ParameterError
 from .hysteresis import HysteresisModel
 
 __all__ = ["Plant"]
+
+if TYPE_CHECKING:  # python-control is imported where used: it takes a second to import
+    import control
 
 Expr = Any  # a CasADi SX expression
 
@@ -209,6 +211,8 @@ class Plant(Frozen):
             Bw = Bw * self.hysteresis.slope
         C = np.zeros((1, self.n))
         C[0, 0] = 1.0
+        import control
+
         return control.ss(A, Bw, C, np.zeros((1, 1)), inputs=[input], outputs=["y"],
                           states=list(self.state_names), name=f"{self.name}_lin")
 
@@ -268,6 +272,8 @@ class Plant(Frozen):
             return np.asarray(fn(t, x, u)[1], dtype=float).ravel()
 
         states = list(self.state_names) + [f"h_{nm}" for nm in hy.state_names] + (["u_a"] if tau is not None else [])
+        import control
+
         return control.nlsys(updfcn, outfcn, inputs=inputs, outputs=["y", "w"], states=states,
                              name=name or self.name)
 

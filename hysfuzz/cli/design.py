@@ -6,12 +6,13 @@ from collections.abc import Sequence
 from typing import Any
 
 import click
-import numpy as np
 
 from .base import SCENARIO_METAVAR, NumberListOption, echo_json, load_scenario_arg, main
 
 
 def _matrix(a: Any) -> str:
+    import numpy as np  # here: `hysfuzz --help` needs no numpy
+
     return np.array2string(np.asarray(a, dtype=float), precision=6, suppress_small=True,
                            separator=", ", prefix="  ")
 

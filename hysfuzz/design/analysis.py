@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import control
 import numpy as np
 
 from ..errors import ParameterError
@@ -26,6 +25,8 @@ def linear_analysis(sys: Any) -> dict[str, Any]:
         integrator), ``stable`` (all poles in the open left half-plane, or inside the unit circle
         for a discrete-time system) and ``discrete`` (bool).
     """
+    import control  # here, not at import: python-control takes a second to import
+
     if not isinstance(sys, control.LTI):
         raise ParameterError(
             f"sys must be a python-control LTI system (got {type(sys).__name__})"

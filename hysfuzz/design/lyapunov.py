@@ -13,7 +13,6 @@ from __future__ import annotations
 import warnings
 from typing import Any
 
-import control
 import numpy as np
 
 from .._cache import BoundedCache
@@ -131,6 +130,8 @@ def _lyap(L: np.ndarray, Qm: np.ndarray) -> np.ndarray:
     # control.lyap(A, Q) solves A X + X A^T + Q = 0; with A = Lambda^T this is (28). Solved for Q / 2^e ~ Q /
     # max|Q| and scaled back (P is linear in Q; a power of two keeps it exact) so that the solver never sees
     # huge or tiny numbers.
+    import control  # here, not at import: python-control takes a second to import
+
     q = _pow2_scale(Qm)
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")

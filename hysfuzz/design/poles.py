@@ -12,7 +12,6 @@ import warnings
 from collections.abc import Sequence
 from typing import Any
 
-import control
 import numpy as np
 
 from .._cache import BoundedCache
@@ -252,6 +251,8 @@ def gains_from_poles(poles: Any) -> np.ndarray:
     DesignError
         If the placement disagrees with ``numpy.poly(poles)``.
     """
+    import control  # here, not at import: python-control takes a second to import
+
     p = _poles(poles)
     n = p.size
     A0 = np.eye(n, k=1)
