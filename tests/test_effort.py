@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from cli_helpers import invoke
 
 from hysfuzz import examples, simulate
 from hysfuzz.simulation.effort import (
@@ -94,18 +95,10 @@ def test_reversals_reexported_where_it_was():
 
 
 # -- chattering named (#27 item 2) ---------------------------------------------------------------------------
-def _cli(args):
-    from click.testing import CliRunner
-
-    from hysfuzz.cli import main
-
-    return CliRunner().invoke(main, args)
-
-
 def test_example2_abc_at_the_papers_bound_chatters_example1_iafc_does_not():
     import json
 
-    r = _cli(["run", "example2", "--controller", "abc", "--mode", "sampled", "--json"])
+    r = invoke(["run", "example2", "--controller", "abc", "--mode", "sampled", "--json"])
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
     assert out["chattering"] is True and out["metrics"]["chattering"] is True
@@ -113,12 +106,12 @@ def test_example2_abc_at_the_papers_bound_chatters_example1_iafc_does_not():
     assert out["time_at_bound"] > 0.9  # and it rides the bound
     for key in ("reversals", "max_abs_u", "mse", "ratio"):  # the keys that were there stay
         assert key in out
-    txt = _cli(["run", "example2", "--controller", "abc", "--mode", "sampled"])
+    txt = invoke(["run", "example2", "--controller", "abc", "--mode", "sampled"])
     warn = [ln for ln in txt.stderr.splitlines() if "chattering" in ln]
     assert len(warn) == 1 and warn[0].startswith("note: chattering: u reverses"), txt.stderr
-    quiet = _cli(["run", "example1", "--mode", "sampled"])
+    quiet = invoke(["run", "example1", "--mode", "sampled"])
     assert quiet.exit_code == 0 and "chattering" not in quiet.stderr
-    out1 = json.loads(_cli(["run", "example1", "--mode", "sampled", "--json"]).stdout)
+    out1 = json.loads(invoke(["run", "example1", "--mode", "sampled", "--json"]).stdout)
     assert out1["chattering"] is False and out1["metrics"]["chattering"] is False
     assert out1["reversals_per_s"] < chattering_rate(np.arange(20001) * 1e-3) / 10
 
@@ -168,3 +161,63 @@ def test_the_reversal_counts_docs_limits_states_are_the_runs():
     assert [int(v) for v in m.groups()] == counts["iafc"] + counts["abc"], counts
     rate = 1000.0 * CHATTER_FRACTION
     assert max(counts["iafc"]) / 20.0 < rate < min(counts["abc"][1:]) / 20.0  # the line between them
+
+
+# -- the ranking study with effort, and the matched-effort comparison --------------------------------------
+def test_matched_effort_bisection_meets_the_iafcs_budget_and_the_next_k_does_not():
+    from hysfuzz.reproduction.ranking import (
+        MATCHED_HEADER,
+        _scaled_abc,
+        matched_effort_conclusion,
+        matched_effort_markdown,
+        matched_effort_runs,
+    )
+
+    (row,) = matched_effort_runs(["example2"], T=2.0)
+    sc = examples.example2().replace(T=2.0)
+    iafc = simulate(sc, "iafc", mode="sampled", T=2.0)
+    budget = effort(iafc.t, iafc.u, 10.0)
+    assert row["iafc_effort"] == budget and row["abc_effort"]["chattering"] is True
+    assert row["k"] is not None and row["k"] < row["k_over"] <= 1.0
+    abc = sc.controller("abc")
+    at_k = simulate(sc, _scaled_abc(abc, row["k"]), mode="sampled", T=2.0)
+    e = effort(at_k.t, at_k.u, 10.0)
+    assert e == row["matched_effort"] and at_k.mse() == row["matched"]
+    assert e["reversals_per_s"] <= budget["reversals_per_s"] and e["tv_u"] <= budget["tv_u"]
+    over = simulate(sc, _scaled_abc(abc, row["k_over"]), mode="sampled", T=2.0)
+    eo = effort(over.t, over.u, 10.0)
+    assert eo["reversals_per_s"] > budget["reversals_per_s"] or eo["tv_u"] > budget["tv_u"]  # the bracket's top
+    assert _scaled_abc(abc, 0.5).c.tolist() == [0.5 * c for c in abc.c]
+    assert _scaled_abc(abc, 0.5).robust_eps == 2 * abc.robust_eps
+    md = matched_effort_markdown([row])
+    assert md.startswith(MATCHED_HEADER) and f"{row['k']:.3g}" in md
+    assert "example2: with its gains scaled by" in matched_effort_conclusion([row])
+    assert "no gain scale" in matched_effort_conclusion([dict(row, k=None)])
+
+
+def test_ranking_rows_carry_each_runs_effort_and_name_the_chattering_winner():
+    from hysfuzz.reproduction.ranking import ranking_conclusion, ranking_markdown, ranking_runs
+
+    rows = ranking_runs(["example2"], mode="sampled", T=1.5)
+    base = rows[0]
+    res = simulate(examples.example2().replace(T=1.5), "abc", mode="sampled", T=1.5)
+    assert base["abc_effort"] == effort(res.t, res.u, 10.0) and base["abc_effort"]["chattering"] is True
+    assert base["winner"] == "abc"
+    line = ranking_markdown(rows).splitlines()[2]
+    assert f"| {base['abc_effort']['reversals_per_s']:.3g} (chatters) | {base['abc_effort']['tv_u']:.3g} |" in line
+    assert "the lower MSE belongs to a run that chatters" in ranking_conclusion(rows)
+    calm = [dict(r, abc_effort=dict(r["abc_effort"] or {}, chattering=False)) for r in rows]
+    assert "chatters" not in ranking_conclusion(calm)
+
+
+def test_results_page_states_the_winners_effort_and_the_matched_effort_table(tmp_path):
+    from hysfuzz.reproduction import reproduce, write_results_page
+    from hysfuzz.reproduction.ranking import MATCHED_HEADER, RANKING_HEADER
+
+    rep = reproduce(out=tmp_path / "res", progress=False, examples=["example2"], T=0.5, mode="sampled")
+    text = write_results_page(rep, tmp_path / "docs", sensitivity=False, ranking=True).read_text()
+    abc = {r.controller: r for r in rep.records}["abc"]
+    assert "**abc** has the lower MSE" in text
+    assert f"with u reversing {abc.reversals_per_s:.3g} times per s and TV(u) = {abc.tv_u:.3g}" in text
+    assert "it **chatters**" in text
+    assert RANKING_HEADER in text and "### The MSE at matched effort" in text and MATCHED_HEADER in text

@@ -200,7 +200,7 @@ def _labels(md: str, example: str) -> set[str]:
 
     block = md[md.index(RANKING_HEADER):].split("\n\n")[0]  # the ranking table only
     rows = [ln.split("|")[1:-1] for ln in block.splitlines() if ln.startswith(f"| {example} |")]
-    assert rows and all(len(r) == 7 for r in rows)
+    assert rows and all(len(r) == 11 for r in rows)
     return {re.sub(r"[0-9.]+", "#", r[1].strip()) for r in rows}
 
 

@@ -14,7 +14,14 @@ from .. import examples as _examples
 from ..errors import ParameterError
 from ._files import _atomic_write, _refuse_existing
 from .metrics import residual_error, settling_time
-from .ranking import ranking_conclusion, ranking_markdown, ranking_runs
+from .ranking import (
+    matched_effort_conclusion,
+    matched_effort_markdown,
+    matched_effort_runs,
+    ranking_conclusion,
+    ranking_markdown,
+    ranking_runs,
+)
 from .records import NOT_GIVEN, ReproductionReport, RunRecord
 from .sensitivity import sensitivity_runs
 
@@ -51,7 +58,8 @@ def write_results_page(
     ranking : bool
         Also vary every unpublished choice one at a time (:func:`~hysfuzz.reproduction.ranking.ranking_runs`,
         in the report's mode, horizon and grid, on the examples of the report that have both an IAFC and an
-        ABC) and print which choices flip the ranking.
+        ABC) and print which choices flip the ranking, with each run's effort, and the ABC's MSE at the IAFC's
+        effort (:func:`~hysfuzz.reproduction.ranking.matched_effort_runs`, sampled mode).
 
     Returns
     -------
@@ -74,8 +82,12 @@ def write_results_page(
         both = [ex for ex in report.examples if ex in _examples.EXAMPLES
                 and {"iafc", "abc"} <= {r.controller for r in report.records if r.example == ex}]
         dts = {r.dt for r in report.records}
-        rank = ranking_runs(both, mode=report.mode, T=report.T, dt=dts.pop() if len(dts) == 1 else 1e-3)
-    _atomic_write(page, _page(report, rel, command, sens, rank).encode())
+        dts_one = dts.pop() if len(dts) == 1 else 1e-3
+        rank = ranking_runs(both, mode=report.mode, T=report.T, dt=dts_one)
+    matched_rows = None
+    if ranking and rank is not None:
+        matched_rows = matched_effort_runs(both, T=report.T, dt=dts_one) if both else None
+    _atomic_write(page, _page(report, rel, command, sens, rank, matched_rows).encode())
     return page
 
 
@@ -85,7 +97,7 @@ def _sci(v: float | None) -> str:
 
 def _page(
     rep: ReproductionReport, img: dict[str, str], command: str, sens: list[dict[str, Any]],
-    rank: list[dict[str, Any]] | None = None,
+    rank: list[dict[str, Any]] | None = None, matched: list[dict[str, Any]] | None = None,
 ) -> str:
     win = rep.winners()
     recs = {(r.example, r.controller): r for r in rep.records}
@@ -121,7 +133,7 @@ def _page(
             ours_txt = f"only {only} ran, so there is no comparison"
         else:
             vals = ", ".join(f"{c} {_sci(recs[(ex, c)].mse)}" for c in ctrls if (ex, c) in recs)
-            ours_txt = f"**{ours}** has the lower MSE in our run ({vals})"
+            ours_txt = f"**{ours}** has the lower MSE in our run ({vals}), {_effort_txt(recs[(ex, ours)])}"
         paper_txt = f"the paper reports **{paper}** lower" if paper else (
             "the paper gives no numbers (its text says IAFC does better)" if ex == "example3"
             else "the paper gives no comparison")
@@ -165,9 +177,34 @@ def _page(
         L += ["### Which unpublished choice flips the ranking", "",
               "Each choice the paper does not publish, varied one at a time from the defaults; the MSE rows are "
               "computed from the default runs (`hysfuzz.reproduction.ranking.ranking_runs`, computed with the "
-              "page; `python scripts/ranking.py` prints it alone).", "",
+              "page; `python scripts/ranking.py` prints it alone). Ranked by MSE; beside it the effort of the "
+              "lower-MSE run and of the other (reversals of u per second and TV(u) of the whole run, "
+              "[actuator limits](limits.md#control-effort-beside-every-mse)); \"(chatters)\" marks a run above the "
+              "[chattering](limits.md#chattering) rate.", "",
               ranking_markdown(rank), ranking_conclusion(rank), ""]
+    if matched:
+        L += ["### The MSE at matched effort", "",
+              "The MSE ranking above rewards a command that chatters. Here the ABC's gains are lowered until its "
+              "effort is at most the IAFC's: every feedback gain of its law scaled by k (c_i -> k c_i, the robust "
+              "term's slope D/eps -> k D/eps), k found by bisection on log k for the largest k whose run has at "
+              "most the IAFC's reversals per second and total variation TV(u) "
+              "(`hysfuzz.reproduction.ranking.matched_effort_runs`, computed with the page in the "
+              f"{matched[0]['mode']} mode, 0-{rep.T:g} s; `python scripts/ranking.py` prints it alone). Each cell: "
+              "MSE (34), reversals of u per second, TV(u).", "",
+              matched_effort_markdown(matched), matched_effort_conclusion(matched), ""]
     return "\n".join(L).rstrip() + "\n"
+
+
+def _effort_txt(r: RunRecord) -> str:
+    """The effort of a record in words (the winner's, beside its MSE)."""
+    if r.reversals_per_s is None or r.tv_u is None:
+        return "effort not measured (the run failed)"
+    txt = f"with u reversing {r.reversals_per_s:.3g} times per s and TV(u) = {r.tv_u:.3g}"
+    if r.time_at_bound:
+        txt += f", {100 * r.time_at_bound:.1f} % of the time at the bound"
+    if r.chattering:
+        txt += ": it **chatters** ([actuator limits](limits.md#chattering))"
+    return txt
 
 
 def _g3(v: float | None) -> str:
