@@ -31,7 +31,7 @@ from ..simulation import simulate
 from ..simulation.effort import effort
 
 __all__ = ["ranking_runs", "ranking_markdown", "ranking_conclusion", "c2_runs", "c2_markdown", "matched_effort_runs",
-           "matched_effort_markdown", "matched_effort_conclusion", "effort_text"]
+           "matched_effort_markdown", "matched_effort_conclusion", "effort_text", "MATCH_K_MIN", "MATCH_STEPS"]
 
 
 def _mse(res: Any, t0: float = 0.0, t1: float = math.inf, every: int = 1) -> float | None:
@@ -222,8 +222,10 @@ def c2_markdown(rows: Sequence[dict[str, Any]]) -> str:
 
 
 # ------------------------------------------------------------------------------------------- matched effort
-#: the smallest gain scale :func:`matched_effort_runs` tries, and its bisection steps (on log k)
-MATCH_K_MIN, MATCH_STEPS = 1.0 / 64.0, 6
+#: the smallest gain scale :func:`matched_effort_runs` tries
+MATCH_K_MIN = 1.0 / 64.0
+#: the bisection steps (on log k) of :func:`matched_effort_runs`
+MATCH_STEPS = 6
 
 
 def _scaled_abc(abc: Any, k: float) -> Any:
