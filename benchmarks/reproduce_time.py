@@ -38,7 +38,7 @@ def measure() -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "hysfuzz", "reproduce", "--out", str(Path(tmp) / "results"), "--quiet"],
-                       env=env, check=True, capture_output=True)
+                       env=env, cwd=ROOT, check=True, capture_output=True)
         wall = time.perf_counter() - t0
     return {"wall_s": round(wall, 1), "cpu": cpu_model(), "cores": os.cpu_count(), "load_before": round(load, 2),
             "python": platform.python_version(), "measured": time.strftime("%Y-%m-%d", time.gmtime())}

@@ -34,18 +34,20 @@ def _env(tree: Path) -> dict[str, str]:
 
 def time_command(tree: Path, args: list[str], repeat: int) -> float:
     """Median wall time (s) of ``python -m hysfuzz <args>`` with ``tree`` on PYTHONPATH, over ``repeat`` runs."""
-    subprocess.run([sys.executable, "-m", "hysfuzz", *args], env=_env(tree), capture_output=True, check=True)  # warm
+    subprocess.run([sys.executable, "-m", "hysfuzz", *args], env=_env(tree), cwd=tree, capture_output=True,
+                   check=True)  # warm-up; cwd: `python -m` puts the working folder first on sys.path
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "hysfuzz", *args], env=_env(tree), capture_output=True, check=True)
+        subprocess.run([sys.executable, "-m", "hysfuzz", *args], env=_env(tree), cwd=tree, capture_output=True,
+                       check=True)
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
 
 
 def slowest_imports(tree: Path, args: list[str], n: int = 10) -> list[tuple[float, str]]:
     """The ``n`` largest cumulative import times (s) of ``python -X importtime -m hysfuzz <args>``."""
-    p = subprocess.run([sys.executable, "-X", "importtime", "-m", "hysfuzz", *args], env=_env(tree),
+    p = subprocess.run([sys.executable, "-X", "importtime", "-m", "hysfuzz", *args], env=_env(tree), cwd=tree,
                        capture_output=True, text=True, check=True)
     rows = []
     for line in p.stderr.splitlines():
