@@ -62,6 +62,13 @@ def __getattr__(name: str) -> Any:
     elif name in _LAZY:
         module = importlib.import_module(_LAZY[name], __name__)
         value = module if _LAZY[name] == f".{name}" else getattr(module, name)
+    elif not name.startswith("_"):  # any subpackage or module: hysfuzz.hysteresis, hysfuzz.plots, ...
+        try:
+            value = importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise
+            raise AttributeError(f"module 'hysfuzz' has no attribute {name!r}") from None
     else:
         raise AttributeError(f"module 'hysfuzz' has no attribute {name!r}")
     globals()[name] = value  # once: later lookups do not come here

@@ -57,3 +57,15 @@ def test_every_public_name_resolves_and_unknown_names_fail():
     assert hysfuzz.design.design is not None and hysfuzz.simulation.simulate is hysfuzz.simulate
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         hysfuzz.nope  # noqa: B018
+    with pytest.raises(AttributeError, match="no attribute '_nope'"):
+        hysfuzz._nope  # noqa: B018
+
+
+def test_every_subpackage_is_an_attribute_as_before():
+    # before the lazy names, `import hysfuzz` imported these as a side effect, and code reads them as attributes;
+    # in a fresh interpreter, so that no other test has imported them first
+    subs = ("controllers", "errors", "fuzzy", "hysteresis", "plant", "reference", "scenario", "plots",
+            "reproduction", "study")
+    code = (f"import importlib, hysfuzz; print(all(getattr(hysfuzz, s) is importlib.import_module('hysfuzz.' + s) "
+            f"for s in {subs!r}) and hysfuzz.hysteresis.BacklashLike is hysfuzz.BacklashLike)")
+    assert _python(code) == "True"
