@@ -92,7 +92,8 @@ def test_table_markdown_and_csv(cli_run):
     out, summary, r = cli_run
     md = (out / "table.md").read_text().strip().splitlines()
     assert len(md) == 2 + len(summary["records"])
-    assert md[0].startswith("| example | controller | MSE 0-2 s | MSE 1-2 s | paper MSE |")
+    assert md[0].startswith("| example | controller | MSE 0-2 s | MSE 1-2 s | reversals / s | TV(u) | RMS du/dt | "
+                            "time at bound | mean u^2 | chattering | paper MSE |")  # the effort beside the MSE
     assert "ours / paper" in md[0] and "winner (ours)" in md[0] and "winner (paper)" in md[0]
     ex3 = [ln for ln in md if ln.startswith("| example3 |")]
     assert ex3 and all(NOT_GIVEN in ln for ln in ex3)
@@ -199,7 +200,7 @@ def _labels(md: str, example: str) -> set[str]:
 
     block = md[md.index(RANKING_HEADER):].split("\n\n")[0]  # the ranking table only
     rows = [ln.split("|")[1:-1] for ln in block.splitlines() if ln.startswith(f"| {example} |")]
-    assert rows and all(len(r) == 7 for r in rows)
+    assert rows and all(len(r) == 11 for r in rows)
     return {re.sub(r"[0-9.]+", "#", r[1].strip()) for r in rows}
 
 
