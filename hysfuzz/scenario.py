@@ -18,6 +18,7 @@ from ._validate import finite_scalar, horizon
 from .controllers.base import Controller
 from .controllers.limits import ActuatorLimits
 from .errors import ParameterError
+from .estimation import Estimator, Sensor
 from .plant import Plant
 from .reference import Reference
 
@@ -160,6 +161,12 @@ class Scenario(Frozen):
     check_gain_sign : bool
         Check Assumption 1 (g > 0 on the region of interest, :func:`check_assumption1`) when the scenario is
         built (default). False skips it, to study on purpose what a wrong-signed plant does.
+    sensor : Sensor, optional
+        Output feedback (``docs/output-feedback.md``): what is measured at the sample instants (noise,
+        quantization, delay). None (default): the controllers read the whole state, as before.
+    observer : Estimator, optional
+        The state estimator whose estimate the controllers consume instead of x; needs a ``sensor`` and the
+        plant's order. :meth:`output_feedback` builds both from names.
 
     Notes
     -----
@@ -194,6 +201,8 @@ class Scenario(Frozen):
     du_max: float = math.inf
     adaptation_when_saturated: str = "applied"
     check_gain_sign: bool = True
+    sensor: Sensor | None = None
+    observer: Estimator | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.plant, Plant):
@@ -217,7 +226,27 @@ class Scenario(Frozen):
         given = self.controllers._entries if isinstance(self.controllers, _Controllers) else self.controllers
         self.controllers = _Controllers(given, self)
         self.paper = freeze_mapping(self.paper)
+        self._check_feedback()
         self.validate()
+
+    def _check_feedback(self) -> None:
+        """The sensor and the observer: of their types, an observer only with a sensor and of the plant's order."""
+        if self.sensor is not None and not isinstance(self.sensor, Sensor):
+            raise ParameterError(f"sensor must be a hysfuzz.estimation.Sensor or None (got "
+                                 f"{type(self.sensor).__name__})")
+        if self.observer is None:
+            if self.sensor is not None:
+                raise ParameterError("sensor needs an observer: the controllers use the whole state, so a measured "
+                                     "y must be turned into an estimate (observer='high-gain', 'levant' or "
+                                     "'luenberger')")
+            return
+        if not isinstance(self.observer, Estimator):
+            raise ParameterError(f"observer must be a hysfuzz.estimation.Estimator or None (got "
+                                 f"{type(self.observer).__name__})")
+        if self.sensor is None:
+            raise ParameterError("observer needs a sensor (what it is fed): give sensor=Sensor(...) too")
+        if self.observer.n != self.plant.n:
+            raise ParameterError(f"observer is of order {self.observer.n} but the plant has order {self.plant.n}")
 
     def validate(self) -> None:
         """Check every field (raises ParameterError naming the field); the constructor calls it."""
@@ -249,7 +278,49 @@ class Scenario(Frozen):
             check_assumption1(self, extra=(c,))
 
     def _key_fields(self) -> dict[str, Any]:
-        return {nm: getattr(self, nm) for nm in self.__dataclass_fields__}
+        # no sensor and no observer: the key of a scenario without them (as before they existed)
+        return {nm: getattr(self, nm) for nm in self.__dataclass_fields__
+                if not (nm in ("sensor", "observer") and getattr(self, nm) is None)}
+
+    def output_feedback(self, measure: str = "y", *, noise: float = 0.0, quantum: float = 0.0, delay: int = 0,
+                        observer: str = "high-gain", observer_eps: float | None = None,
+                        levant_L: float | None = None, seed: int = 0) -> Scenario:
+        r"""A copy whose controllers consume an estimate from the measured output (``docs/output-feedback.md``).
+
+        The keywords are those of ``hysfuzz run --measure y --noise STD --quantum Q --delay N --observer KIND
+        --observer-eps EPS``. The estimate handed to the controller is saturated at :math:`M_i = 3
+        \max(\max_{[0, T]} |y_m^{(i-1)}|, |x_{0,i}|)` (Khalil's remedy against peaking, with a margin of 3
+        over the states the loop tracks); Levant's default :math:`L` is 3 :math:`\max_{[0, T]} |y_m^{(n)}|`.
+
+        Parameters
+        ----------
+        measure : {"y"}
+            What is measured.
+        noise, quantum : float
+            The sensor's noise standard deviation and quantization step (units of y), >= 0.
+        delay : int
+            The sensor's delay (samples), >= 0.
+        observer : {"high-gain", "levant", "luenberger"}
+            The estimator (:data:`hysfuzz.estimation.OBSERVERS`).
+        observer_eps : float, optional
+            eps (s) of the high-gain and Luenberger observers (poles at -1/eps); default 0.01.
+        levant_L : float, optional
+            Levant's bound of :math:`|y^{(n)}|`.
+        seed : int
+            Seed of the noise sequence.
+        """
+        from .estimation import make_observer
+
+        sensor = Sensor(measure, noise_std=noise, quantum=quantum, delay=delay, seed=seed)
+        n = self.plant.n
+        tt = np.linspace(0.0, self.T, 2001)
+        r = np.atleast_2d(self.reference(tt, n))
+        x0 = np.abs(np.asarray(self.x0, dtype=float))
+        bounds = [3.0 * max(float(np.max(np.abs(r[i]))), float(x0[i])) or 1.0 for i in range(n)]
+        if observer == "levant" and levant_L is None:
+            levant_L = 3.0 * float(np.max(np.abs(r[n]))) or 1.0
+        est = make_observer(observer, n, eps=observer_eps, L=levant_L, bounds=bounds)
+        return self.replace(sensor=sensor, observer=est)
 
     def controller(self, name: str) -> Controller:
         """The controller called ``name`` (ParameterError listing the known names otherwise)."""

@@ -179,6 +179,8 @@ class CompiledLoop:
         state (nX,), Y None; ``acc`` the accumulators of the driver (module source).
         """
         X0 = np.ascontiguousarray(X0, dtype=float)
+        if X0.size != self.nX:  # the C loop copies nX numbers from X0: never read past a shorter one
+            raise ValueError(f"X0 must have {self.nX} numbers, the loop's state (got {X0.size})")
         t = np.ascontiguousarray(t, dtype=float)
         N = t.size - 1
         pv = np.ascontiguousarray(np.zeros(1) if p is None or np.size(p) == 0 else p, dtype=float)

@@ -26,12 +26,18 @@ class _Loop:
         self.X = SX.sym("X", self.nX)
         self.t = SX.sym("t")
         self.diagnostic_names = ctrl.diagnostic_names
+        #: states estimated (output feedback, recorded after the diagnostics): n with an observer, else 0
+        self.n_estimate = 0 if scenario.observer is None else pl.n
         self._output_maps: dict[int, ca.Function] = {}
 
     def _output_map_n(self, n: int) -> ca.Function:
         if n not in self._output_maps:
             self._output_maps[n] = self.output_map.map(n)
         return self._output_maps[n]
+
+    def initial_feedback(self, x0: np.ndarray) -> np.ndarray:
+        """The states of the sensor and the estimator at the start (none without output feedback)."""
+        return np.zeros(0)
 
     def split(self, X: SX) -> tuple[SX, SX, SX, SX, SX]:
         """x, hysteresis state, hysteresis input, controller state, auxiliary (direction) states."""
@@ -48,10 +54,12 @@ class _Loop:
         u_cmd, s, w = out[0], out[1], out[2]
         r = out[3 : 4 + self.n].T
         diag = {nm: out[4 + self.n + j] for j, nm in enumerate(self.diagnostic_names)}
+        i_est = 4 + self.n + len(self.diagnostic_names)
+        x_hat = out[i_est : i_est + self.n_estimate].T.copy() if self.n_estimate else None
         n, nh = self.n, self.nh
         x, ua, z = X[:, :n], X[:, n + nh], X[:, n + nh + 1 : n + nh + 1 + self.nz]
         return SimulationResult(
             t=t, x=x, u=self.recorded_u(ua, u_cmd), u_cmd=u_cmd, s=s, omega=w, r=r, z=z, diagnostics=diag,
             blocks=dict(self.ctrl.blocks), scenario=self.sc.name, controller=self.ctrl.name,
-            mode=self.mode, settings=settings, wall_s=wall,
+            mode=self.mode, settings=settings, wall_s=wall, x_hat=x_hat,
         )

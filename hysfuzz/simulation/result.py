@@ -42,7 +42,11 @@ class SimulationResult:
     z : ndarray, shape (N, n_z)
         Controller state (adaptive parameters); :attr:`params` splits it by name.
     diagnostics : dict of str to ndarray
-        Controller signals (IAFC: ``f_hat``, ``g_hat``, ``ePb``, ``u_iafc``).
+        Controller signals (IAFC: ``f_hat``, ``g_hat``, ``ePb``, ``u_iafc``); with output feedback, computed on
+        the estimate the controller reads.
+    x_hat : ndarray, shape (N, n), or None
+        Output feedback (``docs/output-feedback.md``): the estimate of x the controller consumed at each sample
+        (saturated as handed to it); None when the controller read the whole state.
     """
 
     t: np.ndarray
@@ -62,6 +66,7 @@ class SimulationResult:
     wall_s: float = float("nan")
     status: str = "ok"
     message: str = ""
+    x_hat: np.ndarray | None = None
 
     # -- signals --------------------------------------------------------------------------------------------
     @property
@@ -84,6 +89,14 @@ class SimulationResult:
         """The error vector e = [e, e', ..., e^(n-1)] of (22), shape (N, n)."""
         n = self.x.shape[1]
         return self.r[:, :n] - self.x
+
+    @property
+    def estimation_rms(self) -> list[float] | None:
+        r"""RMS of the estimation error :math:`\sqrt{\mathrm{mean}_k (\hat x_{k,i} - x_{k,i})^2}` of each state
+        over the run (units of the states); None without output feedback."""
+        if self.x_hat is None:
+            return None
+        return [float(v) for v in np.sqrt(np.mean((self.x_hat - self.x) ** 2, axis=0))]
 
     @property
     def params(self) -> dict[str, np.ndarray]:
@@ -242,6 +255,8 @@ class SimulationResult:
         check_file(path, name="path", force=force)
         arrays = {k: getattr(self, k) for k in ("t", "x", "u", "u_cmd", "s", "omega", "r", "z")}
         arrays.update({f"diag_{k}": v for k, v in self.diagnostics.items()})
+        if self.x_hat is not None:
+            arrays["x_hat"] = self.x_hat
         meta = {
             "blocks": self.blocks, "scenario": self.scenario, "controller": self.controller,
             "mode": self.mode, "settings": self.settings, "wall_s": self.wall_s, "status": self.status,
@@ -274,6 +289,7 @@ class SimulationResult:
                     z=f["z"], diagnostics=diag, blocks=meta["blocks"], scenario=meta["scenario"],
                     controller=meta["controller"], mode=meta["mode"], settings=meta["settings"],
                     wall_s=meta["wall_s"], status=meta["status"], message=meta["message"],
+                    x_hat=f["x_hat"] if "x_hat" in f.files else None,
                 )
         except HysfuzzError:
             raise
@@ -292,6 +308,9 @@ class SimulationResult:
                 "s": self.s, "omega": self.omega}
         for i in range(self.x.shape[1]):
             cols[f"x{i + 1}"] = self.x[:, i]
+        if self.x_hat is not None:
+            for i in range(self.x_hat.shape[1]):
+                cols[f"x{i + 1}_hat"] = self.x_hat[:, i]
         cols.update(self.diagnostics)
         for nm, arr in self.params.items():
             for j in range(arr.shape[1]):
@@ -307,7 +326,8 @@ def _truncate(res: SimulationResult, i: int) -> SimulationResult:
     cut = {k: getattr(res, k)[:i] for k in ("t", "x", "u", "u_cmd", "s", "omega", "r", "z")}
     return SimulationResult(**cut, diagnostics={k: v[:i] for k, v in res.diagnostics.items()},
                             blocks=res.blocks, scenario=res.scenario, controller=res.controller, mode=res.mode,
-                            settings=res.settings, wall_s=res.wall_s)
+                            settings=res.settings, wall_s=res.wall_s,
+                            x_hat=None if res.x_hat is None else res.x_hat[:i])
 
 
 def check_grid(name: str, t: Any) -> np.ndarray:

@@ -169,6 +169,9 @@ def simulate(
     x0 = scenario.plant.check_state(scenario.x0 if x0 is None else x0, "x0")
     z0 = ctrl.check_state(ctrl.initial_state() if z0 is None else z0, "z0")
     state_bound = positive("state_bound", state_bound)
+    if mode == "continuous" and scenario.observer is not None:
+        raise ParameterError("mode='continuous' with a sensor and an observer is not supported yet: use "
+                             "mode='sampled' (docs/output-feedback.md)")
     if mode == "continuous":
         tau = positive("tau", tau)
         tau_s = tau if tau_s is None else positive("tau_s", tau_s)
@@ -193,9 +196,13 @@ def simulate(
         # no limit is None (not inf): the result's metadata is strict JSON, and survives save/load unchanged
         settings["limits"] = {k: (None if isinstance(v, float) and math.isinf(v) else v)
                               for k, v in zip(("u_max", "du_max", "adaptation"), scenario.limits.key(), strict=True)}
+    if scenario.observer is not None:
+        settings["sensor"] = scenario.sensor.parameters()
+        settings["observer"] = scenario.observer.parameters()
     t_grid = dt * np.arange(N + 1)  # after every check: nothing is allocated for a bad call
     t0 = time.perf_counter()
-    X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0, runner.initial_aux(scenario.u0)])
+    X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0, runner.initial_aux(scenario.u0),
+                         runner.initial_feedback(x0)])
     X, failure, Y, max_abs = runner.run(X0, t_grid)
     wall = time.perf_counter() - t0
     res = runner.result(X, t_grid[: X.shape[0]], settings, wall, Y)
@@ -266,6 +273,8 @@ def _runner(cls: type[_Loop], scenario: Scenario, ctrl: Controller, settings: di
     """
     try:
         keys = (scenario.plant.key, scenario.reference.key, ctrl.key)
+        if scenario.observer is not None:  # output feedback shapes the loop too
+            keys += (scenario.sensor.key, scenario.observer.key)
     except (AttributeError, ParameterError):
         return cls(scenario, ctrl, settings)
     lim = scenario.limits  # the actuator limits shape the loop's Functions too

@@ -103,27 +103,50 @@ def _plant_sample_expressions(scenario: Scenario, Ts: float, M: int, x: SX, h: S
 
 class _Sampled(_Loop):
     mode = "sampled"
-    n_aux = 2  # the controller's direction memory m = [p, s_prev]
+    n_aux = 2  # the controller's direction memory m = [p, s_prev] (then the sensor's and estimator's states)
 
     @staticmethod
     def initial_aux(u0: float) -> np.ndarray:
         return Controller.initial_memory(u0)
 
+    def initial_feedback(self, x0: np.ndarray) -> np.ndarray:
+        """The sensor's and the estimator's states at the start, from the output y(0) = x0[0] (noiseless)."""
+        sensor, est = self.sc.sensor, self.sc.observer
+        if est is None:
+            return np.zeros(0)
+        y0 = float(sensor.quantize(float(x0[0])))
+        return np.concatenate([sensor.initial_state(y0), est.initial_state(y0)])
+
     def __init__(
         self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any], params: SX | None = None
     ) -> None:
+        sensor, est = scenario.sensor, scenario.observer
+        if est is not None:
+            if params is not None:
+                raise ParameterError("a parametric sampled loop (hysfuzz.sweep) of a scenario with a sensor is not "
+                                     "supported yet: simulate each run (docs/output-feedback.md)")
+            self.n_aux = 2 + sensor.n_states + est.n_states
         super().__init__(scenario, ctrl, settings)
         Ts = settings["dt"]
         M = settings["substeps"]
-        x, h, u_prev, z, mem = self.split(self.X)
+        x, h, u_prev, z, aux = self.split(self.X)
+        mem = aux[:2]
         t = self.t
         r = self.ref(t)
+        if est is None:
+            xc, feedback_next, estimate = x, [], []
+        else:
+            # output feedback (hysfuzz.estimation): measure y at t_k, estimate, the controller reads the estimate
+            ns = sensor.n_states
+            y_meas, qs_next = sensor.expressions(x[0], aux[2 : 2 + ns])
+            xc, qe_next = est.estimate_expressions(aux[2 + ns :], y_meas, Ts, sensor.delay)
+            feedback_next, estimate = [qs_next, qe_next], [xc]
         lim = scenario.limits
         if params is None:
             if lim is None:
-                z_next, u, mem_next = ctrl.step_function(Ts)(z, x, r, mem)
+                z_next, u, mem_next = ctrl.step_function(Ts)(z, xc, r, mem)
             else:  # the held value clamped, the hysteresis driven by it (hysfuzz.controllers.limits)
-                z_next, u, mem_next = ctrl.step_function(Ts, lim)(z, x, r, mem, u_prev)
+                z_next, u, mem_next = ctrl.step_function(Ts, lim)(z, xc, r, mem, u_prev)
         elif lim is None:
             # a parametric loop (hysfuzz.sweep) has free symbols, which a Function cannot hold: the same
             # expressions as Controller.step_function, inlined
@@ -132,9 +155,10 @@ class _Sampled(_Loop):
             z_next, u, mem_next = ctrl.limited_step_expressions(z, x, r, mem, Ts, lim, u_prev)
         s = mem_next[1]
         xk, h_new, w = _plant_sample_expressions(scenario, Ts, M, x, h, u_prev, u, t)
-        X_next = ca.densify(ca.vertcat(xk, h_new, u, z_next, mem_next))
-        diag = ctrl.diagnostics(x, z, r, s)
-        outs = ca.densify(ca.vertcat(u, s, w, r, *diag.values()))  # dense: the compiled loop reads plain arrays
+        X_next = ca.densify(ca.vertcat(xk, h_new, u, z_next, mem_next, *feedback_next))
+        diag = ctrl.diagnostics(xc, z, r, s)
+        # dense: the compiled loop reads plain arrays; the estimate (output feedback) after the diagnostics
+        outs = ca.densify(ca.vertcat(u, s, w, r, *diag.values(), *estimate))
         # params: free symbols of a parametric scenario (hysfuzz.sweep), an input of every Function below
         self.params = SX(0, 1) if params is None else params
         pin = [self.params] if params is not None else []

@@ -140,10 +140,18 @@ def build(source: Any, build_kw: Mapping[str, Any], ctrl_name: str) -> Scenario:
                 f"a fixed Scenario takes only x0[i], z0[i], u0, omega0 and {ctrl_name}.<arg> parameters "
                 f"(got {sorted(build_kw)}); pass an example name or a build(params) -> Scenario callable"
             )
-        return source
+        return _no_sensor(source)
     sc = source(dict(build_kw))
     if not isinstance(sc, Scenario):
         raise ParameterError(f"build(params) must return a Scenario (got {type(sc).__name__})")
+    return _no_sensor(sc)
+
+
+def _no_sensor(sc: Scenario) -> Scenario:
+    """Refuse output feedback (a scenario with a sensor): sweeps do not run it yet (docs/output-feedback.md)."""
+    if sc.sensor is not None:
+        raise ParameterError(f"{sc.name} has a sensor and an observer (output feedback), which sweeps do not run "
+                             "yet: simulate each run with hysfuzz.simulate(..., mode='sampled')")
     return sc
 
 
