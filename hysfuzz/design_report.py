@@ -8,7 +8,11 @@ imply, and checks the assumptions the design rests on, on the region the fuzzy b
   and the Lemma 1 bound (c - B)/alpha;
 * the reference stays inside the spans of both bases (outside, the basis functions saturate and the fuzzy
   systems extrapolate a constant);
-* g-hat(0) = theta_g(0)^T eta lies in the range of g (a far-off start slows the first seconds).
+* g-hat(0) = theta_g(0)^T eta lies in the range of g (a far-off start slows the first seconds);
+* with output feedback (``docs/output-feedback.md``): the observer's poles, and whether its slowest pole is
+  :data:`OBSERVER_FACTOR` times faster than the fastest error pole (15) (the usual rule of thumb that an
+  estimator be several times faster than the loop it feeds; advice, as the table of the page shows that a
+  faster observer also passes more noise to u).
 """
 
 from __future__ import annotations
@@ -24,7 +28,10 @@ from .errors import ParameterError
 from .hysteresis import BacklashLike
 from .scenario import Scenario
 
-__all__ = ["DesignReport", "design_report"]
+__all__ = ["DesignReport", "design_report", "OBSERVER_FACTOR"]
+
+#: how many times faster than the fastest error pole the observer's slowest pole should be (module docstring)
+OBSERVER_FACTOR = 5.0
 
 
 @dataclass
@@ -48,6 +55,8 @@ class DesignReport:
     g_range: tuple[float, float]
     checks: dict[str, tuple[bool, str]] = field(default_factory=dict)
     advice: dict[str, tuple[bool, str]] = field(default_factory=dict)
+    #: output feedback: the observer's name and continuous poles (None for a nonlinear one); None without one
+    observer: dict[str, Any] | None = None
 
     @property
     def ok(self) -> bool:
@@ -63,6 +72,7 @@ class DesignReport:
             "speeds": dict(self.speeds), "g_range": list(self.g_range),
             "checks": {k: {"ok": ok, "message": msg} for k, (ok, msg) in self.checks.items()}, "ok": self.ok,
             "advice": {k: {"ok": ok, "message": msg} for k, (ok, msg) in self.advice.items()},
+            **({"observer": self.observer} if self.observer is not None else {}),
         }
 
     def lines(self) -> list[str]:
@@ -85,6 +95,10 @@ class DesignReport:
                    f"{s['theta_g']:.4g}/s per unit u (gamma2 c); per unit e1: theta_f {s['theta_f_per_e1']:.4g}/s")
         out.append(f"slowest error pole: {s['slowest_pole']:.4g} 1/s (time constant {1 / s['slowest_pole']:.4g} s)")
         out.append(f"g over the g-basis span and t in [0, T]: [{self.g_range[0]:.4g}, {self.g_range[1]:.4g}]")
+        if self.observer is not None:
+            ps = self.observer["poles"]
+            out.append(f"observer {self.observer['name']}: poles "
+                       + ("none (nonlinear)" if ps is None else ", ".join(pole(complex(*z)) for z in ps)))
         for name, (ok, msg) in self.checks.items():
             out.append(f"{'ok  ' if ok else 'FAIL'} {name}: {msg}")
         for name, (ok, msg) in self.advice.items():
@@ -172,7 +186,26 @@ def design_report(scenario: Scenario, controller: str = "iafc", *, grid: int = 2
         gh[0] > 0 and gh[0] <= g_range[1] * 2 and gh[1] >= g_range[0] / 2,
         f"theta_g(0) in [{gh[0]:.4g}, {gh[1]:.4g}] (g-hat(0) lies in it), g in [{g_range[0]:.4g}, {g_range[1]:.4g}]"
         " (advice: within a factor 2 of g)")
+    observer = _observer_advice(scenario, poles, advice)
     return DesignReport(scenario=scenario.name, controller=controller, k=k, Lambda=L, P=P,
                         Q=None if ctrl.Q is None else np.asarray(ctrl.Q, dtype=float), poles=poles, Pb=Pb,
                         speeds=speeds, g_range=g_range, checks=checks,
-                        advice=advice)
+                        advice=advice, observer=observer)
+
+
+def _observer_advice(scenario: Scenario, error_poles_: np.ndarray, advice: dict) -> dict[str, Any] | None:
+    """The observer's poles and the speed advice (module docstring); None without output feedback."""
+    ob = scenario.observer
+    if ob is None:
+        return None
+    p = ob.poles()
+    name = "observer faster than the error dynamics"
+    fastest = float(np.max(np.abs(np.real(error_poles_))))
+    if p is None:
+        advice[name] = (True, f"{ob.name} is nonlinear (no poles; it converges in finite time for |y^(n)| <= L)")
+        return {"name": ob.name, "poles": None}
+    slowest = float(np.min(np.abs(np.real(p))))
+    ok = slowest >= OBSERVER_FACTOR * fastest
+    advice[name] = (ok, f"slowest observer pole {slowest:.4g} 1/s {'>=' if ok else '<'} {OBSERVER_FACTOR:g} x the "
+                    f"fastest error pole {fastest:.4g} 1/s")
+    return {"name": ob.name, "poles": [[float(np.real(z)), float(np.imag(z))] for z in p]}

@@ -284,13 +284,12 @@ class Scenario(Frozen):
 
     def output_feedback(self, measure: str = "y", *, noise: float = 0.0, quantum: float = 0.0, delay: int = 0,
                         observer: str = "high-gain", observer_eps: float | None = None,
-                        levant_L: float | None = None, seed: int = 0) -> Scenario:
+                        levant_L: float | None = None, observer_bounds: Any = None, seed: int = 0) -> Scenario:
         r"""A copy whose controllers consume an estimate from the measured output (``docs/output-feedback.md``).
 
         The keywords are those of ``hysfuzz run --measure y --noise STD --quantum Q --delay N --observer KIND
-        --observer-eps EPS``. The estimate handed to the controller is saturated at :math:`M_i = 3
-        \max(\max_{[0, T]} |y_m^{(i-1)}|, |x_{0,i}|)` (Khalil's remedy against peaking, with a margin of 3
-        over the states the loop tracks); Levant's default :math:`L` is 3 :math:`\max_{[0, T]} |y_m^{(n)}|`.
+        --observer-eps EPS --levant-L L``. Levant's default :math:`L` is 10 :math:`\max_{[0, T]} |y_m^{(n)}|`
+        (the closed loop's :math:`y^{(n)}` exceeds the reference's many times in the first transient).
 
         Parameters
         ----------
@@ -303,9 +302,13 @@ class Scenario(Frozen):
         observer : {"high-gain", "levant", "luenberger"}
             The estimator (:data:`hysfuzz.estimation.OBSERVERS`).
         observer_eps : float, optional
-            eps (s) of the high-gain and Luenberger observers (poles at -1/eps); default 0.01.
+            eps (s) of the high-gain and Luenberger observers (poles at -1/eps); default 0.003.
         levant_L : float, optional
             Levant's bound of :math:`|y^{(n)}|`.
+        observer_bounds : float or sequence, optional
+            Saturation of the estimate handed to the controller (Khalil's remedy against peaking); None (default)
+            for none: the bounds must cover every state the loop visits, which the reference alone does not tell
+            (example 2's x2 reaches 3.4 max |y_m'| in its first second).
         seed : int
             Seed of the noise sequence.
         """
@@ -313,13 +316,10 @@ class Scenario(Frozen):
 
         sensor = Sensor(measure, noise_std=noise, quantum=quantum, delay=delay, seed=seed)
         n = self.plant.n
-        tt = np.linspace(0.0, self.T, 2001)
-        r = np.atleast_2d(self.reference(tt, n))
-        x0 = np.abs(np.asarray(self.x0, dtype=float))
-        bounds = [3.0 * max(float(np.max(np.abs(r[i]))), float(x0[i])) or 1.0 for i in range(n)]
         if observer == "levant" and levant_L is None:
-            levant_L = 3.0 * float(np.max(np.abs(r[n]))) or 1.0
-        est = make_observer(observer, n, eps=observer_eps, L=levant_L, bounds=bounds)
+            r = np.atleast_2d(self.reference(np.linspace(0.0, self.T, 2001), n))
+            levant_L = 10.0 * float(np.max(np.abs(r[n]))) or 1.0
+        est = make_observer(observer, n, eps=observer_eps, L=levant_L, bounds=observer_bounds)
         return self.replace(sensor=sensor, observer=est)
 
     def controller(self, name: str) -> Controller:

@@ -63,8 +63,10 @@ def test_shared_options_mean_the_same_everywhere():
 
 
 #: what each seed option seeds, told by its help text: the scenario's seed (example 1's random theta(0)) is
-#: ``--seed`` wherever it appears; the seed of a sweep's random draws is ``--draw-seed`` (#13)
-SEEDS = {"--seed": "example 1's random theta(0)", "--draw-seed": "Seed of the random draws"}
+#: ``--seed`` wherever it appears; the seed of a sweep's random draws is ``--draw-seed`` (#13); the seed of the
+#: sensor noise (output feedback, #24) is ``--noise-seed``
+SEEDS = {"--seed": "example 1's random theta(0)", "--draw-seed": "Seed of the random draws",
+         "--noise-seed": "Seed of the sensor noise"}
 
 
 def _seed_misuses(commands) -> list[str]:
@@ -85,7 +87,7 @@ def _seed_misuses(commands) -> list[str]:
 def test_seed_means_the_same_everywhere():
     assert not _seed_misuses(COMMANDS)
     where = {o: [" ".join(path) for path, cmd in COMMANDS for p in cmd.params if o in p.opts] for o in SEEDS}
-    assert where == {"--seed": ["run"], "--draw-seed": ["sweep"]}
+    assert where == {"--seed": ["run"], "--draw-seed": ["sweep"], "--noise-seed": ["run"]}
 
 
 def test_the_seed_check_can_fail():

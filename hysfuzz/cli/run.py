@@ -6,6 +6,7 @@ from typing import Any
 
 import click
 
+from ._sensor_options import sensor_options
 from .base import DT_HELP, SCENARIO_METAVAR, T_HELP, echo_json, main
 
 
@@ -30,8 +31,9 @@ def _e(v: Any) -> str:
               help="Actuator saturation |u| <= U_MAX (units of u); inf for none [default: the scenario's; the "
                    "examples': the paper's u_s = 10].")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@sensor_options
 def run(example: str, controller: str, mode: str, T: float | None, dt: float, seed: int | None,
-        out: str | None, force: bool, u_max: float | None, as_json: bool) -> None:
+        out: str | None, force: bool, u_max: float | None, as_json: bool, **feedback: Any) -> None:
     """Simulate one scenario with one controller and print its MSE (34) beside the paper's.
 
     EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION
@@ -53,7 +55,8 @@ def run(example: str, controller: str, mode: str, T: float | None, dt: float, se
             else:
                 notes.append(f"{example} takes no seed: seed={seed} ignored")
         source, seed = builder(**kw), None
-    rep = run_example(source, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force, u_max=u_max)
+    rep = run_example(source, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force, u_max=u_max,
+                      **feedback)
     rep.notes[:0] = notes
     rec = rep.record
     if as_json:
@@ -69,5 +72,7 @@ def run(example: str, controller: str, mode: str, T: float | None, dt: float, se
     click.echo(f"max |u|:  {rec.max_abs_u:.4g} (u_max = {rec.u_max:g})   reversals of u per 20 s: "
                f"{rec.reversals:.4g}")
     click.echo(f"wall time:  {rec.wall_s:.3g} s simulation, {rep.total_s:.3g} s in all")
+    if rep.result.estimation_rms is not None:
+        click.echo(f"RMS estimation error: {', '.join(f'{v:.4g}' for v in rep.result.estimation_rms)}")
     for nm, path in rep.files.items():
         click.echo(f"wrote {nm}: {path}")

@@ -62,7 +62,7 @@ class HighGainObserver(Estimator):
 
     name = "high-gain"
 
-    def __init__(self, n: int, eps: float = 0.01, alpha: Any = None, bounds: Any = None) -> None:
+    def __init__(self, n: int, eps: float = 0.003, alpha: Any = None, bounds: Any = None) -> None:
         self.n = _order(n)
         self.eps = positive("eps", eps)
         a = np.array([comb(self.n, i) for i in range(1, self.n + 1)], dtype=float) if alpha is None else \

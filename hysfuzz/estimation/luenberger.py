@@ -69,7 +69,7 @@ class LuenbergerObserver(Estimator):
 
     name = "luenberger"
 
-    def __init__(self, n: int, poles: Any = None, eps: float = 0.01, bounds: Any = None) -> None:
+    def __init__(self, n: int, poles: Any = None, eps: float = 0.003, bounds: Any = None) -> None:
         self.n = _order(n)
         self.eps = positive("eps", eps)
         self.pole_list = _observer_poles(poles, self.n, self.eps)

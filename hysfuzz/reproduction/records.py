@@ -110,6 +110,10 @@ class RunReport:
         d["files"] = {k: str(v) for k, v in self.files.items()}
         d["notes"] = list(self.notes)
         d["metrics"] = self.result.metrics() if self.result.status == "ok" and self.result.t.size > 1 else None
+        if self.result.x_hat is not None:  # output feedback (docs/output-feedback.md): added, every key above kept
+            st = self.result.settings
+            d["estimation"] = {"rms": self.result.estimation_rms, "sensor": st.get("sensor"),
+                               "observer": st.get("observer")}
         return d
 
 

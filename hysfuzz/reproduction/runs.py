@@ -119,6 +119,14 @@ def run_example(
     force: bool = False,
     data: Sequence[str] = ("npz", "csv"),
     u_max: float | None = None,
+    measure: str | None = None,
+    noise: float = 0.0,
+    quantum: float = 0.0,
+    delay: int = 0,
+    observer: str | None = None,
+    observer_eps: float | None = None,
+    levant_L: float | None = None,
+    noise_seed: int = 0,
 ) -> RunReport:
     """Run one example with one controller, and optionally write its figures and time series.
 
@@ -148,6 +156,10 @@ def run_example(
     u_max : float, optional
         Actuator saturation (units of u; ``inf`` for none); default the scenario's (the examples: the
         paper's u_s = 10).
+    measure, noise, quantum, delay, observer, observer_eps, levant_L, noise_seed
+        Output feedback (``docs/output-feedback.md``): with ``measure="y"`` and an ``observer``, the
+        controller consumes the estimate from the measured output (:meth:`Scenario.output_feedback`, whose
+        keywords these are; ``noise_seed`` is its ``seed``). Sampled mode only.
 
     Returns
     -------
@@ -170,6 +182,8 @@ def run_example(
     if bad:
         raise ParameterError(f"data must name 'npz' and/or 'csv' (got {sorted(bad)})")
     sc = _with_bound(_scenario(example, seed, notes), u_max)
+    sc = _with_feedback(sc, measure=measure, noise=noise, quantum=quantum, delay=delay, observer=observer,
+                        observer_eps=observer_eps, levant_L=levant_L, seed=noise_seed)
     sc.controller(controller)  # unknown controller: ParameterError before any work
     T, dt = _check_grid(sc.T if T is None else T, dt)
     check_size(sc, controller, T, dt)
@@ -198,6 +212,19 @@ def run_example(
                 res.to_csv(st.path(targets["csv"]))
         files = {k: targets[k] for k in (*("tracking", "control", "error", "loop"), *data)}
     return RunReport(result=res, record=rec, files=files, notes=notes, total_s=time.perf_counter() - t0)
+
+
+def _with_feedback(sc: Scenario, *, measure: str | None, observer: str | None, **kw: Any) -> Scenario:
+    """The scenario with output feedback when ``measure`` is given (refusals: a sensor option without it)."""
+    if measure is None:
+        given = {k: v for k, v in kw.items() if v not in (None, 0, 0.0)} | ({"observer": observer} if observer else {})
+        if given:
+            raise ParameterError(f"{sorted(given)[0]} is an output-feedback option and needs measure='y' (--measure y)")
+        return sc
+    if observer is None:
+        raise ParameterError("measure='y' needs an observer (--observer high-gain, levant or luenberger): the "
+                             "controllers use the whole state")
+    return sc.output_feedback(measure, observer=observer, **kw)
 
 
 # ------------------------------------------------------------------------------------------------ reproduce
