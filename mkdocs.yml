@@ -76,6 +76,7 @@ nav:
       - How sgn(du/dt) is obtained: direction.md
       - Wang's projection: projection.md
       - Actuator limits: limits.md
+      - Output feedback (only y measured): output-feedback.md
   - Hysteresis models:
       - Overview: hysteresis/README.md
       - Backlash-like (the paper's): hysteresis/backlash_like.md

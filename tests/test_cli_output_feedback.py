@@ -53,9 +53,11 @@ def test_run_refuses_bad_output_feedback_in_one_line(args, fragments):
     assert_cli_error(["run", "example1", "--mode", "sampled", "--T", "0.1", *args], *fragments)
 
 
-def test_continuous_mode_with_an_observer_is_refused_before_any_work():
-    assert_cli_error(["run", "example1", "--T", "0.1", "--measure", "y", "--observer", "high-gain"],
-                     "continuous", "sampled")
+def test_continuous_mode_runs_output_feedback():
+    r = invoke(["run", "example1", "--T", "0.2", "--json", "--measure", "y", "--observer", "high-gain"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["mode"] == "continuous" and len(d["estimation"]["rms"]) == 2
 
 
 def test_design_report_gives_the_observer_poles_and_the_speed_advice():

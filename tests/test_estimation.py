@@ -311,10 +311,8 @@ def test_result_with_an_estimate_saves_and_loads(tmp_path):
     assert "x2_hat" in (tmp_path / "r.csv").read_text().splitlines()[0]
 
 
-def test_modes_and_sweeps_not_yet_supported_are_refused():
+def test_sweeps_of_output_feedback_are_refused_not_run_wrong():
     sc = hysfuzz.examples.example1().output_feedback()
-    with pytest.raises(ParameterError, match="continuous"):
-        hysfuzz.simulate(sc, mode="continuous", T=0.1)
     with pytest.raises(ParameterError, match="sensor"):
         hysfuzz.sweep(sc, {"x0[0]": [0.1, 0.2]}, T=0.1, progress=False)
 
@@ -323,3 +321,57 @@ def test_lehmer_generator_is_exact_in_double():
     # 48271 * (2^31 - 2) < 2^53: every product is exact, so fmod gives the integer recursion
     assert 48271 * (2**31 - 2) < 2**53
     assert math.isclose(lehmer_normals(0, 1)[0], lehmer_normals(0, 2)[0])
+
+
+# ---------------------------------------------------------------------------------------------- the continuous mode
+
+
+def test_continuous_mode_holds_the_command_between_samples_and_integrates_the_plant():
+    """The continuous mode with an observer: the plant between samples (scipy here) and the estimator (its step
+    here, on the recorded y) recompute the run."""
+    from scipy.integrate import solve_ivp
+
+    sc = hysfuzz.examples.example1().output_feedback(noise=1e-3, quantum=1e-4, delay=1, observer="luenberger",
+                                                     observer_eps=0.002, seed=5)
+    Ts, tau = 1e-3, 1e-3
+    res = hysfuzz.simulate(sc, mode="continuous", T=0.3, dt=Ts, tau=tau, rtol=1e-10, atol=1e-12)
+    pl, hy = sc.plant, sc.plant.hysteresis
+    import casadi as ca
+
+    xs, hs, us = ca.SX.sym("x", 2), ca.SX.sym("h", hy.n_states), ca.SX.sym("u")
+    ucmd, ts = ca.SX.sym("uc"), ca.SX.sym("t")
+    target = ca.fmin(ca.fmax(ucmd, -sc.u_max), sc.u_max)
+    uad = (target - us) / tau
+    f = ca.Function("f", [ts, ca.vertcat(xs, hs, us), ucmd],
+                    [ca.vertcat(pl.rhs(xs, hy.output(us, hs), ts), hy.state_rate(us, uad, hs), uad)])
+    n_h = hy.n_states
+    for k in (0, 57, 123, 250):
+        X0 = np.concatenate([res.x[k], _h_state(res, sc, k, n_h), [res.u[k]]])
+        sol = solve_ivp(lambda t, X, uk=res.u_cmd[k]: np.asarray(f(t, X, uk)).ravel(), (k * Ts, (k + 1) * Ts), X0,
+                        method="LSODA", rtol=1e-11, atol=1e-13)
+        np.testing.assert_allclose(sol.y[:2, -1], res.x[k + 1], rtol=0, atol=1e-8)
+        np.testing.assert_allclose(sol.y[-1, -1], res.u[k + 1], rtol=0, atol=1e-8)
+    # the estimate is the sensor and the observer run on the recorded output
+    sensor, ob = sc.sensor, sc.observer
+    fo = ob.step_function(Ts, delay=1)
+    nu = lehmer_normals(5, res.t.size)
+    q = ob.initial_state(float(sensor.quantize(res.x[0, 0])))
+    line = [float(sensor.quantize(res.x[0, 0]))]
+    for k in range(res.t.size):
+        line.append(sensor.quantize(res.x[k, 0] + 1e-3 * nu[k]))
+        xh, q = fo(q, line.pop(0))
+        np.testing.assert_allclose(res.x_hat[k], np.asarray(xh).ravel(), rtol=0, atol=1e-12)
+
+
+def _h_state(res, sc, k, n_h):
+    """The hysteresis state at sample k: the recorded omega (the backlash-like model's state is its output)."""
+    assert n_h == 1
+    return [res.omega[k]]
+
+
+def test_continuous_mode_with_a_fast_noiseless_observer_tracks_like_full_state():
+    sc = hysfuzz.examples.example1()
+    full = hysfuzz.simulate(sc, mode="continuous", T=5.0)
+    fb = hysfuzz.simulate(sc.output_feedback(observer_eps=0.001), mode="continuous", T=5.0)
+    assert fb.mode == "continuous" and fb.x_hat is not None
+    assert fb.mse(after=1) < 2.0 * full.mse(after=1)

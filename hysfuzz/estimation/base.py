@@ -2,7 +2,7 @@ r"""What every state estimator exposes to the simulator (and, next, to the code 
 
 An estimator of an order-n plant in companion form (1) turns the measured output :math:`\tilde y_k` at the
 sample instants into an estimate :math:`\hat x_k` of the whole state :math:`x = [y, \dot y, \ldots,
-y^{(n-1)}]`, which the controller then consumes instead of x. It has a state ``q`` of :attr:`n_states` and one
+y^{(n-1)}]`, which the controller then consumes instead of x. It has a state ``q`` of :attr:`Estimator.n_states` and one
 step written once in CasADi symbols:
 
     (q_k, y_k) -> (x_hat_k, q_{k+1})
@@ -11,7 +11,7 @@ for a sample time :math:`T_s`. When the sensor delays the measurement by :math:`
 the state at :math:`t_{k-d}`) is predicted over the known delay by the chain of integrators,
 :math:`\hat x_k \leftarrow e^{A d T_s} \hat x_k` (:func:`chain_of_integrators`; exact for a polynomial y of
 degree < n; the standard predictor for a known measurement delay). The estimate handed to the controller is saturated,
-:math:`\hat x_{k,i} \leftarrow \min(\max(\hat x_{k,i}, -M_i), M_i)` with :math:`M` = :attr:`bounds` (``inf``:
+:math:`\hat x_{k,i} \leftarrow \min(\max(\hat x_{k,i}, -M_i), M_i)` with :math:`M` = ``Estimator.bounds`` (``inf``:
 none): the remedy of Khalil (Esfandiari and Khalil 1992; Khalil, *Nonlinear Systems*, 3rd ed., 2002, Section
 14.5) against the peaking of a fast observer reaching the plant through the controller. The estimator's own
 state is not saturated.
@@ -74,7 +74,7 @@ def _bounds(bounds: Any, n: int) -> tuple[float, ...]:
 
 
 class Estimator(Frozen):
-    """Abstract state estimator (module docstring). Concrete ones set :attr:`n` and :attr:`bounds`."""
+    """Abstract state estimator (module docstring). Concrete ones set ``n`` and ``bounds``."""
 
     #: short name used by the CLI and the reports ("high-gain", "levant", "luenberger")
     name: str = "estimator"
@@ -105,7 +105,7 @@ class Estimator(Frozen):
         return None
 
     def saturate(self, x_hat: SX) -> SX:
-        """The estimate handed to the controller, clipped to :attr:`bounds` (module docstring)."""
+        """The estimate handed to the controller, clipped to ``bounds`` (module docstring)."""
         out = []
         for i, M in enumerate(self.bounds):
             out.append(x_hat[i] if not np.isfinite(M) else ca.fmin(ca.fmax(x_hat[i], -M), M))

@@ -14,6 +14,7 @@ from ..controllers.base import Controller
 from ..errors import ParameterError, SimulationError
 from ..scenario import Scenario
 from .continuous import _Continuous
+from .hybrid import _Hybrid
 from .loop import _Loop
 from .result import SimulationResult, _truncate
 from .sampled import _Sampled, compiled_loop_setting
@@ -169,9 +170,6 @@ def simulate(
     x0 = scenario.plant.check_state(scenario.x0 if x0 is None else x0, "x0")
     z0 = ctrl.check_state(ctrl.initial_state() if z0 is None else z0, "z0")
     state_bound = positive("state_bound", state_bound)
-    if mode == "continuous" and scenario.observer is not None:
-        raise ParameterError("mode='continuous' with a sensor and an observer is not supported yet: use "
-                             "mode='sampled' (docs/output-feedback.md)")
     if mode == "continuous":
         tau = positive("tau", tau)
         tau_s = tau if tau_s is None else positive("tau_s", tau_s)
@@ -183,7 +181,8 @@ def simulate(
             positive("max_step", max_step)
         settings = dict(dt=dt, tau=tau, tau_s=tau_s, rtol=rtol, atol=atol,
                         max_num_steps=max_num_steps, max_step=max_step, chunk=chunk)
-        cls: type[_Loop] = _Continuous
+        # output feedback: the controller acts at the sample instants dt on measurements (hysfuzz.simulation.hybrid)
+        cls: type[_Loop] = _Continuous if scenario.observer is None else _Hybrid
     else:
         substeps = positive_integer("substeps", substeps)
         settings = dict(dt=dt, substeps=substeps)
