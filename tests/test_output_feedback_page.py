@@ -95,3 +95,19 @@ def test_the_stated_consequences_hold_in_the_table():
     assert all(r.failed_at is not None for r in obs if r.controller == "iafc" and r.noise == 1e-3)
     abc = [r for r in obs if r.controller == "abc" and r.noise == 1e-3 and r.observer != "levant"]
     assert len(abc) == 16 and all(r.failed_at is None for r in abc)
+
+
+def test_the_stated_long_runs():
+    """The page: example 1 at noise 1e-4, quantum 1e-4, delay 1 fails within 200 s with either linear observer
+    (after about two minutes) and finishes with projection."""
+    from hysfuzz.controllers.iafc import Projection
+
+    sc = hysfuzz.examples.example1()
+    proj = sc.replace(controllers={**sc.controllers,
+                                   "iafc": sc.controller("iafc").replace(projection=Projection(eps=0.05))})
+    for ob in ("high-gain", "luenberger"):
+        kw = {"observer": ob, "noise": 1e-4, "quantum": 1e-4, "delay": 1}
+        bare = hysfuzz.simulate(sc.output_feedback(**kw), mode="sampled", T=200.0, raise_on_failure=False)
+        assert bare.status == "failed" and 90.0 < bare.t[-1] < 150.0 and "g-hat" in bare.message
+        held = hysfuzz.simulate(proj.output_feedback(**kw), mode="sampled", T=200.0, raise_on_failure=False)
+        assert held.status == "ok" and held.t[-1] == 200.0
