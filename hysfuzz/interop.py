@@ -90,6 +90,9 @@ def closed_loop_nlsys(
     ...     hysfuzz.interop.closed_loop_initial_state(sc, "abc"), solve_ivp_method="LSODA")  # doctest: +SKIP
     """
     ctrl = _resolve(scenario, controller)
+    if scenario.observer is not None:  # the system below is the state-feedback loop: not this scenario's
+        raise ParameterError(f"{scenario.name} has a sensor and an observer (output feedback): its loop is sampled "
+                             "at the measurements and has no continuous-time NonlinearIOSystem; use simulate()")
     loop = _Continuous(scenario, ctrl, _settings(tau, tau_s))
     n = scenario.plant.n
     t = ca.SX.sym("t")

@@ -311,8 +311,15 @@ def test_result_with_an_estimate_saves_and_loads(tmp_path):
     assert "x2_hat" in (tmp_path / "r.csv").read_text().splitlines()[0]
 
 
-def test_sweeps_of_output_feedback_are_refused_not_run_wrong():
+def test_what_does_not_carry_the_observer_yet_refuses_it(tmp_path):
+    """The C export and the python-control system are state feedback: they refuse a scenario with an observer
+    instead of silently dropping it; so do sweeps."""
     sc = hysfuzz.examples.example1().output_feedback()
+    with pytest.raises(ParameterError, match="C export"):
+        hysfuzz.codegen.export(sc.controller("iafc"), tmp_path / "c", scenario=sc)
+    assert not (tmp_path / "c").exists()  # refused before anything is written
+    with pytest.raises(ParameterError, match="NonlinearIOSystem"):
+        hysfuzz.interop.closed_loop_nlsys(sc, "iafc")
     with pytest.raises(ParameterError, match="sensor"):
         hysfuzz.sweep(sc, {"x0[0]": [0.1, 0.2]}, T=0.1, progress=False)
 

@@ -54,7 +54,7 @@ def test_a_row_of_the_eps_table_is_recomputed():
 
 def test_the_tables_read_back_and_give_the_page_sentences():
     rows, erows = parse_markdown(_block("feedback table")), parse_markdown(_block("eps table"))
-    assert len(rows) == 2 * 2 * (1 + 3 * 3 * 2 * 2) and len(erows) == 2 * 4 * 3
+    assert len(rows) == 2 * 2 * (1 + 3 * 3 * 3 * 2) and len(erows) == 2 * 4 * 3
     assert feedback_markdown(rows).strip() == _block("feedback table")  # the printed numbers round-trip
     assert claims_markdown(rows, erows).strip() == _block("claims")
     # the sentences depend on the numbers: a changed table gives other sentences
@@ -81,9 +81,9 @@ def test_the_stated_consequences_hold_in_the_table():
     rows = parse_markdown(_block("feedback table"))
     full = {(r.example, r.controller): r for r in rows if r.observer == "full state"}
     obs = [r for r in rows if r.observer != "full state"]
-    # the MSE: example 1, IAFC, noise 1e-4, high-gain and Luenberger: within 2x of the full state
+    # the MSE: example 1, IAFC, noise 1e-4, quantum <= 1e-4, high-gain and Luenberger: within 2x of the full state
     sel = [r for r in obs if (r.example, r.controller, r.noise) == ("example1", "iafc", 1e-4)
-           and r.observer in ("high-gain", "luenberger")]
+           and r.quantum <= 1e-4 and r.observer in ("high-gain", "luenberger")]
     assert len(sel) == 8 and all(r.failed_at is None and r.mse < 2 * full["example1", "iafc"].mse for r in sel)
     # the actuator: the IAFC reverses u thousands of times with noise or quantization, tens with the full state
     for ex in ("example1", "example2"):
@@ -91,10 +91,11 @@ def test_the_stated_consequences_hold_in_the_table():
         noisy = [r for r in obs if r.example == ex and r.controller == "iafc" and r.failed_at is None
                  and (r.noise > 0 or r.quantum > 0)]
         assert noisy and all(r.reversals >= 1000 for r in noisy)
-    # noise 1e-3: every IAFC run fails; the ABC with high-gain and Luenberger finishes every one
-    assert all(r.failed_at is not None for r in obs if r.controller == "iafc" and r.noise == 1e-3)
-    abc = [r for r in obs if r.controller == "abc" and r.noise == 1e-3 and r.observer != "levant"]
-    assert len(abc) == 16 and all(r.failed_at is None for r in abc)
+    # noise or quantum 1e-3: every IAFC run fails; the ABC with high-gain and Luenberger finishes every one
+    coarse = [r for r in obs if r.noise == 1e-3 or r.quantum == 1e-3]
+    assert all(r.failed_at is not None for r in coarse if r.controller == "iafc")
+    abc = [r for r in coarse if r.controller == "abc" and r.observer != "levant"]
+    assert len(abc) == 40 and all(r.failed_at is None for r in abc)
 
 
 def test_the_stated_long_runs():

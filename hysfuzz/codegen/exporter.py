@@ -223,6 +223,10 @@ def export(
                 f"controller is designed for order {controller.n} but the scenario's plant has order "
                 f"{scenario.plant.n}"
             )
+        if scenario.observer is not None:  # the exported step takes x: it would not be the scenario's loop
+            raise ParameterError(f"{scenario.name} has a sensor and an observer (output feedback), which the C "
+                                 "export does not carry yet (docs/output-feedback.md): export the scenario without "
+                                 "them (scenario.replace(sensor=None, observer=None)) for the state-feedback step")
     if not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise ParameterError(f"substeps must be a positive integer (got {substeps!r})")
     limits = ActuatorLimits(  # validated here (> 0 or inf) before anything is written

@@ -24,7 +24,7 @@ __all__ = ["FeedbackRow", "feedback_runs", "eps_runs", "feedback_markdown", "par
            "run_row", "NOISES", "QUANTA", "DELAYS", "OBSERVERS", "EPS_GRID"]
 
 NOISES = (0.0, 1e-4, 1e-3)
-QUANTA = (0.0, 1e-4)
+QUANTA = (0.0, 1e-4, 1e-3)
 DELAYS = (0, 1)
 OBSERVERS = ("high-gain", "luenberger", "levant")
 #: the high-gain observer's eps (s) against the noise, for the design rule

@@ -43,7 +43,8 @@ def signals(scenario: Scenario, controller: str | Controller) -> int:
     """Columns a result stores per sample (states, hysteresis, input, controller state, outputs): for size checks."""
     ctrl = _resolve(scenario, controller)
     n_h = len(scenario.initial_hysteresis_state())
-    return int(scenario.plant.n + n_h + 1 + np.size(ctrl.initial_state()) + 8)
+    n_est = scenario.plant.n if scenario.observer is not None else 0  # the estimate x_hat (output feedback)
+    return int(scenario.plant.n + n_h + 1 + np.size(ctrl.initial_state()) + 8 + n_est)
 
 
 def check_size(scenario: Scenario, controller: str | Controller, T: float, dt: float) -> int:
