@@ -159,7 +159,7 @@ def run_example(
     measure, noise, quantum, delay, observer, observer_eps, levant_L, noise_seed
         Output feedback (``docs/output-feedback.md``): with ``measure="y"`` and an ``observer``, the
         controller consumes the estimate from the measured output (:meth:`Scenario.output_feedback`, whose
-        keywords these are; ``noise_seed`` is its ``seed``). Sampled mode only.
+        keywords these are; ``noise_seed`` is its ``seed``), in both modes.
 
     Returns
     -------
