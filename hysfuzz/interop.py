@@ -92,6 +92,9 @@ def closed_loop_nlsys(
     """
     name = label("name", name, optional=True)
     ctrl = _resolve(scenario, controller)
+    if scenario.observer is not None:  # the system below is the state-feedback loop: not this scenario's
+        raise ParameterError(f"{scenario.name} has a sensor and an observer (output feedback): its loop is sampled "
+                             "at the measurements and has no continuous-time NonlinearIOSystem; use simulate()")
     loop = _Continuous(scenario, ctrl, _settings(tau, tau_s))
     n = scenario.plant.n
     t = ca.SX.sym("t")

@@ -6,6 +6,7 @@ from typing import Any
 
 import click
 
+from ._sensor_options import sensor_options
 from .base import DT_HELP, SCENARIO_METAVAR, T_HELP, Summary, bound, main, num
 
 
@@ -22,6 +23,8 @@ def _lines(rep: Any) -> list[str]:
         f"max |u|:  {num(rec.max_abs_u)} (u_max = {bound(rec.u_max)})   reversals of u per 20 s: "
         f"{num(rec.reversals)}",
         f"wall time:  {num(rec.wall_s, '.3g')} s simulation, {num(rep.total_s, '.3g')} s in all",
+        *([] if rep.result.estimation_rms is None else
+          [f"RMS estimation error: {', '.join(num(v) for v in rep.result.estimation_rms)}"]),
         *(f"wrote {nm}: {path}" for nm, path in rep.files.items()),
     ]
 
@@ -43,8 +46,9 @@ def _lines(rep: Any) -> list[str]:
               help="Actuator saturation |u| <= U_MAX (units of u); inf for none [default: the scenario's; the "
                    "examples': the paper's u_s = 10].")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@sensor_options
 def run(example: str, controller: str, mode: str, T: float | None, dt: float, seed: int | None,
-        out: str | None, force: bool, u_max: float | None, as_json: bool) -> None:
+        out: str | None, force: bool, u_max: float | None, as_json: bool, **feedback: Any) -> None:
     """Simulate one scenario with one controller and print its MSE (34) beside the paper's.
 
     EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION
@@ -73,7 +77,7 @@ def run(example: str, controller: str, mode: str, T: float | None, dt: float, se
         summary.render(r.to_dict, lambda: _lines(r))
 
     rep = run_example(source, controller, mode=mode, T=T, dt=dt, seed=seed, out=out, force=force, u_max=u_max,
-                      before_commit=finish)
+                      before_commit=finish, **feedback)
     if not as_json:
         for note in rep.notes:
             click.echo(f"note: {note}", err=True)

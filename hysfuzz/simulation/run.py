@@ -14,6 +14,7 @@ from ..controllers.base import Controller
 from ..errors import ParameterError, SimulationError
 from ..scenario import Scenario
 from .continuous import _Continuous
+from .hybrid import _Hybrid
 from .loop import _Loop
 from .result import SimulationResult, _truncate
 from .sampled import _Sampled, compiled_loop_setting
@@ -42,7 +43,8 @@ def signals(scenario: Scenario, controller: str | Controller) -> int:
     """Columns a result stores per sample (states, hysteresis, input, controller state, outputs): for size checks."""
     ctrl = _resolve(scenario, controller)
     n_h = len(scenario.initial_hysteresis_state())
-    return int(scenario.plant.n + n_h + 1 + np.size(ctrl.initial_state()) + 8)
+    n_est = scenario.plant.n if scenario.observer is not None else 0  # the estimate x_hat (output feedback)
+    return int(scenario.plant.n + n_h + 1 + np.size(ctrl.initial_state()) + 8 + n_est)
 
 
 def check_size(scenario: Scenario, controller: str | Controller, T: float, dt: float) -> int:
@@ -182,7 +184,8 @@ def simulate(
     if mode == "continuous":
         settings = dict(dt=dt, tau=tau, tau_s=tau_s, rtol=rtol, atol=atol,
                         max_num_steps=max_num_steps, max_step=max_step, chunk=chunk)
-        cls: type[_Loop] = _Continuous
+        # output feedback: the controller acts at the sample instants dt on measurements (hysfuzz.simulation.hybrid)
+        cls: type[_Loop] = _Continuous if scenario.observer is None else _Hybrid
     else:
         settings = dict(dt=dt, substeps=substeps)
         cls = _Sampled
@@ -194,9 +197,13 @@ def simulate(
         # no limit is None (not inf): the result's metadata is strict JSON, and survives save/load unchanged
         settings["limits"] = {k: (None if isinstance(v, float) and math.isinf(v) else v)
                               for k, v in zip(("u_max", "du_max", "adaptation"), scenario.limits.key(), strict=True)}
+    if scenario.observer is not None:
+        settings["sensor"] = scenario.sensor.parameters()
+        settings["observer"] = scenario.observer.parameters()
     t_grid = dt * np.arange(N + 1)  # after every check: nothing is allocated for a bad call
     t0 = time.perf_counter()
-    X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0, runner.initial_aux(scenario.u0)])
+    X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0, runner.initial_aux(scenario.u0),
+                         runner.initial_feedback(x0)])
     X, failure, Y, max_abs = runner.run(X0, t_grid)
     wall = time.perf_counter() - t0
     res = runner.result(X, t_grid[: X.shape[0]], settings, wall, Y)
@@ -267,6 +274,8 @@ def _runner(cls: type[_Loop], scenario: Scenario, ctrl: Controller, settings: di
     """
     try:
         keys = (scenario.plant.key, scenario.reference.key, ctrl.key)
+        if scenario.observer is not None:  # output feedback shapes the loop too
+            keys += (scenario.sensor.key, scenario.observer.key)
     except (AttributeError, ParameterError):
         return cls(scenario, ctrl, settings)
     lim = scenario.limits  # the actuator limits shape the loop's Functions too
