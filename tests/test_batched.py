@@ -137,3 +137,72 @@ def test_min_max_report_a_nan_of_any_sample_on_every_lane():
         np.testing.assert_array_equal(acc[lane], ref)  # NaN where NaN, the same numbers elsewhere
         assert np.isnan(acc[lane, 7 + 2 * 5]) and np.isnan(acc[lane, 7 + 2 * 6])
         assert acc[lane, 7 + 2 * 7] == P[lane, 0] * np.cos(3.0)  # min of p cos(3t) on [0, 1]: at t = 1
+
+
+# -- two and more loop parameters per lane (#23): a lane that read another lane's parameters must fail here ------
+SWEPT = ("a", "gamma1", "gamma2")  # a builder keyword and two controller arguments: three loop inputs
+
+
+@pytest.fixture(scope="module")
+def setup3():
+    spec = _Spec(source="example1", controller="iafc", mode="sampled", sim={}, after=0.0, threads=1,
+                 trajectories=False)
+    tpl = _Template(spec, ["a"], ["gamma1", "gamma2"], {"seed": 1}, {}, {"gamma1": 35.0, "gamma2": 1.0})
+    assert tpl.names == list(SWEPT)
+    loop = compile_batched(tpl.runner.io, track_from=tpl.runner.diagnostics_from)
+    assert loop is not None and loop.n_p == 3
+    # a grid of the three parameters, every lane with values of its own on each (no two lanes share one)
+    grid = [(a, g1, g2) for a in (0.7, 1.3) for g1 in (20.0, 50.0) for g2 in (0.5, 2.0)][: loop.B]
+    grid = [(a + 0.01 * i, g1 + i, g2 + 0.03 * i) for i, (a, g1, g2) in enumerate(grid)]
+    X0 = []
+    for a, g1, g2 in grid:  # each run's initial state from its own construction path
+        run = SP.setup("example1", "iafc", {"a": a, "seed": 1, "iafc.gamma1": g1, "iafc.gamma2": g2})
+        sc, ctrl, x = run.scenario, run.controller, run.X0
+        X0.append(np.concatenate([x, ctrl.initial_memory(x[sc.plant.n + sc.plant.hysteresis.n_states])]))
+    return tpl, loop, np.array(X0), np.array(grid), 1e-3 * np.arange(T_STEPS + 1)
+
+
+def test_every_lane_of_a_grid_of_three_loop_parameters_is_its_scalar_run(setup3):
+    tpl, loop, X0, P, t = setup3
+    Xf, acc = loop.run(X0, t, P, t_after=1.0)
+    scalar = [tpl.loop.run(X0[i], t, P[i], store=False, t_after=1.0) for i in range(len(P))]
+    for i, (Xs, _, a) in enumerate(scalar):
+        assert _rel(acc[i, :6], a[:6]) < 1e-10, i
+        d0 = 7 + 2 * loop.track_from
+        assert _rel(acc[i, d0:], a[d0:]) < 1e-10, i
+        assert np.max(np.abs(Xf[i] - Xs) / np.maximum(np.abs(Xs), 1e-8)) < 1e-10, i
+    # the comparison separates the lanes: each parameter, moved to its neighbour lane's value, changes the run
+    for j in range(P.shape[1]):
+        Q = P.copy()
+        Q[:, j] = np.roll(P[:, j], -1)
+        _, moved = loop.run(X0, t, Q, t_after=1.0)
+        assert all(_rel(moved[i, :1], scalar[i][2][:1]) > 1e-8 for i in range(len(P))), SWEPT[j]
+
+
+def test_the_scalar_run_of_a_lane_is_the_construction_paths_run(setup3):
+    # the reference of the lanes: the scalar template at a lane's values equals simulate of the objects built
+    # by hand (the template's inputs are the named parameters, in order)
+    import hysfuzz as h
+
+    tpl, loop, X0, P, t = setup3
+    a, g1, g2 = P[-1]
+    sc = h.examples.example1(seed=1, a=a)
+    ctrl = sc.controller("iafc").replace(gamma1=g1, gamma2=g2)
+    direct = h.simulate(sc, ctrl, mode="sampled", T=t[-1], dt=1e-3)
+    _, _, acc = tpl.loop.run(X0[-1], t, P[-1], store=False)
+    assert _rel(np.array([acc[0] / t.size]), np.array([direct.mse()])) < 1e-9
+
+
+def test_a_batched_grid_of_three_loop_parameters_gives_the_per_run_metrics():
+    from hysfuzz.sweeps import sweep
+
+    grid = {"plant.a": [0.8, 1.25], "iafc.gamma1": [22.0, 48.0], "iafc.gamma2": [0.4, 1.9], "seed": [3]}
+    kw = dict(progress=False, T=2.0, processes=False, mode="sampled", chunk_size=8)  # one chunk: one batch
+    with use_batched_loop(None):
+        a = sweep("example1", grid, **kw).table
+    with use_batched_loop(False):
+        b = sweep("example1", grid, **kw).table
+    assert len(a) == 8 and (a.status == "ok").all() and list(a.run) == list(b.run)
+    for m in ("mse", "mse_after", "max_abs_e", "max_abs_u"):
+        assert _rel(a[m].to_numpy(), b[m].to_numpy()) < 1e-10, m
+    assert a["mse"].nunique() == 8  # every run its own

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 
 import numpy as np
 from click.testing import CliRunner
@@ -76,3 +77,302 @@ def test_sweep_verb_draw_seed_seeds_the_draws(tmp_path):
     r = CliRunner().invoke(main, ["sweep", "example1", "--param", "plant.a", "--range", "0.5", "1.5", "--random",
                                   "--seed", "3", "--out", str(tmp_path / "d.csv")])
     assert r.exit_code == 2 and "No such option '--seed'" in r.output
+
+
+# -- round three (#23) ----------------------------------------------------------------------------------------
+import dataclasses  # noqa: E402
+import http.server  # noqa: E402
+import inspect  # noqa: E402
+import os  # noqa: E402
+import socket  # noqa: E402
+import threading  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import click  # noqa: E402
+import pandas as pd  # noqa: E402
+import pytest  # noqa: E402
+from cli_helpers import assert_cli_error, invoke  # noqa: E402
+
+import hysfuzz.sweeps.core as sweep_core  # noqa: E402
+from hysfuzz.sweeps import params as SP  # noqa: E402
+
+CUBIC = str(Path(__file__).parent / "data" / "cubic_plant.py")
+FAST = ["--mode", "sampled", "--quiet"]
+
+
+@pytest.fixture
+def no_runs(monkeypatch):
+    monkeypatch.setattr(sweep_core, "_run_chunk", lambda *a, **k: pytest.fail("ran before the check"))
+
+
+def _value_names() -> set[str]:
+    """The names a run's value can go by: every field of a Scenario, every keyword of the examples' builders,
+    the initial states, and the run's sample time dt (a builder of your own may take it)."""
+    names = {f.name for f in dataclasses.fields(h.Scenario)} | set(SP.RUNTIME) | {"dt"}
+    for fn in h.examples.EXAMPLES.values():
+        names |= set(inspect.signature(fn).parameters)
+    return names
+
+
+def _fixing_options() -> dict[str, str]:
+    """Every option of the sweep verb named like a run's value: name -> the option."""
+    cmd = main.commands["sweep"]
+    return {p.name: max(p.opts, key=len) for p in cmd.params
+            if isinstance(p, click.Option) and p.name in _value_names()}
+
+
+def test_the_table_of_fixing_options_is_every_option_named_like_a_value():
+    from hysfuzz.cli import sweep as sweep_cli
+
+    assert _fixing_options() == sweep_cli.FIXED_BY_OPTION  # one table, derived here independently
+
+
+@pytest.mark.parametrize("spelling", ["", "plant."])
+@pytest.mark.parametrize("name,option", sorted(_fixing_options().items()))
+def test_an_option_that_fixes_the_swept_parameter_is_refused(tmp_path, no_runs, name, option, spelling):
+    # example 1 takes u_max; the cubic plant's build(gamma1, gamma2, T) takes T; dt is no builder keyword of
+    # either (refused as such if the pair were not): the pair is refused first, naming both, before any run
+    source = CUBIC if name == "T" else "example1"
+    value = {"u_max": "5", "T": "0.5", "dt": "0.002"}[name]
+    line = assert_cli_error(["sweep", f"{source}:build" if source == CUBIC else source, "--param",
+                             f"{spelling}{name}", "--range", "0.5", "2", "--runs", "2", option, value, *FAST,
+                             "--out", str(tmp_path / "a.csv")], f"--param {spelling}{name}", option)
+    assert "both set" in line
+    assert sorted(os.listdir(tmp_path)) == []
+
+
+def test_the_swept_u_max_without_the_option_runs_every_value(tmp_path):
+    out = tmp_path / "a.csv"
+    r = invoke(["sweep", "example1", "--param", "u_max", "--range", "0.5", "2", "--runs", "2", "--T", "0.5", *FAST,
+                "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    tab = pd.read_csv(out)
+    assert tab["u_max"].tolist() == [0.5, 2.0]
+    for u, mse in zip(tab["u_max"], tab["mse"], strict=True):
+        assert np.isclose(mse, h.simulate(h.examples.example1(u_max=u), mode="sampled", T=0.5).mse(), rtol=1e-10)
+
+
+def _store(tmp: Path) -> None:
+    """A real store of the sweep the test resumes."""
+    h.sweep("example1", {"seed": [0, 1]}, store=tmp / "s.sqlite", mode="sampled", T=0.5, progress=False)
+
+
+def _hard_link(tmp: Path) -> list[str]:
+    _store(tmp)
+    os.link(tmp / "s.sqlite", tmp / "h.csv")
+    return ["--out", str(tmp / "h.csv"), "--store", str(tmp / "s.sqlite")]
+
+
+def _symlink(tmp: Path) -> list[str]:
+    _store(tmp)
+    (tmp / "l.csv").symlink_to(tmp / "s.sqlite")
+    return ["--out", str(tmp / "l.csv"), "--store", str(tmp / "s.sqlite")]
+
+
+def _relative(tmp: Path) -> list[str]:
+    os.chdir(tmp)
+    return ["--out", "a.csv", "--store", str(tmp / "a.csv")]
+
+
+def _dotted(tmp: Path) -> list[str]:
+    (tmp / "d").mkdir()
+    return ["--out", str(tmp / "d" / ".." / "a.csv"), "--store", str(tmp / "a.csv")]
+
+
+SAME = {
+    "same_name": (lambda t: ["--out", str(t / "a.csv"), "--store", str(t / "a.csv")], "are the same file"),
+    "default_store_name": (lambda t: ["--out", str(t / "x.sweep.sqlite")], "named like a sweep store"),
+    "sqlite_both": (lambda t: ["--out", str(t / "a.sqlite"), "--store", str(t / "a.sqlite")],
+                    "named like a sweep store"),
+    "relative_absolute": (_relative, "are the same file"),
+    "dot_dot": (_dotted, "are the same file"),
+    "symlink": (_symlink, "are the same file"),
+    "hard_link": (_hard_link, "are the same file"),
+    "wal_file": (lambda t: ["--out", str(t / "s.sqlite-wal"), "--store", str(t / "s.sqlite")],
+                 "are the same file"),
+}
+
+
+@pytest.mark.parametrize("case", list(SAME))
+def test_an_export_that_is_the_store_is_refused(tmp_path, monkeypatch, case):
+    monkeypatch.chdir(tmp_path)
+    make, frag = SAME[case]
+    outs = make(tmp_path)
+    monkeypatch.setattr(sweep_core, "_run_chunk", lambda *a, **k: pytest.fail("ran before the check"))
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    assert_cli_error(["sweep", "example1", "--param", "seed", "--range", "0", "1", "--runs", "2", "--T", "0.5",
+                      *FAST, *outs], "--out", frag)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
+    with pytest.raises(h.errors.ParameterError, match=frag):  # the library: the same rule
+        h.sweep("example1", {"seed": [0]}, out=outs[1], store=outs[3] if len(outs) > 2 else None, progress=False)
+
+
+def test_an_integer_parameter_runs_exactly_what_was_asked_or_is_refused(tmp_path, no_runs):
+    base = ["sweep", "example1", "--param", "seed", "--T", "0.5", *FAST, "--out", str(tmp_path / "s.csv")]
+    assert_cli_error([*base, "--range", "0", "2", "--runs", "11"], "--runs 11", "3 integers", "--range 0 2",
+                     "seed")
+    assert_cli_error([*base, "--range", "0.5", "3.5", "--runs", "3"], "seed takes integers", "0.5", "3.5")
+    assert_cli_error([*base, "--range", "0", "3.5", "--runs", "2", "--random"], "seed takes integers")
+    # abc.n, the ABC's order, is an integer argument of the controller
+    assert_cli_error(["sweep", "example1", "--param", "abc.n", "--controller", "abc", "--range", "1", "2",
+                      "--runs", "3", *FAST, "--out", str(tmp_path / "n.csv")], "--runs 3", "2 integers", "abc.n")
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("lo,hi,runs", [(0, 2, 3), (0, 10, 4), (3, 9, 7), (-2, 2, 1)])
+def test_an_integer_grid_has_runs_distinct_integers_within_the_range(tmp_path, monkeypatch, lo, hi, runs):
+    seen = {}
+
+    def fake(source, spec, **kw):
+        seen.update(spec)
+        raise h.errors.ParameterError("stop")
+
+    monkeypatch.setattr(h.sweeps, "sweep", fake)
+    invoke(["sweep", "example1", "--param", "seed", "--range", str(lo), str(hi), "--runs", str(runs), *FAST,
+            "--out", str(tmp_path / "s.csv")])
+    vals = seen["seed"]
+    assert len(vals) == len(set(vals)) == runs and all(isinstance(v, int) and lo <= v <= hi for v in vals)
+    assert vals[0] == lo and (runs == 1 or vals[-1] == hi)
+    # the grid is np.linspace's, rounded to the nearest integer
+    assert vals == [int(np.floor(v + 0.5)) for v in np.linspace(lo, hi, runs)]
+
+
+def test_random_integer_draws_give_exactly_runs_rows_within_the_range(tmp_path):
+    out = tmp_path / "r.csv"
+    r = invoke(["sweep", "example1", "--param", "seed", "--range", "0", "2", "--runs", "11", "--random", "--T",
+                "0.05", *FAST, "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert r.stdout.startswith("11 runs (11 ok, 0 failed)")
+    seeds = pd.read_csv(out)["seed"].tolist()
+    rng = np.random.default_rng(0)  # --draw-seed 0: numpy's integers in [0, 3)
+    assert seeds == [int(rng.integers(0, 3)) for _ in range(11)] and set(seeds) <= {0, 1, 2}
+
+
+def test_mse_after_plot_with_no_finite_value_is_refused_and_writes_no_png(tmp_path, no_runs):
+    png = tmp_path / "p.png"
+    assert_cli_error(["sweep", "example1", "--param", "plant.a", "--range", "0.5", "1", "--runs", "2", "--T", "0.5",
+                      *FAST, "--metric", "mse_after", "--plot", str(png), "--out", str(tmp_path / "a.csv")],
+                     "mse_after", "--T 0.5", "nothing to plot")
+    assert os.listdir(tmp_path) == []
+
+
+def test_mse_after_plot_of_runs_shorter_than_1_s_from_the_scenario_is_refused(tmp_path):
+    # the cubic plant's own T keyword (not --T): every run is shorter than 1 s, found after the runs
+    png, out = tmp_path / "p.png", tmp_path / "b.csv"
+    r = invoke(["sweep", f"{CUBIC}:build", "--param", "T", "--range", "0.5", "0.8", "--runs", "2", *FAST,
+                "--metric", "mse_after", "--plot", str(png), "--out", str(out)])
+    assert r.exit_code == 2 and "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "no run has a finite mse_after" in lines[0] and "no plot written" in lines[0]
+    assert "2 runs (2 ok, 0 failed)" in r.stdout and "mse_after: no run has a finite value" in r.stdout
+    assert sorted(os.listdir(tmp_path)) == ["b.csv", "b.sweep.sqlite"]  # no png, no temp file
+    assert pd.read_csv(out)["mse_after"].isna().all()
+
+
+KINDS = {
+    "bounded": ("example1", ["--param", "plant.a", "--range", "0.5", "1.5", "--runs", "2"]),
+    "unbounded": ("example1", ["--param", "plant.a", "--range", "0.5", "1.5", "--runs", "2", "--u-max", "inf"]),
+    "swept_unbounded": ("example1", ["--param", "u_max", "--range", "5", "10", "--runs", "2"]),
+    "own_file": (f"{CUBIC}:build", ["--param", "gamma1", "--range", "10", "20", "--runs", "2"]),
+    "module_function": ("hysfuzz.examples:example1", ["--param", "seed", "--range", "0", "1", "--runs", "2",
+                                                      "--u-max", "inf"]),
+}
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_the_text_output_of_every_kind_of_scenario(tmp_path, kind):
+    source, args = KINDS[kind]
+    out = tmp_path / "a.csv"
+    r = invoke(["sweep", source, *args, "--T", "0.5", *FAST, "--out", str(out)])
+    assert r.exit_code == 0, (r.stdout, r.stderr, r.exception)
+    tab = pd.read_csv(out)
+    param = args[1]
+    lines = r.stdout.strip().splitlines()
+    assert lines[0].startswith("2 runs (2 ok, 0 failed) in ") and lines[0].endswith(f"-> {out}")
+    best = tab.loc[tab["mse"].idxmin()]
+    assert lines[1] == (f"mse: min {tab['mse'].min():.6g} at {param} = {float(best[param]):g}, "
+                        f"max {tab['mse'].max():.6g}, median {tab['mse'].median():.6g}")
+    if "--u-max" in args:
+        assert all(json.loads(x)["build"]["u_max"] == float("inf") for x in tab["resolved"])
+
+
+def test_a_failed_run_line_of_an_unbounded_sweep(tmp_path, monkeypatch):
+    from hysfuzz.sweeps import runner
+
+    real = runner._one
+
+    def one(spec, i, p):
+        row, res = real(spec, i, p)
+        if i == 1:
+            row.update(status="failed", error="SimulationError: made to fail")
+        return row, res
+
+    monkeypatch.setattr(runner, "_one", one)
+    r = invoke(["sweep", "example1", "--param", "u_max", "--range", "5", "10", "--runs", "2", "--T", "0.5", *FAST,
+                "--out", str(tmp_path / "a.csv")])
+    assert r.exit_code == 0, r.output
+    assert "run 1 (u_max = 10) failed: SimulationError: made to fail" in r.stdout
+
+
+class _Http(http.server.BaseHTTPRequestHandler):
+    def do_HEAD(self):  # noqa: N802
+        self.send_response(200)
+        self.end_headers()
+
+    def do_GET(self):  # noqa: N802
+        self.do_HEAD()
+
+    def log_message(self, *a):
+        pass
+
+
+def _closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]  # closed when the block ends: nothing listens there
+
+
+def test_a_scheduler_address_that_is_an_http_server_is_one_line(tmp_path, no_runs):
+    server = http.server.HTTPServer(("127.0.0.1", 0), _Http)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        port = server.server_address[1]
+        assert_cli_error(["sweep", "example1", "--param", "seed", "--range", "0", "1", "--runs", "2", *FAST,
+                          "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "a.csv")],
+                         "--scheduler", "an HTTP server answered", "HTTP/1.0 200 OK", f"127.0.0.1:{port}",
+                         "not a Dask scheduler")
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert os.listdir(tmp_path) == []
+
+
+def test_a_scheduler_address_where_nothing_listens_is_one_line(tmp_path, no_runs):
+    pytest.importorskip("distributed")
+    port = _closed_port()
+    assert_cli_error(["sweep", "example1", "--param", "seed", "--range", "0", "1", "--runs", "2", *FAST,
+                      "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "a.csv")],
+                     "--scheduler", f"nothing listens at 127.0.0.1:{port}", "Connection refused")
+
+
+def test_a_scheduler_that_speaks_something_else_is_one_line(no_runs):
+    from hysfuzz.errors import ParameterError
+    from hysfuzz.sweeps.workers import probe_scheduler
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(1)
+
+    def greet():
+        c, _ = srv.accept()
+        c.sendall(b"SSH-2.0-OpenSSH_9.6\r\n")
+        c.close()
+
+    threading.Thread(target=greet, daemon=True).start()
+    try:
+        with pytest.raises(ParameterError, match=r"answered b'SSH-2.0.*not a Dask scheduler"):
+            probe_scheduler(f"tcp://127.0.0.1:{srv.getsockname()[1]}", 5.0)
+    finally:
+        srv.close()
+    with pytest.raises(ParameterError, match="not a scheduler address"):
+        probe_scheduler("tcp://127.0.0.1", 1.0)

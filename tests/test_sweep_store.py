@@ -295,7 +295,6 @@ def test_an_old_csv_without_its_store_is_not_overwritten(tmp_path):
 
 def test_store_location_and_exports(tmp_path):
     assert store_path(tmp_path / "a.csv", None) == tmp_path / "a.sweep.sqlite"
-    assert store_path(tmp_path / "a.sqlite", None) == tmp_path / "a.sqlite"
     assert store_path(tmp_path / "a.csv", tmp_path / "s.db") == tmp_path / "s.db"
     assert store_path(None, None) is None
     res = SW.sweep("example1", {"seed": [0, 1]}, out=tmp_path / "a.csv", mode="sampled", T=0.5, progress=False)
@@ -355,4 +354,275 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path):
 
     r = invoke(["sweep", "example1", "--param", "seed", "--range", "0", "1", "--runs", "2", "--scheduler",
                 "tcp://127.0.0.1:9", "--out", str(tmp_path / "a.csv")])
-    assert r.exit_code == 2 and "cannot reach the Dask scheduler" in r.stderr
+    assert r.exit_code == 2 and "nothing listens at 127.0.0.1:9" in r.stderr
+
+
+# -- round three (#23): the store's integrity, its errors, waiting on other writers, its identity ------------------
+import dataclasses  # noqa: E402
+import socket  # noqa: E402
+
+import casadi as ca  # noqa: E402
+from cli_helpers import assert_cli_error  # noqa: E402
+
+from hysfuzz.sweeps import store as store_mod  # noqa: E402
+
+SEEDS = {"seed": [0, 1, 2, 3]}
+FAST = dict(mode="sampled", T=0.5, progress=False)
+CLI = ["sweep", "example1", "--param", "seed", "--range", "0", "3", "--runs", "4", "--T", "0.5", "--mode",
+       "sampled", "--quiet"]
+
+
+def _edit(store: Path, *sql: str) -> None:
+    con = sqlite3.connect(store)
+    with con:
+        for q in sql:
+            con.execute(q)
+    con.close()
+
+
+TAMPER = {
+    "deleted": (["DELETE FROM runs WHERE run = 2"], "run 2 is missing"),
+    "inserted": (["INSERT INTO runs (sweep_id, run, params, state, status, mse) SELECT sweep_id, 99, params, "
+                  "'done', 'ok', 0.0 FROM runs WHERE run = 0"], "run 99 is not one of the specification's runs 0..3"),
+    "params_changed": (["UPDATE runs SET params = '{\"seed\": 7}' WHERE run = 1"],
+                       'run 1 has parameters {"seed": 7}, the specification {"seed": 1}'),
+    "params_not_json": (["UPDATE runs SET params = '{not json' WHERE run = 3"], "run 3 has parameters '{not json', "
+                        "which are not JSON"),
+    "other_sweep": (["INSERT INTO runs (sweep_id, run, params) VALUES ('other', 0, '{}')"],
+                    "run 0 belongs to another sweep"),
+    "run_count": (["UPDATE sweep SET n_runs = 5"], "it records 5 runs, the specification has 4"),
+    "done_without_status": (["UPDATE runs SET status = NULL WHERE run = 0"], "run 0 is done with status None"),
+}
+
+
+@pytest.mark.parametrize("case", list(TAMPER))
+def test_a_store_whose_runs_are_not_its_specifications_is_refused(tmp_path, case):
+    store = tmp_path / "a.sweep.sqlite"
+    SW.sweep("example1", SEEDS, out=tmp_path / "a.csv", **FAST)
+    sql, frag = TAMPER[case]
+    _edit(store, *sql)
+    (tmp_path / "a.csv").unlink()  # (kept, it would not be rewritten either)
+    with pytest.raises(StoreError) as ei:
+        SW.sweep("example1", SEEDS, out=tmp_path / "a.csv", **FAST)
+    msg = str(ei.value)
+    assert str(store) in msg and "does not match its specification" in msg and frag in msg, msg
+    assert not (tmp_path / "a.csv").exists()  # nothing exported
+    assert_cli_error([*CLI, "--out", str(tmp_path / "a.csv")], str(store), frag)
+    SW.sweep("example1", SEEDS, out=tmp_path / "a.csv", force=True, **FAST)  # --force starts afresh
+
+
+def test_a_store_edited_during_the_sweep_is_refused_at_the_export(tmp_path, monkeypatch):
+    store = tmp_path / "a.sweep.sqlite"
+    real = runner._one
+
+    def one(spec, i, p):
+        if i == 0:  # another hand deletes run 3 while run 0 runs
+            _edit(store, "DELETE FROM runs WHERE run = 3")
+        return real(spec, i, p)
+
+    monkeypatch.setattr(runner, "_one", one)
+    with pytest.raises(StoreError, match=rf"{store}.*does not match its specification \(run 3 is missing\)"):
+        SW.sweep("example1", SEEDS, out=tmp_path / "a.csv", chunk_size=1, workers=1, processes=False, **FAST)
+    assert not (tmp_path / "a.csv").exists()
+
+
+# the sqlite3 errors, each made real: a read-only connection (the tests run as root, which writes any file, so
+# the store is opened through SQLite's mode=ro), or a connection whose statements fail as SQLite's do
+def _connect_patch(monkeypatch, store: Path, *, uri: str | None = None, fail_on: str | None = None,
+                   error: str = "") -> None:
+    real = sqlite3.connect
+
+    class Failing(sqlite3.Connection):
+        def execute(self, sql, *a):
+            if fail_on is not None and fail_on in sql:
+                raise sqlite3.OperationalError(error)
+            return super().execute(sql, *a)
+
+    def connect(path, *a, **kw):
+        if str(path) != str(store):
+            return real(path, *a, **kw)
+        if uri is not None:
+            return real(f"file:{store}?{uri}", *a, uri=True, **kw)
+        return real(path, *a, factory=Failing, **kw)
+
+    monkeypatch.setattr(sqlite3, "connect", connect)
+
+
+def _locked(monkeypatch, store: Path) -> None:
+    monkeypatch.setattr(store_mod, "BUSY_S", 0.2, raising=False)
+    con = sqlite3.connect(store, isolation_level=None)
+    con.execute("BEGIN EXCLUSIVE")  # another process's write lock, held for the whole test
+    monkeypatch.setattr(sys.modules[__name__], "_HOLD", con, raising=False)
+
+
+SQLITE = {
+    "read_only": (lambda mp, s: _connect_patch(mp, s, uri="mode=ro"), "cannot be written (read-only"),
+    "disk_full": (lambda mp, s: _connect_patch(mp, s, fail_on="SET state = 'done'",
+                                               error="database or disk is full"), "the disk is full"),
+    "disk_io": (lambda mp, s: _connect_patch(mp, s, fail_on="busy_timeout", error="disk I/O error"),
+                "disk I/O error"),
+    "locked": (_locked, "is locked by another process"),
+    "missing_table": (lambda mp, s: _edit(s, "DROP TABLE owners"), "lacks the column(s)"),
+    "garbage": (lambda mp, s: s.write_bytes(b"SQLite format 3\x00" + os.urandom(8192)), "damaged"),
+}
+
+
+@pytest.mark.parametrize("case", list(SQLITE))
+def test_an_sqlite_error_is_one_line_naming_the_store(tmp_path, monkeypatch, case):
+    store = tmp_path / "a.sweep.sqlite"
+    SW.sweep("example1", SEEDS, out=tmp_path / "a.csv", **FAST)
+    _edit(store, "UPDATE runs SET state = 'todo', status = NULL, mse = NULL WHERE run >= 2")  # two runs to do
+    make, frag = SQLITE[case]
+    make(monkeypatch, store)
+    try:
+        line = assert_cli_error([*CLI, "--out", str(tmp_path / "a.csv")], str(store), frag)
+    finally:
+        held = getattr(sys.modules[__name__], "_HOLD", None)
+        if held is not None:
+            held.close()
+    assert "sqlite3" in line or case in ("missing_table", "garbage")
+
+
+def test_a_full_disk_during_the_sweep_keeps_what_was_written(tmp_path, monkeypatch):
+    # the store is another sweep's of 4 runs; the disk fills when the first result is written
+    store = tmp_path / "a.sweep.sqlite"
+    _connect_patch(monkeypatch, store, fail_on="SET state = 'done'", error="database or disk is full")
+    with pytest.raises(StoreError, match=rf"sweep store {store} cannot be written: the disk is full"):
+        SW.sweep("example1", SEEDS, out=tmp_path / "a.csv", **FAST)
+    monkeypatch.undo()
+    con = sqlite3.connect(store)
+    assert con.execute("SELECT count(*) FROM runs WHERE state != 'todo'").fetchone()[0] == 0  # claims released
+    con.close()
+
+
+def _claim_for(store: Path, runs: tuple[int, ...], host: str, pid: int, heartbeat: float) -> None:
+    """Runs of a finished store made claimed (unfinished) by the writer ``host:pid``."""
+    owner = f"{host}:{pid}:test"
+    _edit(store, f"INSERT INTO owners VALUES ('{owner}', '{host}', {pid}, {heartbeat!r})",
+          f"UPDATE runs SET state = 'claimed', owner = '{owner}', status = NULL, mse = NULL "
+          f"WHERE run IN ({', '.join(map(str, runs))})")
+
+
+def test_a_resume_under_quiet_says_once_that_it_waits_for_a_live_writer(tmp_path):
+    out = tmp_path / "a.csv"
+    store = tmp_path / "a.sweep.sqlite"
+    SW.sweep("example1", SEEDS, out=out, **FAST)
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
+    try:
+        _claim_for(store, (1, 3), socket.gethostname(), sleeper.pid, time.time())
+        env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{HERE}"}
+        proc = subprocess.Popen([sys.executable, "-m", "hysfuzz", *CLI, "--out", str(out)], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = proc.stderr.readline()  # blocks until the sweep says it waits
+        assert line.startswith(f"sweep: waiting for another writer of {store}: 2 run(s) claimed by pid "
+                               f"{sleeper.pid} on {socket.gethostname()}, until it exits"), line
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    stdout, rest = proc.communicate(timeout=120)
+    assert proc.returncode == 0, rest
+    assert "waiting" not in rest  # said once
+    assert stdout.startswith("4 runs (4 ok, 0 failed)")
+
+
+def test_a_wait_for_a_writer_of_another_host_names_its_lease_end(tmp_path, capsys):
+    store = tmp_path / "a.sweep.sqlite"
+    ref = SW.sweep("example1", SEEDS, out=tmp_path / "a.csv", **FAST).table
+    heartbeat = time.time() - store_mod.LEASE_S + 0.5  # its lease ends in half a second
+    _claim_for(store, (2,), "elsewhere", 4242, heartbeat)
+    res = SW.sweep("example1", SEEDS, out=tmp_path / "a.csv", **FAST)  # progress=False: still said
+    end = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(heartbeat + store_mod.LEASE_S))
+    err = capsys.readouterr().err
+    assert err.count("waiting") == 1
+    assert (f"sweep: waiting for another writer of {store}: 1 run(s) claimed by pid 4242 on elsewhere, until its "
+            f"lease ends at {end} unless it writes again") in err
+    np.testing.assert_array_equal(res.table["mse"], ref["mse"])  # run 2 run again once the lease lapsed
+
+
+# -- the identity of a store: every field of the specification, each alone -------------------------------------
+def _spec_of(store: Path) -> dict:
+    con = sqlite3.connect(store)
+    try:
+        return json.loads(con.execute("SELECT spec FROM sweep").fetchone()[0])
+    finally:
+        con.close()
+
+
+#: a change of each field of the specification alone (the others kept where the field allows): (base, changed)
+GRID = dict(scenario="example1", parameters={"iafc.gamma1": [30.0, 35.0]}, mode="sampled", T=0.5)
+SIM_CHANGES = {"tau": 2e-3, "tau_s": 5e-3, "atol": 1e-9, "max_num_steps": 1000, "max_step": 0.01, "chunk": 500,
+               "sign_eps": 1e-6}
+FIELD_CHANGES = {
+    **{k: (BASE, v) for k, v in CHANGES.items()},
+    **{k: (BASE, {k: v}) for k, v in SIM_CHANGES.items()},
+    "scenario_kind": (GRID, dict(scenario=h.examples.example1())),  # the same scenario, given as an object
+    "scenario_fingerprint": (BASE, dict(scenario=lambda p: None)),  # see test_each_field_of_the_scenario...
+    "draw_seed": ({**BASE, "parameters": {"seed": SW.integers(0, 100)}, "runs": 2}, dict(seed=5)),
+    "plan": ({**BASE, "parameters": [{"seed": 0}, {"seed": 1}]}, dict(parameters=[{"seed": 1}, {"seed": 0}])),
+    "version": (BASE, "version"),
+}
+
+
+def test_every_field_of_the_specification_has_a_resume_test(tmp_path):
+    _call(tmp_path)
+    assert set(_spec_of(tmp_path / "s.sweep.sqlite")) == set(FIELD_CHANGES)
+
+
+@pytest.mark.parametrize("field", sorted(set(FIELD_CHANGES) - {"scenario_fingerprint"}))
+def test_a_store_refuses_a_resume_that_changes_one_field(tmp_path, monkeypatch, field):
+    base, change = FIELD_CHANGES[field]
+    _call(tmp_path, **base)
+    if change == "version":
+        monkeypatch.setattr(core, "_version", lambda: "9.9.9")
+        change = {}
+    stored = _spec_of(tmp_path / "s.sweep.sqlite")
+    with pytest.raises(ParameterError, match=rf"holds another sweep \(differs in: (.*; )?{field}\b"):
+        _call(tmp_path, **{**base, **change})
+    assert _spec_of(tmp_path / "s.sweep.sqlite") == stored
+
+
+class _Changed:
+    """``build(params)``: example 1 with one field of its Scenario replaced (the same label for every field)."""
+
+    def __init__(self, field: str | None = None) -> None:
+        self.field = field
+
+    def __call__(self, p: dict) -> h.Scenario:
+        sc = h.examples.example1(seed=p["seed"])
+        if self.field is None:
+            return sc
+        return sc.replace(**{self.field: _scenario_change(sc, self.field)})
+
+
+def _scenario_change(sc: h.Scenario, field: str):
+    return {
+        "name": "renamed",
+        "plant": h.examples.example1(a=1.25).plant,
+        "reference": h.Reference(lambda t: 0.4 * ca.sin(t), name=sc.reference.name),
+        "x0": [float(sc.x0[0]) + 0.05, float(sc.x0[1])],
+        "controllers": {**sc.controllers, "iafc": sc.controller("iafc").replace(gamma1=36.0)},
+        "T": sc.T + 1.0,  # the sweep's T is 0.5 either way: only the Scenario's own T differs
+        "u0": 0.1,
+        "omega0": 0.1,
+        "paper": {**sc.paper, "note": "changed"},
+        "description": sc.description + " (changed)",
+        "u_max": 7.5,
+        "du_max": 1e3,
+        "adaptation_when_saturated": "freeze",
+        "check_gain_sign": not sc.check_gain_sign,
+    }[field]
+
+
+@pytest.mark.parametrize("field", [f.name for f in dataclasses.fields(h.Scenario)])
+def test_each_field_of_the_scenario_is_part_of_the_stores_identity(tmp_path, field):
+    sc = h.examples.example1()
+    new = _scenario_change(sc, field)
+    if field == "x0":
+        assert not np.array_equal(new, sc.x0)
+    elif isinstance(new, (str, float, bool, dict)):
+        assert new != getattr(sc, field)
+    kw = dict(mode="sampled", T=0.5, progress=False, store=tmp_path / "s.sqlite")
+    SW.sweep(_Changed(), {"seed": [0, 1]}, **kw)
+    with pytest.raises(ParameterError, match=r"holds another sweep \(differs in: (.*; )?scenario_fingerprint\b"):
+        SW.sweep(_Changed(field), {"seed": [0, 1]}, **kw)
+    SW.sweep(_Changed(), {"seed": [0, 1]}, **kw)  # the same sweep again: resumed

@@ -23,6 +23,7 @@ import math
 import os
 import pickle
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -45,7 +46,7 @@ from ..simulation.sampled import _Sampled
 from . import params as P
 from .distributions import _describe, _is_random, _plan
 from .runner import METRICS, _run_chunk, _Spec, prepare
-from .store import Store, store_path
+from .store import _HOST, LEASE_S, Store, check_export, store_path
 from .workers import process_pool
 
 __all__ = ["sweep", "SweepResult", "METRICS"]
@@ -116,12 +117,24 @@ def _version() -> str:
         return "0.1.0+unknown"
 
 
+#: the Scenario fields the fingerprint takes from the closed loop's serialization (the sampled io) rather than
+#: from their values; every other field of the Scenario enters by its value (tests/test_sweep_store.py checks
+#: that a change of any one field, alone, is refused on resume)
+_FINGERPRINT_BY_IO = ("plant", "reference", "controllers")
+
+
 def _fingerprint(spec: _Spec, first: P.Setup) -> str:
-    """A hash of the closed loop the first run builds (plant, hysteresis, reference, controller) and its start."""
-    io = _Sampled(first.scenario, first.controller, {"dt": 1e-3, "substeps": 1}).io  # settings: own fields
+    """A hash of the closed loop the first run builds (plant, hysteresis, reference, controller), its start
+    (x0, the hysteresis state, u0, z0), the swept controller's arguments and every other field of its Scenario
+    (name, x0, T, u0, omega0, u_max, du_max, adaptation_when_saturated, check_gain_sign, paper, description)."""
+    sc = first.scenario
+    io = _Sampled(sc, first.controller, {"dt": 1e-3, "substeps": 1}).io  # settings: own fields
     h = hashlib.sha256(io.serialize().encode())
     h.update(np.asarray(first.X0, dtype=float).tobytes())
-    h.update(repr((first.scenario.name, first.scenario.T)).encode())
+    fields = {f.name: P.jsonable(getattr(sc, f.name)) for f in dataclasses.fields(sc)
+              if f.name not in _FINGERPRINT_BY_IO}
+    fields["controller"] = P.jsonable(dict(first.controller._init_args))
+    h.update(json.dumps(fields, sort_keys=True, default=repr).encode())
     return h.hexdigest()[:32]
 
 
@@ -212,9 +225,10 @@ def sweep(
         Keep each run's :class:`~hysfuzz.SimulationResult` computed in this call (every run through
         ``simulate``).
     out : path, optional
-        Export of the table: Parquet for a ``.parquet`` name (needs pyarrow), a name ending in ``.sqlite``
-        is the store itself (no export), else CSV; written atomically when the sweep ends or is interrupted.
-        The store is ``<out without suffix>.sweep.sqlite`` beside it (docs/sweep.md).
+        Export of the table: Parquet for a ``.parquet`` name (needs pyarrow), else CSV; written atomically when
+        the sweep ends or is interrupted. The store is ``<out without suffix>.sweep.sqlite`` beside it
+        (docs/sweep.md). An ``out`` that is the store (the same file by any spelling) or ends in ``.sqlite``
+        is refused.
     store : path, optional
         The SQLite store of the sweep (default: from ``out``; neither: in memory, nothing kept).
     resume : bool
@@ -254,7 +268,9 @@ def sweep(
     OutputExistsError
         The store exists, ``resume=False`` and not ``force``.
     StoreError
-        The store file is empty, not SQLite, a foreign database, of another schema or damaged.
+        The store file is empty, not SQLite, a foreign database, of another schema or damaged; its runs are
+        not its specification's (a run deleted, inserted or edited: on opening and before the export); SQLite
+        fails on it (read-only, a full disk, locked, an I/O error). One line naming the file.
 
     Examples
     --------
@@ -302,6 +318,7 @@ def sweep(
     check_size(first.scenario, first.controller, T, dt)  # one run's samples x signals, before any run
     if out is not None:
         check_file(out, name="out", force=True)  # a folder, a dangling link, a read-only folder: before any run
+    check_export(out, spath)  # the export is not the store
     sim = dict(simulate_kwargs)
     columns = [*_ROW_FIXED, *names, *_ROW_TAIL]
     ncpu = os.cpu_count() or 1
@@ -313,19 +330,39 @@ def sweep(
                               _fingerprint(spec, first))
     sid = _spec_id(spec_doc)
     spec = dataclasses.replace(spec, key=sid)
-    if spath is not None and path is not None and path != spath and path.exists() and not spath.exists():
+    if spath is not None and path is not None and path.exists() and not spath.exists():
         if not force:
             raise OutputExistsError(
                 f"{path} exists without its store {spath} (written by an older hysfuzz or another program); "
                 "move it away or pass force=True (--force) to overwrite it")
-    if path is not None and path != spath and not resume and not force and path.exists():
+    if path is not None and not resume and not force and path.exists():
         raise OutputExistsError(f"{path} exists; pass resume=True to continue it or force=True to overwrite")
     st = Store.open(spath, sid, spec_doc, columns, plan_json, version=_version(), resume=resume, force=force)
     try:
         return _execute(st, spec, plan, columns, names, scenario, executor, workers, chunk_size, progress,
-                        processes, path if path != spath else None, ncpu)
+                        processes, path, ncpu)
     finally:
         st.close()
+
+
+def _say_waiting(st: Store) -> bool:
+    """Say once on stderr, whatever ``progress``, which writers hold the runs this one waits for and until when
+    (a writer of this host while its process lives; one of another host until its lease lapses, :data:`LEASE_S`
+    after its last write). Returns True once said."""
+    held = st.claimants()
+    if not held:
+        return False
+    parts = []
+    for host, pid, heartbeat, n in held:
+        if host == _HOST:
+            until = "until it exits"
+        else:
+            end = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(heartbeat + LEASE_S))
+            until = f"until its lease ends at {end} unless it writes again"
+        parts.append(f"{n} run(s) claimed by pid {pid} on {host}, {until}")
+    where = st.path or "(in memory)"
+    print(f"sweep: waiting for another writer of {where}: {'; '.join(parts)}", file=sys.stderr, flush=True)
+    return True
 
 
 def _execute(st: Store, spec: _Spec, plan: list[dict], columns: list[str], names: list[str], scenario: Any,
@@ -381,6 +418,7 @@ def _execute(st: Store, spec: _Spec, plan: list[dict], columns: list[str], names
 
         old_term = signal.signal(signal.SIGTERM, _on_term)
     inflight: dict[Any, list[int]] = {}
+    told = False
     try:
         while True:
             if executor is None:
@@ -403,6 +441,8 @@ def _execute(st: Store, spec: _Spec, plan: list[dict], columns: list[str], names
             c = st.counts()
             if c["claimed"] == 0 and c["todo"] == 0:
                 break
+            if not told:
+                told = _say_waiting(st)
             time.sleep(_WAIT_S)  # other writers hold the last runs: wait for them (or for their claims to lapse)
             st.reclaim_stale()
     except BrokenProcessPool as exc:
@@ -418,6 +458,7 @@ def _execute(st: Store, spec: _Spec, plan: list[dict], columns: list[str], names
             own.shutdown(wait=True, cancel_futures=True)
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
+        st.verify()  # the runs exported are the specification's (another writer or a hand may have edited it)
         table = _table(st.rows(), columns)
         if path is not None:
             _export(path, table)

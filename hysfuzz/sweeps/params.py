@@ -30,7 +30,7 @@ from ..controllers.base import Controller
 from ..errors import ParameterError
 from ..scenario import Scenario
 
-__all__ = ["RUNTIME", "Setup", "check_names", "sweepable_names", "setup", "split"]
+__all__ = ["RUNTIME", "Setup", "check_names", "sweepable_names", "setup", "split", "integer_valued"]
 
 RUNTIME = ("x0", "z0", "u0", "omega0")
 _NAME = re.compile(r"^([A-Za-z_][A-Za-z_0-9]*)(?:\[(\d+)\])?$")
@@ -325,3 +325,34 @@ def source_label(source: Any) -> str:
 def is_builder(source: Any) -> bool:
     """True for a ``build(params)`` callable (neither an example name nor a Scenario)."""
     return not isinstance(source, (str, Scenario)) and isinstance(source, Callable)
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def integer_valued(name: str, ctrl_name: str, builder: Callable[..., Any] | None,
+                   scenario: Callable[[], Scenario]) -> bool:
+    """True if the sweep parameter ``name`` takes integers (a seed, an order).
+
+    A builder keyword is integer-valued when ``builder``'s parameter of that name is annotated ``int`` or has an
+    integer default (example 1's ``seed: int = 0``); a controller argument when its value in ``scenario()``
+    (the scenario built with its defaults, called only for a controller argument) is an integer (the ABC's
+    ``n``); an initial state or an element ``[i]`` of a vector never is.
+    """
+    runtime, cparams, build_kw = split({name: 0}, ctrl_name)
+    if runtime:
+        return False
+    if build_kw:
+        key = next(iter(build_kw))
+        try:
+            par = inspect.signature(builder).parameters.get(key) if builder is not None else None
+        except (TypeError, ValueError):  # a callable without a signature
+            return False
+        if par is None:
+            return False
+        return par.annotation in (int, "int") or _is_int(par.default)
+    m = _NAME.match(next(iter(cparams)))
+    if m is None or m.group(2) is not None:
+        return False
+    return _is_int(scenario().controller(ctrl_name)._init_args.get(m.group(1)))

@@ -3,9 +3,23 @@
 Where it lives
 --------------
 ``sweep(..., out="a.csv")`` keeps its store beside the export, ``a.sweep.sqlite`` (with SQLite's ``-wal`` and
-``-shm`` files while it is open); ``store=`` puts it anywhere; ``out="a.sweep.sqlite"`` (a name ending in
-``.sqlite``) is the store itself, without export. The CSV (or Parquet) file is an export of the store, written
-atomically when the sweep ends or is interrupted.
+``-shm`` files while it is open); ``store=`` puts it anywhere. The CSV (or Parquet) file is an export of the
+store, written atomically when the sweep ends or is interrupted; an export that is the store (the same file by
+any spelling: a relative or absolute path, a symlink, a hard link) or is named like one (``.sqlite``) is refused
+(:func:`check_export`).
+
+Integrity
+---------
+On opening, and again before every export, the store's runs must be exactly the runs of its specification: run
+numbers 0..n-1, each once, each with the specification's parameters, no run of another sweep
+(:meth:`Store.verify`); a store that does not match (a run deleted, a run inserted, parameters edited) is a
+:class:`~hysfuzz.errors.StoreError` naming the file and the first mismatch.
+
+Errors
+------
+Every :mod:`sqlite3` error (a read-only file, a full disk, a lock held longer than :data:`BUSY_S`, a file that
+is not a database, a missing table or column) and every damaged content (parameters that are not JSON) is
+turned, in this module only, into one :class:`~hysfuzz.errors.StoreError` naming the file and the cause.
 
 Schema (version :data:`SCHEMA_VERSION`)
 ---------------------------------------
@@ -36,6 +50,8 @@ Query it with ``sqlite3``::
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import json
 import os
 import socket
@@ -43,19 +59,22 @@ import sqlite3
 import tempfile
 import time
 import uuid
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
-from .._preflight import pid_alive
-from ..errors import OutputExistsError, ParameterError, StoreError
+from .._preflight import os_error, pid_alive
+from ..errors import HysfuzzError, OutputExistsError, ParameterError, StoreError
 
-__all__ = ["Store", "SCHEMA", "SCHEMA_VERSION", "LEASE_S", "store_path", "spec_diff"]
+__all__ = ["Store", "SCHEMA", "SCHEMA_VERSION", "LEASE_S", "BUSY_S", "store_path", "spec_diff", "check_export",
+           "same_path"]
 
 SCHEMA = "hysfuzz-sweep-store"
 SCHEMA_VERSION = 1
 #: a claim of a writer on another host is stale after this long without a write from it (s)
 LEASE_S = 600.0
+#: how long a writer waits for another writer's lock on the store before it reports the store locked (s)
+BUSY_S = 60.0
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _RESULT_COLS = ("status", "error", "mse", "mse_after", "max_abs_e", "max_abs_u", "wall_s", "resolved")
 _RUNS_COLS = ("sweep_id", "run", "params", "state", "owner", "claimed_at", *_RESULT_COLS, "finished_at")
@@ -78,16 +97,59 @@ _HOST = socket.gethostname()
 
 
 def store_path(out: str | os.PathLike | None, store: str | os.PathLike | None) -> Path | None:
-    """Where the store of a sweep lives: ``store``, else ``out`` itself if it ends in ``.sqlite``, else
-    ``<out without suffix>.sweep.sqlite`` beside ``out``; None without either (an in-memory store)."""
+    """Where the store of a sweep lives: ``store``, else ``<out without suffix>.sweep.sqlite`` beside ``out``;
+    None without either (an in-memory store)."""
     if store is not None:
         return Path(store)
     if out is None:
         return None
     p = Path(out)
-    if p.suffix == ".sqlite":
-        return p
     return p.with_name(p.stem + ".sweep.sqlite")
+
+
+def same_path(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """True if ``a`` and ``b`` name the same file: equal once resolved (relative or absolute, through symlinks,
+    whether or not the file exists) or, both existing, the same inode (a hard link)."""
+    try:
+        if Path(a).resolve() == Path(b).resolve():
+            return True
+    except (OSError, RuntimeError):  # a symlink loop: compare the spellings (the loop is refused elsewhere)
+        if os.path.abspath(a) == os.path.abspath(b):
+            return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet)
+        return False
+
+
+def check_export(out: str | os.PathLike | None, store: Path | None, *, name: str = "out",
+                 store_name: str = "store") -> None:
+    """Refuse an export ``out`` that is the store ``store`` (or its ``-wal`` / ``-shm`` file) by any spelling, or
+    that is named like a store (``.sqlite``): an export is a CSV or Parquet file beside the store.
+
+    Raises
+    ------
+    ParameterError
+        Naming both options and the file.
+    """
+    if out is None:
+        return
+
+    def shown(opt: str, v: Any) -> str:  # --out a.csv on the command line, out='a.csv' in Python
+        return f"{opt} {v}" if opt.startswith("--") else f"{opt}={str(v)!r}"
+
+    if Path(out).suffix == ".sqlite":
+        raise ParameterError(
+            f"{shown(name, out)} is named like a sweep store (.sqlite), but {name} is the export of the runs "
+            f"(CSV, or Parquet for .parquet); give {name} a .csv name (the store goes beside it, or where "
+            f"{store_name} says)")
+    if store is None:
+        return
+    for s in (store, Path(f"{store}-wal"), Path(f"{store}-shm")):
+        if same_path(out, s):
+            raise ParameterError(
+                f"{shown(name, out)} and {shown(store_name, store)} are the same file ({os.path.realpath(s)}): the "
+                f"export would overwrite the store; give {name} another name")
 
 
 def spec_diff(stored: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
@@ -102,6 +164,56 @@ def spec_diff(stored: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
             else:
                 out.append(f"{k} (stored {sa}, now {sb})")
     return out
+
+
+def _sqlite_problem(path: Path | None, exc: sqlite3.Error) -> str:
+    """One line naming the store and what SQLite's error means for it."""
+    msg = " ".join(str(exc).split()) or type(exc).__name__
+    low = msg.lower()
+    if "readonly" in low or "read-only" in low:
+        why = "cannot be written (read-only: the file or its folder is not writable)"
+    elif "full" in low:
+        why = "cannot be written: the disk is full"
+    elif "locked" in low or "busy" in low:
+        why = f"is locked by another process (waited {BUSY_S:g} s); try again when it is done"
+    elif "not a database" in low or "malformed" in low or "corrupt" in low:
+        why = "is damaged (not an SQLite database, or a corrupt one); move it away or pass force=True (--force)"
+    elif "no such table" in low or "no such column" in low:
+        why = "lacks part of the store schema (a damaged or hand-edited store); pass force=True (--force)"
+    elif "i/o" in low:
+        why = "cannot be read or written (disk I/O error)"
+    else:
+        why = "failed"
+    return f"sweep store {path or '(in memory)'} {why} (sqlite3: {msg})"
+
+
+@contextlib.contextmanager
+def _guard(path: Path | None) -> Iterator[None]:
+    """The one place where SQLite's and the file system's errors, and damaged contents, become one-line errors
+    naming the store: :class:`StoreError` (OutputError for an OS error)."""
+    try:
+        yield
+    except HysfuzzError:
+        raise
+    except sqlite3.Error as exc:
+        raise StoreError(_sqlite_problem(path, exc)) from None
+    except OSError as exc:
+        raise os_error(exc, path) from None
+    except (ValueError, TypeError, KeyError) as exc:  # damaged contents: params that are not JSON, ...
+        raise StoreError(f"sweep store {path or '(in memory)'} is damaged ({type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())}); move it away or pass force=True (--force)") from None
+
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _guarded(method: _F) -> _F:
+    """A :class:`Store` method whose errors go through :func:`_guard`."""
+    @functools.wraps(method)
+    def wrapper(self: Store, *a: Any, **k: Any) -> Any:
+        with _guard(self.path):
+            return method(self, *a, **k)
+    return wrapper  # type: ignore[return-value]
 
 
 def _check_file(path: Path) -> None:
@@ -168,14 +280,18 @@ class Store:
     Use :meth:`open`; see the module docstring for the schema and the rules.
     """
 
-    def __init__(self, con: sqlite3.Connection, path: Path | None, sweep_id: str, columns: list[str]) -> None:
+    def __init__(self, con: sqlite3.Connection, path: Path | None, sweep_id: str, columns: list[str],
+                 plan_json: Sequence[str]) -> None:
         self.con, self.path, self.sweep_id, self.columns = con, path, sweep_id, columns
+        self.plan_json = list(plan_json)
         self.owner = f"{_HOST}:{os.getpid()}:{uuid.uuid4().hex[:12]}"
-        _ACTIVE.add(self.owner)
         self.con.isolation_level = None  # explicit transactions only (BEGIN IMMEDIATE)
-        with self._tx():
-            self.con.execute("INSERT OR REPLACE INTO owners VALUES (?, ?, ?, ?)",
-                             (self.owner, _HOST, os.getpid(), time.time()))
+        with _guard(path):
+            self.verify()
+            with self._tx():
+                self.con.execute("INSERT OR REPLACE INTO owners VALUES (?, ?, ?, ?)",
+                                 (self.owner, _HOST, os.getpid(), time.time()))
+        _ACTIVE.add(self.owner)
 
     # -- opening --------------------------------------------------------------------------------------------
     @classmethod
@@ -195,8 +311,14 @@ class Store:
         if path is None:
             con = sqlite3.connect(":memory:", check_same_thread=False)
             _initialise(con, spec_id, spec, columns, plan_json, version)
-            return cls(con, None, spec_id, list(columns))
+            return cls(con, None, spec_id, list(columns), plan_json)
         path = Path(path)
+        with _guard(path):
+            return cls._open(path, spec_id, spec, columns, plan_json, version=version, resume=resume, force=force)
+
+    @classmethod
+    def _open(cls, path: Path, spec_id: str, spec: Mapping[str, Any], columns: Sequence[str],
+              plan_json: Sequence[str], *, version: str, resume: bool, force: bool) -> Store:
         if path.exists() and (force or not resume):
             if not force:
                 raise OutputExistsError(f"{path} exists; pass resume=True to continue it or force=True to overwrite")
@@ -205,9 +327,9 @@ class Store:
         if not path.exists():
             _create(path, spec_id, spec, columns, plan_json, version)
         _check_file(path)
-        con = sqlite3.connect(path, timeout=60.0, check_same_thread=False)
+        con = sqlite3.connect(path, timeout=BUSY_S, check_same_thread=False)
         try:
-            con.execute("PRAGMA busy_timeout = 60000")
+            con.execute(f"PRAGMA busy_timeout = {int(BUSY_S * 1000)}")
             st = cls._check_schema(con, path)
             if st is not None:
                 con.close()
@@ -216,6 +338,8 @@ class Store:
             con.execute("PRAGMA quick_check").fetchall()
         except sqlite3.DatabaseError as exc:
             con.close()
+            if isinstance(exc, sqlite3.OperationalError) and "malformed" not in str(exc):
+                raise  # read-only, locked, full, I/O: _guard says which
             raise StoreError(f"{path} is damaged ({exc}); move it away or pass force=True (--force) to replace it") \
                 from None
         if len(row) != 1:
@@ -229,8 +353,12 @@ class Store:
                 f"{path} holds another sweep (differs in: {'; '.join(diff)}); "
                 "use another output, or force=True (--force) to start afresh"
             )
-        con.execute("PRAGMA journal_mode=WAL")
-        return cls(con, path, spec_id, list(columns))
+        try:
+            con.execute("PRAGMA journal_mode=WAL")
+            return cls(con, path, spec_id, list(columns), plan_json)
+        except BaseException:
+            con.close()
+            raise
 
     @staticmethod
     def _check_schema(con: sqlite3.Connection, path: Path) -> str | None:
@@ -254,7 +382,65 @@ class Store:
                         "(a damaged or hand-edited store); pass force=True to replace it")
         return None
 
+    # -- integrity ------------------------------------------------------------------------------------------
+    def verify(self) -> None:
+        """Refuse a store whose runs are not exactly its specification's (:attr:`plan_json`): run numbers 0..n-1
+        each once with the planned parameters, a done run with a status, nothing of another sweep.
+
+        Raises
+        ------
+        StoreError
+            Naming the file and the first mismatch.
+        """
+        with _guard(self.path):
+            bad = self._first_mismatch()
+        if bad is not None:
+            raise StoreError(
+                f"sweep store {self.path or '(in memory)'} does not match its specification ({bad}): it was "
+                "edited or damaged; move it away, or pass force=True (--force) to start afresh")
+
+    def _first_mismatch(self) -> str | None:
+        plan, n = self.plan_json, len(self.plan_json)
+        (n_runs,) = self.con.execute("SELECT n_runs FROM sweep WHERE sweep_id = ?", (self.sweep_id,)).fetchone()
+        if n_runs != n:
+            return f"it records {n_runs} runs, the specification has {n}"
+        other = self.con.execute("SELECT run FROM runs WHERE sweep_id != ? ORDER BY run LIMIT 1",
+                                 (self.sweep_id,)).fetchone()
+        if other is not None:
+            return f"run {other[0]} belongs to another sweep"
+        expect = 0
+        for run, params in self.con.execute("SELECT run, params FROM runs WHERE sweep_id = ? ORDER BY run",
+                                            (self.sweep_id,)):
+            if not isinstance(run, int) or run < 0 or run >= n:
+                return f"run {run!r} is not one of the specification's runs 0..{n - 1}"
+            if run != expect:
+                return f"run {expect} is missing"
+            if params != plan[run]:
+                try:
+                    same = json.loads(params) == json.loads(plan[run])
+                except (TypeError, ValueError):
+                    return f"run {run} has parameters {str(params)[:60]!r}, which are not JSON"
+                if not same:
+                    return f"run {run} has parameters {str(params)[:60]}, the specification {plan[run][:60]}"
+            expect += 1
+        if expect < n:
+            return f"run {expect} is missing"
+        bad = self.con.execute("SELECT run, status FROM runs WHERE sweep_id = ? AND state = 'done' AND "
+                               "(status IS NULL OR status NOT IN ('ok', 'failed')) ORDER BY run LIMIT 1",
+                               (self.sweep_id,)).fetchone()
+        if bad is not None:
+            return f"run {bad[0]} is done with status {bad[1]!r}"
+        return None
+
     # -- claims and results ---------------------------------------------------------------------------------
+    @_guarded
+    def claimants(self) -> list[tuple[str, int, float, int]]:
+        """The other writers holding claims, live or not: (host, pid, last write, runs claimed), by host and pid."""
+        return [(h, int(p), float(hb), int(n)) for h, p, hb, n in self.con.execute(
+            "SELECT o.host, o.pid, o.heartbeat, count(*) FROM runs r JOIN owners o ON r.owner = o.owner "
+            "WHERE r.sweep_id = ? AND r.state = 'claimed' AND r.owner != ? GROUP BY o.owner ORDER BY o.host, o.pid",
+            (self.sweep_id, self.owner))]
+
     def _alive(self, owner: str, host: str, pid: int, heartbeat: float, now: float) -> bool:
         if owner == self.owner:
             return True
@@ -264,6 +450,7 @@ class Store:
             return pid_alive(pid)
         return now - heartbeat < LEASE_S
 
+    @_guarded
     def reclaim_stale(self) -> int:
         """Put runs claimed by writers that are gone back to ``todo``; returns how many."""
         now = time.time()
@@ -281,9 +468,10 @@ class Store:
                 self.con.execute("DELETE FROM owners WHERE owner = ?", (o,))
         return n
 
-    def _tx(self):
+    def _tx(self) -> _Immediate:
         return _Immediate(self.con)
 
+    @_guarded
     def claim(self, n: int) -> list[int]:
         """Claim up to ``n`` runs still to do (lowest run numbers first)."""
         now = time.time()
@@ -299,6 +487,7 @@ class Store:
             self.con.execute("UPDATE owners SET heartbeat = ? WHERE owner = ?", (now, self.owner))
         return runs
 
+    @_guarded
     def finish(self, rows: Iterable[Mapping[str, Any]]) -> int:
         """Write finished runs (rows with ``run`` and the result columns); a run already done is kept as is."""
         now = time.time()
@@ -314,6 +503,7 @@ class Store:
             self.con.execute("UPDATE owners SET heartbeat = ? WHERE owner = ?", (now, self.owner))
         return n
 
+    @_guarded
     def release(self) -> int:
         """Put this writer's unfinished claims back to ``todo`` (an interrupted or failed writer)."""
         with self._tx():
@@ -321,6 +511,7 @@ class Store:
                                     "WHERE sweep_id = ? AND state = 'claimed' AND owner = ?",
                                     (self.sweep_id, self.owner)).rowcount
 
+    @_guarded
     def counts(self) -> dict[str, int]:
         """How many runs are ``todo``, ``claimed`` and ``done``."""
         out = {"todo": 0, "claimed": 0, "done": 0}
@@ -329,11 +520,13 @@ class Store:
             out[s] = n
         return out
 
+    @_guarded
     def done_runs(self) -> set[int]:
         """The run numbers already done."""
         return {r[0] for r in self.con.execute("SELECT run FROM runs WHERE sweep_id = ? AND state = 'done'",
                                                (self.sweep_id,))}
 
+    @_guarded
     def rows(self) -> list[dict[str, Any]]:
         """Every finished run as a row: ``run``, its parameters, the result columns (by run)."""
         out = []
@@ -372,4 +565,7 @@ class _Immediate:
         if exc_type is None:
             self.con.execute("COMMIT")
         else:
-            self.con.execute("ROLLBACK")
+            try:
+                self.con.execute("ROLLBACK")
+            except sqlite3.Error:  # the transaction is gone already (a full disk, an I/O error): keep its error
+                pass
