@@ -269,6 +269,17 @@ def test_mse_after_plot_of_runs_shorter_than_1_s_from_the_scenario_is_refused(tm
     assert pd.read_csv(out)["mse_after"].isna().all()
 
 
+def test_the_summary_of_a_metric_no_run_has_a_finite_value_of(tmp_path):
+    # the text path's own case of the class of #23's run crash: idxmin of an all-NaN column was a traceback
+    out = tmp_path / "a.csv"
+    r = invoke(["sweep", "example1", "--param", "plant.a", "--range", "0.5", "1", "--runs", "2", "--T", "0.5",
+                *FAST, "--metric", "mse_after", "--out", str(out)])
+    assert r.exit_code == 0, (r.stdout, r.stderr, r.exception)
+    assert r.stdout.strip().splitlines()[1] == ("mse_after: no run has a finite value (the MSE over t >= 1 s of "
+                                                "runs shorter than that)")
+    assert pd.read_csv(out)["mse_after"].isna().all()
+
+
 KINDS = {
     "bounded": ("example1", ["--param", "plant.a", "--range", "0.5", "1.5", "--runs", "2"]),
     "unbounded": ("example1", ["--param", "plant.a", "--range", "0.5", "1.5", "--runs", "2", "--u-max", "inf"]),
