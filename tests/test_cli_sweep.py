@@ -207,6 +207,15 @@ def test_an_export_that_is_the_store_is_refused(tmp_path, monkeypatch, case):
         h.sweep("example1", {"seed": [0]}, out=outs[1], store=outs[3] if len(outs) > 2 else None, progress=False)
 
 
+@pytest.mark.parametrize("target", ["--out", "--store"])
+def test_a_plot_that_is_the_export_or_the_store_is_refused(tmp_path, no_runs, target):
+    args = ["--out", str(tmp_path / "a.png"), "--store", str(tmp_path / "s.png")]
+    same = args[args.index(target) + 1]
+    assert_cli_error(["sweep", "example1", "--param", "seed", "--range", "0", "1", "--runs", "2", *FAST, *args,
+                      "--plot", same], "--plot", target, "are the same file")
+    assert os.listdir(tmp_path) == []
+
+
 def test_an_integer_parameter_runs_exactly_what_was_asked_or_is_refused(tmp_path, no_runs):
     base = ["sweep", "example1", "--param", "seed", "--T", "0.5", *FAST, "--out", str(tmp_path / "s.csv")]
     assert_cli_error([*base, "--range", "0", "2", "--runs", "11"], "--runs 11", "3 integers", "--range 0 2",

@@ -199,7 +199,7 @@ def _guard(path: Path | None) -> Iterator[None]:
         raise StoreError(_sqlite_problem(path, exc)) from None
     except OSError as exc:
         raise os_error(exc, path) from None
-    except (ValueError, TypeError, KeyError) as exc:  # damaged contents: params that are not JSON, ...
+    except json.JSONDecodeError as exc:  # damaged contents: params that are not JSON
         raise StoreError(f"sweep store {path or '(in memory)'} is damaged ({type(exc).__name__}: "
                          f"{' '.join(str(exc).split())}); move it away or pass force=True (--force)") from None
 
