@@ -613,7 +613,11 @@ def _scenario_change(sc: h.Scenario, field: str):
     }[field]
 
 
-@pytest.mark.parametrize("field", [f.name for f in dataclasses.fields(h.Scenario)])
+#: Scenario fields a sweep refuses outright (output feedback is not swept yet: docs/output-feedback.md)
+_REFUSED_BY_SWEEPS = {"sensor", "observer"}
+
+
+@pytest.mark.parametrize("field", [f.name for f in dataclasses.fields(h.Scenario) if f.name not in _REFUSED_BY_SWEEPS])
 def test_each_field_of_the_scenario_is_part_of_the_stores_identity(tmp_path, field):
     sc = h.examples.example1()
     new = _scenario_change(sc, field)
@@ -626,3 +630,13 @@ def test_each_field_of_the_scenario_is_part_of_the_stores_identity(tmp_path, fie
     with pytest.raises(ParameterError, match=r"holds another sweep \(differs in: (.*; )?scenario_fingerprint\b"):
         SW.sweep(_Changed(field), {"seed": [0, 1]}, **kw)
     SW.sweep(_Changed(), {"seed": [0, 1]}, **kw)  # the same sweep again: resumed
+
+
+def test_the_scenario_fields_a_sweep_refuses_are_refused_before_any_store(tmp_path):
+    """The two Scenario fields the identity test leaves out: a sweep of an output-feedback scenario is refused."""
+    assert _REFUSED_BY_SWEEPS <= {f.name for f in dataclasses.fields(h.Scenario)}
+    store = tmp_path / "s.sqlite"
+    with pytest.raises(ParameterError, match="sensor"):
+        SW.sweep(lambda p: h.examples.example1(seed=p["seed"]).output_feedback(noise=1e-4), {"seed": [0, 1]},
+                 mode="sampled", T=0.5, progress=False, store=store)
+    assert not store.exists()
