@@ -30,6 +30,17 @@ from .scenario import Scenario
 from .simulation import SimulationResult, simulate
 from .sweeps import SweepResult, sweep
 
+
+def __getattr__(name: str):
+    # hysfuzz.tune on first use: the tuner's package (matplotlib; ipywidgets for its panel) is not imported by
+    # ``import hysfuzz``
+    if name == "tune":
+        from .tuning import tune
+
+        return tune
+    raise AttributeError(f"module 'hysfuzz' has no attribute {name!r}")
+
+
 try:
     __version__ = version("hysfuzz")
 except PackageNotFoundError:  # running from a source tree without installation
@@ -42,5 +53,5 @@ __all__ = [
     "PrandtlIshlinskii",
     "Projection", "Reference", "Scenario", "SimulationError", "SimulationResult", "check_hurwitz", "codegen",
     "companion", "design", "examples", "interop", "gains_from_poles", "gaussian", "lyapunov_P", "simulate",
-    "simulation", "sinusoid", "sweep", "sweeps", "SweepResult", "__version__",
+    "simulation", "sinusoid", "sweep", "sweeps", "SweepResult", "tune", "__version__",
 ]
