@@ -116,6 +116,11 @@ class Tuner:
         """The matplotlib figure the panel shows (updated in place)."""
         return self._fig.figure
 
+    def png(self) -> bytes:
+        """The panel's figure as PNG bytes (what a front end without widgets shows)."""
+        with self._lock:
+            return self._fig.png()
+
     @property
     def fast(self) -> bool:
         """True when sampled runs go through the compiled template (:class:`~hysfuzz.tuning.engine.FastLoop`)."""
@@ -332,7 +337,7 @@ class Tuner:
         return W.VBox([W.HBox([controls, image]), W.HBox([metrics, checks])])
 
     def _repr_mimebundle_(self, include: Any = None, exclude: Any = None) -> dict[str, Any]:
-        png = self._fig.png()
+        png = self.png()
         why = widget_support()
         text = f"<hysfuzz Tuner of {self._base.name} / {self.controller}, MSE {self._result.mse():.4e}>"
         static = (f"<p><em>{html.escape(why or NO_FRONT_END)}.</em></p><img src='data:image/png;base64,"
