@@ -199,3 +199,20 @@ def test_knobs_are_log_scaled_over_decades_and_named_as_the_sweep_names_them():
     assert not ks["T"].log
     abc = {k.name for k in engine.knobs(examples.example1(), "abc")}
     assert {"c[0]", "gamma", "eta"} <= abc
+
+
+def test_a_front_ends_echo_of_a_set_value_is_not_a_move(tuner):
+    pytest.importorskip("ipywidgets")
+    assert tuner.widget is not None
+    slider = tuner._parts["sliders"]["gamma1"]
+    tuner.set(gamma1=50.0)
+    tuner.set(gamma1=45.0)
+    before = tuner.result
+    # the browser snaps 50 to its grid (10 ** 1.70) and sends it back after the later set: ignored
+    tuner._on_slider("gamma1", {"new": 10 ** (slider.min + round((np.log10(50.0) - slider.min) / slider.step)
+                                               * slider.step)})
+    assert tuner.values["gamma1"] == 45.0 and tuner.result is before and not tuner._coalescer.busy
+    # a move of the user's is not an echo
+    tuner._on_slider("gamma1", {"new": 10 ** 1.75})
+    assert tuner.wait(60) and tuner.values["gamma1"] == 10 ** 1.75 and tuner.result is not before
+    tuner.set(gamma1=35.0)

@@ -87,6 +87,7 @@ class Tuner:
         self._widget: Any = None
         self._parts: dict[str, Any] = {}
         self._quiet = False
+        self._sent: dict[str, list[float]] = {}  # values set() gave each slider since the user last moved it
         self.last_seconds = 0.0
         self._coalescer = Coalescer(self._update)
 
@@ -164,6 +165,7 @@ class Tuner:
                     s = self._parts["sliders"][nm]
                     s.value = min(max(v, s.min if not _is_log(s) else 10 ** s.min), s.max if not _is_log(s)
                                   else 10 ** s.max)
+                    self._sent.setdefault(nm, []).append(s.value)
             finally:
                 self._quiet = False
         self._update(dict(self._values))
@@ -172,7 +174,14 @@ class Tuner:
     def _on_slider(self, name: str, change: dict) -> None:
         if self._quiet:
             return
-        self._values[name] = float(change["new"])
+        new = float(change["new"])
+        slider = self._parts["sliders"][name]
+        if any(_close(new, v) or _close(new, _snap(slider, v)) for v in self._sent.get(name, ())):
+            # the front end's echo of a value set() gave, snapped to its slider's grid (it may arrive after a later
+            # set(), between cells): not a move of the user's; the value set() gave stays
+            return
+        self._sent.pop(name, None)
+        self._values[name] = new
         self._status("running…" + (f" ({self.mode} mode, T = {self._values.get('T', self._base.T):g} s)"
                                    if self.mode == "continuous" else ""), busy=True)
         self._coalescer.submit(dict(self._values))
@@ -310,7 +319,7 @@ class Tuner:
 
         sliders = {}
         style = {"description_width": "90px"}
-        layout = W.Layout(width="330px")
+        layout = W.Layout(width="400px")
         for k in self.knobs:
             common = dict(description=k.label, continuous_update=True, readout_format=".4g", style=style,
                           layout=layout)
@@ -418,6 +427,19 @@ def _spec(spec: str) -> str:
 
 def _is_log(s: Any) -> bool:
     return type(s).__name__ == "FloatLogSlider"
+
+
+def _snap(s: Any, v: float) -> float:
+    """``v`` on the grid of slider ``s`` (steps of ``s.step`` from ``s.min``, in log10 for a log slider)."""
+    if _is_log(s):
+        if v <= 0:
+            return v
+        return float(s.base ** (s.min + round((math.log(v, s.base) - s.min) / s.step) * s.step))
+    return float(s.min + round((v - s.min) / s.step) * s.step)
+
+
+def _close(a: float, b: float) -> bool:
+    return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
 
 
 def _num(v: Any) -> str:
