@@ -117,9 +117,9 @@ def test_coalescing_drops_intermediate_requests():
     c = Coalescer(done.append, start=drains.append)  # drains are run by hand: no thread, no timing
     for v in (1, 2, 3):
         c.submit(v)
-    assert len(drains) == 1 and c.busy and done == []
+    assert len(drains) == 1 and c.busy and c.pending and done == []
     drains.pop()()
-    assert done == [3] and c.dropped == 2 and not c.busy
+    assert done == [3] and c.dropped == 2 and not c.busy and not c.pending
 
 
 def test_requests_made_during_a_run_run_once_after_it():
@@ -212,6 +212,7 @@ def test_a_front_ends_echo_of_a_set_value_is_not_a_move(tuner):
     tuner._on_slider("gamma1", {"new": 10 ** (slider.min + round((np.log10(50.0) - slider.min) / slider.step)
                                                * slider.step)})
     assert tuner.values["gamma1"] == 45.0 and tuner.result is before and not tuner._coalescer.busy
+    assert slider.value == 45.0  # the slider shows the value set() gave last, not the late echo
     # a move of the user's is not an echo
     tuner._on_slider("gamma1", {"new": 10 ** 1.75})
     assert tuner.wait(60) and tuner.values["gamma1"] == 10 ** 1.75 and tuner.result is not before

@@ -149,17 +149,36 @@ def test_notebook_10_in_chromium(lab, tmp_path):
             page.wait_for_function("() => !document.querySelector('.hysfuzz-tune-status').innerText"
                                    ".includes('running')", timeout=30_000, polling=100)
             mse1, shot1 = panel_mse.inner_text(), figure.screenshot()
+            # then a value typed into the slider's readout: the MSE shown is simulate()'s for it
+            readout = page.locator(".hysfuzz-tune-gamma1 .widget-readout").first
+            readout.click()
+            page.keyboard.press("Control+A")
+            page.keyboard.type("80")
+            page.keyboard.press("Enter")
+            page.wait_for_function(f"() => document.querySelector('.hysfuzz-tune-metrics td.now').innerText "
+                                   f"!== {mse1!r}", timeout=30_000, polling=100)
+            page.wait_for_function("() => !document.querySelector('.hysfuzz-tune-status').innerText"
+                                   ".includes('running')", timeout=30_000, polling=100)
+            mse2, shown = panel_mse.inner_text(), readout.inner_text()
+            k2 = page.locator(".hysfuzz-tune-k1 .widget-readout").first.inner_text()
             checks = page.locator(".hysfuzz-tune-checks").first.inner_text()
             page.screenshot(path=str(tmp_path / "tune_browser.png"), full_page=False)
             figure.screenshot(path=str(tmp_path / "tune_browser_figure.png"))
         finally:
             browser.close()
     assert mse1 != mse0 and shot1 != shot0
-    # the notebook left gamma1 = 50 (shown on the slider's grid at 10^1.70) and k = [10, 1]; ten steps make it
-    # 10^1.80: the MSE shown is that of simulate() of example 1 with that gamma1
+    # the front end may put 80 on its slider's grid (steps of 0.01 in log10 from the slider's minimum, 0.35):
+    # the value the readout shows is the one the kernel ran, and the MSE shown is simulate()'s for it
+    import math
+
     import hysfuzz
 
+    lo = math.log10(0.35)
+    candidates = [80.0, 10 ** (lo + round((math.log10(80.0) - lo) / 0.01) * 0.01), 10 ** round(math.log10(80.0), 2)]
+    gamma1 = [g for g in candidates if f"{g:.4g}" == shown]
+    assert gamma1, (shown, candidates)
     sc = hysfuzz.examples.example1()
-    sc = sc.replace(controllers={**sc.controllers, "iafc": sc.controller("iafc").replace(gamma1=10 ** 1.8)})
-    assert mse1 == f"{hysfuzz.simulate(sc, 'iafc', mode='sampled').mse():.4g}"
-    assert "error poles -9.899, -0.101" in checks  # k = [10, 1]: no stale value came back from the browser
+    sc = sc.replace(controllers={**sc.controllers, "iafc": sc.controller("iafc").replace(gamma1=gamma1[0])})
+    assert mse2 == f"{hysfuzz.simulate(sc, 'iafc', mode='sampled').mse():.4g}"
+    assert "error poles -9.899, -0.101" in checks  # the notebook's k = [10, 1]: no stale value came back
+    assert float(k2) == 1.0  # and the slider shows it

@@ -314,6 +314,11 @@ class Coalescer:
         """True while a drain is scheduled or running."""
         return self._running
 
+    @property
+    def pending(self) -> bool:
+        """True while a request waits for the run under way to end."""
+        return self._has
+
     def submit(self, request: Any) -> None:
         """Make ``request`` the one to run next (replacing a pending one, which is dropped)."""
         with self._lock:

@@ -176,9 +176,17 @@ class Tuner:
             return
         new = float(change["new"])
         slider = self._parts["sliders"][name]
-        if any(_close(new, v) or _close(new, _snap(slider, v)) for v in self._sent.get(name, ())):
+        sent = self._sent.get(name, ())
+        if any(_close(new, v) or _close(new, _snap(slider, v)) for v in sent):
             # the front end's echo of a value set() gave, snapped to its slider's grid (it may arrive after a later
-            # set(), between cells): not a move of the user's; the value set() gave stays
+            # set(), between cells): not a move of the user's; the value set() gave stays, and the slider shows it
+            # again when the echo is of an earlier one
+            if not (_close(new, sent[-1]) or _close(new, _snap(slider, sent[-1]))):
+                self._quiet = True
+                try:
+                    slider.value = sent[-1]
+                finally:
+                    self._quiet = False
             return
         self._sent.pop(name, None)
         self._values[name] = new
@@ -300,6 +308,9 @@ class Tuner:
         self._parts["checks"].value = self._checks_html()
         how = "compiled template" if self._fast is not None and self._fast.matches(self._scenario) else "simulate()"
         dropped = self._coalescer.dropped
+        if self._coalescer.pending:
+            self._status("running… (the slider's latest position)", busy=True)
+            return
         self._status(f"{self.mode} run and figure in {1000 * seconds:.0f} ms ({how})"
                      + (f"; {dropped} intermediate slider positions dropped" if dropped else ""))
 
@@ -318,8 +329,8 @@ class Tuner:
         import ipywidgets as W
 
         sliders = {}
-        style = {"description_width": "90px"}
-        layout = W.Layout(width="400px")
+        style = {"description_width": "70px"}
+        layout = W.Layout(width="380px")
         for k in self.knobs:
             common = dict(description=k.label, continuous_update=True, readout_format=".4g", style=style,
                           layout=layout)
@@ -331,9 +342,10 @@ class Tuner:
             s.add_class(f"hysfuzz-tune-{k.name.replace('[', '').replace(']', '')}")
             s.observe(lambda ch, nm=k.name: self._on_slider(nm, ch), names="value")
             sliders[k.name] = s
-        toggle = W.ToggleButtons(options=self.overlays, value=self._overlay, description="overlay", style=style)
+        toggle = W.ToggleButtons(options=self.overlays, value=self._overlay, description="overlay",
+                                 style={**style, "button_width": "70px"})
         toggle.observe(lambda ch: self.overlay(ch["new"]), names="value")
-        image = W.Image(format="png", layout=W.Layout(width="800px"))
+        image = W.Image(format="png")
         image.add_class("hysfuzz-tune-figure")
         metrics, checks, status = W.HTML(), W.HTML(layout=W.Layout(width="560px")), W.HTML()
         metrics.add_class("hysfuzz-tune-metrics")
@@ -342,8 +354,10 @@ class Tuner:
         self._parts = {"sliders": sliders, "image": image, "metrics": metrics, "checks": checks, "status": status,
                        "overlay": toggle}
         title = W.HTML(f"<b>{html.escape(self._base.name)} / {html.escape(self.controller)}</b>, {self.mode} mode")
-        controls = W.VBox([title, *sliders.values(), toggle, status])
-        return W.VBox([W.HBox([controls, image]), W.HBox([metrics, checks])])
+        controls = W.VBox([title, *sliders.values(), toggle, status], layout=W.Layout(width="390px"))
+        image.layout = W.Layout(width="680px")
+        wrap = W.Layout(flex_flow="row wrap")
+        return W.VBox([W.HBox([controls, image], layout=wrap), W.HBox([metrics, checks], layout=wrap)])
 
     def _repr_mimebundle_(self, include: Any = None, exclude: Any = None) -> dict[str, Any]:
         png = self.png()
