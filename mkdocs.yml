@@ -72,6 +72,7 @@ nav:
       - Simulation modes: guide/simulation.md
       - Command line: guide/cli.md
       - Your own plant: guide/own-plant.md
+      - Tune live (hysfuzz.tune): guide/tune.md
       - Adaptive backstepping (ABC): abc.md
       - How sgn(du/dt) is obtained: direction.md
       - Wang's projection: projection.md
@@ -93,6 +94,7 @@ nav:
       - C code generation: notebooks/05_codegen.ipynb
       - Other hysteresis models: notebooks/06_hysteresis_models.ipynb
       - Your own plant: notebooks/07_own_plant.ipynb
+      - Tune live: notebooks/10_tune.ipynb
   - Differences from the paper: differences.md
   - Modelling choices: modelling-choices.md
   - Reproduction results: results.md

@@ -217,3 +217,19 @@ def test_a_front_ends_echo_of_a_set_value_is_not_a_move(tuner):
     tuner._on_slider("gamma1", {"new": 10 ** 1.75})
     assert tuner.wait(60) and tuner.values["gamma1"] == 10 ** 1.75 and tuner.result is not before
     tuner.set(gamma1=35.0)
+
+
+def test_the_overlay_toggle_follows_overlay(tuner):
+    pytest.importorskip("ipywidgets")
+    assert tuner.widget is not None
+    tuner.overlay("start")
+    assert tuner._parts["overlay"].value == "start"
+    line = tuner.figure.axes[0].lines[2]
+    assert line.get_visible() and np.array_equal(line.get_ydata(), tuner._start.y)
+    tuner._parts["overlay"].value = "abc"  # the toggle moved in the panel
+    abc = simulate(tuner.scenario, "abc", mode="sampled")
+    assert np.array_equal(tuner.figure.axes[0].lines[2].get_ydata(), abc.y)
+    tuner.overlay("none")
+    assert not tuner.figure.axes[0].lines[2].get_visible()
+    with pytest.raises(ParameterError, match="overlay must be one of"):
+        tuner.overlay("pid")

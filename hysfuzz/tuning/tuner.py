@@ -245,6 +245,10 @@ class Tuner:
         """Overlay ``what`` (one of :attr:`overlays`) on the figure."""
         if what not in self.overlays:
             raise ParameterError(f"overlay must be one of {self.overlays} (got {what!r})")
+        toggle = self._parts.get("overlay")
+        if toggle is not None and toggle.value != what:
+            toggle.value = what  # its observer comes back here with the same value
+            return self
         with self._lock:
             self._overlay = what
             try:
