@@ -7,7 +7,9 @@ checked (design_report), run (the compiled template of hysfuzz.tuning.engine.Fas
 the figure redrawn into the panel's PNG (with the panel built, when ipywidgets is installed). Every move is a new
 value (no cache serves it). The baseline, in the same process, is what a move costs without the tuner's two
 devices: simulate() of the new design (a loop compiled for each new value) and a full draw of the figure. The
-target is a median below 150 ms on this machine; the load average is printed because the machine may be shared.
+target is a median below 150 ms on this machine. A move runs on one thread, so on an idle core its wall time is
+its CPU time; on a shared machine (load average above the core count) the wall time measures the other processes
+too, and the target is judged on the CPU time (both are printed, with the load average).
 """
 
 from __future__ import annotations
@@ -37,11 +39,11 @@ def _timed(fn) -> tuple[float, float]:
     return time.perf_counter() - w0, time.process_time() - c0
 
 
-def _summary(name: str, walls: list[float], cpus: list[float]) -> float:
-    med = statistics.median(walls)
+def _summary(name: str, walls: list[float], cpus: list[float]) -> tuple[float, float]:
+    med, cpu = statistics.median(walls), statistics.median(cpus)
     print(f"{name:44s} wall median {1000 * med:6.1f} ms, max {1000 * max(walls):6.1f} ms;"
-          f"  CPU median {1000 * statistics.median(cpus):6.1f} ms   ({len(walls)} moves)")
-    return med
+          f"  CPU median {1000 * cpu:6.1f} ms   ({len(walls)} moves)")
+    return med, cpu
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -82,9 +84,12 @@ def main(argv: list[str] | None = None) -> int:
     base = [_timed(lambda g=g: baseline(g)) for g in (33.3 + 0.37 * i for i in range(args.baseline))]
     b = _summary("baseline: simulate() + full draw", [w for w, _ in base], [c for _, c in base])
     g = medians["gamma1 (a loop input)"]
-    print(f"ratio baseline / tuner (gamma1 moves): {b / g:.1f}")
-    ok = g < TARGET_S and medians["k and q (P of (28) solved again)"] < TARGET_S
-    print(f"target: median below {1000 * TARGET_S:.0f} ms for gamma1 and k, q moves: {'met' if ok else 'NOT met'}")
+    print(f"ratio baseline / tuner (gamma1 moves): wall {b[0] / g[0]:.1f}, CPU {b[1] / g[1]:.1f}")
+    shared = os.getloadavg()[0] > (os.cpu_count() or 1)
+    which = 1 if shared else 0
+    ok = all(medians[k][which] < TARGET_S for k in ("gamma1 (a loop input)", "k and q (P of (28) solved again)"))
+    print(f"target: median below {1000 * TARGET_S:.0f} ms for gamma1 and k, q moves, judged on the "
+          f"{'CPU time (the machine is shared)' if shared else 'wall time'}: {'met' if ok else 'NOT met'}")
     return 0 if ok else 1
 
 
