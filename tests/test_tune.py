@@ -233,3 +233,14 @@ def test_the_overlay_toggle_follows_overlay(tuner):
     assert not tuner.figure.axes[0].lines[2].get_visible()
     with pytest.raises(ParameterError, match="overlay must be one of"):
         tuner.overlay("pid")
+
+
+def test_codegen_exports_the_current_design(tuner, tmp_path):
+    tuner.set(gamma1=50.0, k=[8.0, 2.0])
+    out = tuner.codegen(tmp_path / "c")
+    manifest = json.loads((out.out_dir / "manifest.json").read_text())
+    ctrl = tuner.scenario.controller("iafc")
+    assert manifest["parameters"]["gamma1"] == 50.0 and manifest["parameters"]["k"] == [8.0, 2.0]
+    assert manifest["parameters"]["P"] == ctrl.P.tolist()  # P of (28) for the new k, not the paper's
+    assert manifest["parameters"]["P"] != [[255.0, 25.0], [25.0, 5.0]]
+    tuner.set(gamma1=35.0, k=[10.0, 1.0])
