@@ -244,3 +244,11 @@ def test_codegen_exports_the_current_design(tuner, tmp_path):
     assert manifest["parameters"]["P"] == ctrl.P.tolist()  # P of (28) for the new k, not the paper's
     assert manifest["parameters"]["P"] != [[255.0, 25.0], [25.0, 5.0]]
     tuner.set(gamma1=35.0, k=[10.0, 1.0])
+
+
+def test_the_continuous_mode_runs_through_simulate():
+    sc = examples.example1().replace(T=1.0)
+    t = hysfuzz.tune(sc, mode="continuous")
+    assert not t.fast  # no template: every run by simulate()
+    t.set(gamma1=50.0)
+    _same_run(t.result, simulate(_replaced(sc, gamma1=50.0), "iafc", mode="continuous"))

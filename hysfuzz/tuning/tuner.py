@@ -338,14 +338,16 @@ class Tuner:
         for k in self.knobs:
             common = dict(description=k.label, continuous_update=True, readout_format=".4g", style=style,
                           layout=layout)
+            shown = min(max(self._values[k.name], k.lo), k.hi)
             if k.log:
-                s = W.FloatLogSlider(value=k.value, base=10, min=math.log10(k.lo), max=math.log10(k.hi), step=k.step,
+                s = W.FloatLogSlider(value=shown, base=10, min=math.log10(k.lo), max=math.log10(k.hi), step=k.step,
                                      **common)
             else:
-                s = W.FloatSlider(value=k.value, min=k.lo, max=k.hi, step=k.step, **common)
+                s = W.FloatSlider(value=shown, min=k.lo, max=k.hi, step=k.step, **common)
             s.add_class(f"hysfuzz-tune-{k.name.replace('[', '').replace(']', '')}")
             s.observe(lambda ch, nm=k.name: self._on_slider(nm, ch), names="value")
             sliders[k.name] = s
+            self._sent[k.name] = [self._values[k.name]]  # a front end's echo of the initial value is no move
         toggle = W.ToggleButtons(options=self.overlays, value=self._overlay, description="overlay",
                                  style={**style, "button_width": "70px"})
         toggle.observe(lambda ch: self.overlay(ch["new"]), names="value")
