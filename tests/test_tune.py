@@ -252,3 +252,16 @@ def test_the_continuous_mode_runs_through_simulate():
     assert not t.fast  # no template: every run by simulate()
     t.set(gamma1=50.0)
     _same_run(t.result, simulate(_replaced(sc, gamma1=50.0), "iafc", mode="continuous"))
+
+
+def test_a_failed_run_shows_simulates_message_and_keeps_the_last_result(tuner):
+    from hysfuzz.errors import SimulationError
+
+    last = tuner.result
+    with pytest.raises(SimulationError) as failed:
+        simulate(_replaced(examples.example1(), gamma1=1e8), "iafc", mode="sampled")
+    tuner.set(gamma1=1e8)  # the template's run is not finite: simulate() runs it and locates the blow-up
+    assert tuner.error == " ".join(str(failed.value).split()) and "diverged" in tuner.error
+    assert tuner.result is last
+    tuner.set(gamma1=35.0)
+    assert tuner.error is None

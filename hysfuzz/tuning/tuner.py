@@ -214,10 +214,13 @@ class Tuner:
                 sc = apply_design(self._base, self.controller, changes, fields)
                 checks = design_checks(sc, self.controller)
                 res = self._run(sc)
-            except HysfuzzError as exc:
-                self._error = " ".join(str(exc).split())
+            except (HysfuzzError, RuntimeError, ValueError, TypeError, ArithmeticError) as exc:
+                # a refusal (the constructors' or the design check's own message), a failed run (with its hint);
+                # anything else from CasADi or numpy shows by its type and message, never as a traceback
+                msg = " ".join(str(exc).split())
+                self._error = msg if isinstance(exc, HysfuzzError) else f"{type(exc).__name__}: {msg}"
                 hint = getattr(exc, "hint", None)
-                if hint:
+                if hint and " ".join(str(hint).split()) not in self._error:
                     self._error += f" ({hint})"
                 self._refresh(time.perf_counter() - t0)
                 return
