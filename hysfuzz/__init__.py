@@ -28,6 +28,7 @@ _LAZY: dict[str, str] = {
     "SimulationResult": ".simulation", "simulate": ".simulation", "SweepResult": ".sweeps", "sweep": ".sweeps",
     "IdentificationResult": ".identification", "identify": ".identification",
     "OpenLoopResult": ".simulation.open_loop", "simulate_open_loop": ".simulation.open_loop",
+    "tune": ".tuning", "Sensor": ".estimation", "estimation": ".estimation",
 }
 
 if TYPE_CHECKING:  # the same names, for type checkers and the API docs
@@ -35,6 +36,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and the API docs
     from .controllers import IAFC, AdaptiveBackstepping, Controller, FeedForwardCompensated, Modification, Projection
     from .design import Design, check_hurwitz, companion, gains_from_poles, lyapunov_P
     from .errors import DesignError, HysfuzzError, ImmutableError, OutputExistsError, ParameterError, SimulationError
+    from .estimation import Sensor
     from .fuzzy import FuzzyApproximator, FuzzyBasis, gaussian
     from .hysteresis import (
         Backlash,
@@ -52,6 +54,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and the API docs
     from .simulation import SimulationResult, simulate
     from .simulation.open_loop import OpenLoopResult, simulate_open_loop
     from .sweeps import SweepResult, sweep
+    from .tuning import tune
 
     __version__: str
 
@@ -91,6 +94,7 @@ __all__ = [
     "PrandtlIshlinskii",
     "Projection", "Reference", "Scenario", "SimulationError", "SimulationResult", "check_hurwitz", "codegen",
     "companion", "design", "examples", "interop", "gains_from_poles", "gaussian", "lyapunov_P", "simulate",
-    "simulation", "sinusoid", "sweep", "sweeps", "SweepResult", "__version__",
+    "simulation", "sinusoid", "sweep", "sweeps", "SweepResult", "tune", "__version__",
     "excitation", "identification", "identify", "IdentificationResult", "OpenLoopResult", "simulate_open_loop",
+    "Sensor", "estimation",
 ]
