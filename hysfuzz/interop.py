@@ -57,8 +57,10 @@ def closed_loop_nlsys(
         Plant (with hysteresis) and controllers; its reference is not used (give it as the input).
     controller : str or Controller
         A name in ``scenario.controllers`` or a Controller for the plant's order.
-    tau, tau_s : float
-        As in :func:`hysfuzz.simulate` (actuator time constant, direction detector's time constant; the
+    tau : float
+        As in :func:`hysfuzz.simulate`: the actuator time constant (s).
+    tau_s : float, optional
+        As in :func:`hysfuzz.simulate`: the direction detector's time constant (s), default ``tau`` (the
         detector's band and boundary layer are the controller's).
     name : str, optional
         System name (default ``<scenario>_<controller>``).

@@ -349,8 +349,10 @@ def plot_fig4(
     ----------
     alphas : sequence of float
         The values of alpha (the paper does not print its values; default 0.5, 1, 2, 5), each > 0.
-    B, c : float
-        Parameters of (2) (the paper's Fig. 4: B = 0.345, c = 1.345).
+    B : float
+        Parameter B of (2) (the paper's Fig. 4: B = 0.345).
+    c : float
+        Parameter c of (2) (the paper's Fig. 4: c = 1.345).
     T : float
         Time span (s).
     n : int

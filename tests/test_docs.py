@@ -245,3 +245,117 @@ def test_every_verb_is_documented():
     for verb in verbs:
         assert f"`hysfuzz {verb}" in readme, f"the README's CLI table lacks hysfuzz {verb}"
         assert f"## `hysfuzz {verb}`" in cli_page, f"docs/guide/cli.md has no section for hysfuzz {verb}"
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Every default the API reference shows is the signature's (issue #28): griffe's numpy parser gives every name
+# of a combined entry ("rtol, atol : float") the first name's default, so such an entry showed atol = 1e-08
+# where the code has 1e-10. The parameter tables of the BUILT pages are read back and compared with
+# inspect.signature of the object each heading documents.
+def _object(path: str):
+    """The object a heading id such as ``hysfuzz.simulation.run.simulate`` names (None if it does not import)."""
+    import importlib
+
+    parts = path.split(".")
+    for k in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:k]))
+        except ImportError:
+            continue
+        try:
+            for part in parts[k:]:
+                obj = getattr(obj, part)
+        except AttributeError:
+            return None, None
+        module = importlib.import_module(".".join(parts[:k]))
+        return obj, module
+    return None, None
+
+
+def shown_defaults(html: str) -> dict[str, dict[str, str | None]]:
+    """``{heading id: {parameter: shown default, None for "required"}}`` of a page's Parameters tables."""
+    from bs4 import BeautifulSoup
+
+    soup = BeautifulSoup(html, "html.parser")
+    out: dict[str, dict[str, str | None]] = {}
+    for heading in soup.select(".doc-heading[id]"):
+        body = heading.find_next_sibling(class_="doc-contents")
+        if body is None:
+            continue
+        for title in body.find_all(class_="doc-section-title", recursive=True):
+            if title.get_text(strip=True) != "Parameters:" or title.find_parent(class_="doc-contents") is not body:
+                continue
+            table = title.find_next("table")
+            head = [th.get_text(strip=True) for th in table.select("thead th")]
+            if "Default" not in head:
+                continue
+            rows = out.setdefault(heading["id"], {})
+            for tr in table.select("tbody > tr"):
+                cells = tr.find_all("td", recursive=False)
+                name = cells[head.index("Name")].get_text(strip=True)
+                cell = cells[head.index("Default")]
+                rows[name] = None if cell.find("em") and cell.get_text(strip=True) == "required" \
+                    else cell.get_text(strip=True)
+    return out
+
+
+def wrong_defaults(html: str) -> list[str]:
+    """The parameters whose shown default differs from ``inspect.signature`` of the documented object."""
+    import inspect
+
+    import numpy as np
+
+    bad = []
+    for ident, rows in shown_defaults(html).items():
+        obj, module = _object(ident)
+        if obj is None:
+            continue
+        try:
+            params = inspect.signature(obj).parameters
+        except (TypeError, ValueError):
+            continue
+        for name, shown in rows.items():
+            p = params.get(name.lstrip("*"))
+            if p is None or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+                continue
+            if shown is None or p.default is inspect.Parameter.empty:
+                if (shown is None) != (p.default is inspect.Parameter.empty):
+                    bad.append(f"{ident}({name}): shows {shown or 'required'}, signature {p.default}")
+                continue
+            try:
+                value = eval(shown, dict(vars(module)))  # the source expression griffe shows, in its module
+            except Exception:  # noqa: BLE001 - an expression the module cannot evaluate is reported as wrong
+                bad.append(f"{ident}({name}): shows {shown!r}, which does not evaluate")
+                continue
+            same = value is p.default or (type(value) is type(p.default) and bool(np.all(value == p.default)))
+            if not same:
+                bad.append(f"{ident}({name}): shows {shown}, signature {p.default!r}")
+    return bad
+
+
+def test_wrong_default_is_detected():
+    row = ('<tr><td><code>{name}</code></td><td><code>float</code></td><td>x</td><td>{default}</td></tr>')
+    page = ('<h3 class="doc doc-heading" id="hysfuzz.simulation.run.simulate">simulate</h3>'
+            '<div class="doc doc-contents"><p><span class="doc-section-title">Parameters:</span></p>'
+            "<table><thead><tr><th>Name</th><th>Type</th><th>Description</th><th>Default</th></tr></thead><tbody>"
+            + row.format(name="scenario", default="<em>required</em>")
+            + row.format(name="rtol", default="<code>1e-08</code>")
+            + row.format(name="atol", default="<code>{atol}</code>")
+            + row.format(name="mode", default="<code>&#34;continuous&#34;</code>")
+            + "</tbody></table></div>")
+    assert wrong_defaults(page.format(atol="1e-10")) == []
+    assert wrong_defaults(page.format(atol="1e-08")) == [
+        "hysfuzz.simulation.run.simulate(atol): shows 1e-08, signature 1e-10"]
+    required = page.format(atol="1e-10").replace("<code>1e-08</code>", "<em>required</em>")
+    assert wrong_defaults(required) == ["hysfuzz.simulation.run.simulate(rtol): shows required, signature 1e-08"]
+
+
+def test_every_default_the_api_reference_shows_is_the_signatures(site):
+    found, checked = [], 0
+    for page in sorted(site.rglob("*.html")):
+        html = page.read_text(encoding="utf-8")
+        if "doc-heading" in html:
+            checked += sum(len(rows) for rows in shown_defaults(html).values())
+            found += wrong_defaults(html)
+    assert checked > 300, f"only {checked} parameters found in the API reference: the parser no longer reads it"
+    assert not found, "defaults that differ from the signature:\n" + "\n".join(found)

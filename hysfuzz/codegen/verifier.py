@@ -159,8 +159,8 @@ def verify(
         Seed of the random points.
     T : float, optional
         Closed-loop horizon (s), default ``scenario.T``.
-    precision : {"double", "float"}, optional
-        The export's precision (the default); another one is refused (export again).
+    precision : str, optional
+        ``"double"`` or ``"float"``: the export's precision (the default); another one is refused (export again).
     n_param_sets : int
         Parameter sets the random points are spread over: the design's and random ones
         (``hysfuzz.codegen.parameters.random_controllers``), each loaded with ``<name>_set_params`` and
@@ -170,10 +170,10 @@ def verify(
         (double) or 1e-3 (float).
     closed_loop_tolerance : float, optional
         Bound on the relative closed-loop difference; default 1e-9 (double) or 1e-3 (float).
-    target : {"cortex-m4f"}, optional
-        Also run the closed loop on the emulated target (``hysfuzz.codegen.pil``) and compare its
+    target : str, optional
+        ``"cortex-m4f"``: also run the closed loop on the emulated target (``hysfuzz.codegen.pil``) and compare its
         trajectory with the same driver built for the host (``details["pil"]``; its output y is bounded by
-        ``closed_loop_tolerance``).
+        ``closed_loop_tolerance``). None (the default): the host only.
     build_dir : path, optional
         Where to compile (default a temporary directory, removed afterwards).
     cc : str, optional

@@ -283,8 +283,10 @@ def identify(
         Samples per shooting interval (K).
     substeps : int
         RK4 steps per sample of the model.
-    max_iter, tol : int, float
-        IPOPT's iteration limit and tolerance.
+    max_iter : int
+        IPOPT's iteration limit.
+    tol : float
+        IPOPT's tolerance.
 
     Returns
     -------

@@ -46,8 +46,10 @@ def reversals(u: np.ndarray, *, rel_tol: float = REVERSAL_REL_TOL, abs_tol: floa
     ----------
     u : array_like
         The input on a grid (e.g. ``SimulationResult.u``), units of u.
-    rel_tol, abs_tol : float
-        The noise threshold (relative to max |u|, absolute in units of u).
+    rel_tol : float
+        The noise threshold relative to max |u|.
+    abs_tol : float
+        The absolute noise threshold, in units of u.
 
     Returns
     -------

@@ -131,8 +131,10 @@ def simulate_open_loop(
         docstring).
     substeps : int
         RK4 steps per sample of the sampled mode.
-    rtol, atol : float
-        CVODES tolerances of the continuous mode.
+    rtol : float
+        CVODES relative tolerance of the continuous mode.
+    atol : float
+        CVODES absolute tolerance of the continuous mode.
 
     Returns
     -------

@@ -125,8 +125,10 @@ def simulate(
         Continuous mode: time constant (s) with which the direction detector's play operator follows the
         uncompensated command; default ``tau``. (The detector's band and boundary layer are the controller's,
         ``direction_band`` and ``direction_width``: the same in both modes and in the exported C.)
-    rtol, atol : float
-        Continuous mode: CVODES tolerances.
+    rtol : float
+        Continuous mode: CVODES relative tolerance.
+    atol : float
+        Continuous mode: CVODES absolute tolerance.
     max_num_steps : int
         Continuous mode: CVODES step limit per output chunk.
     max_step : float, optional
