@@ -31,7 +31,8 @@ plugins:
             show_source: false
             show_root_heading: true
             show_root_full_path: true
-            heading_level: 3
+            heading_level: 2
+            summary: true
             members_order: source
             show_signature_annotations: true
             separate_signature: true
@@ -103,4 +104,26 @@ nav:
   - Identification: identification.md
   - Performance: performance.md
   - Architecture: architecture.md
-  - API reference: api.md
+  - API reference:
+      - Index: api.md
+      - hysfuzz: api/hysfuzz.md
+      - hysfuzz.hysteresis: api/hysteresis.md
+      - hysfuzz.fuzzy: api/fuzzy.md
+      - hysfuzz.design: api/design.md
+      - hysfuzz.plant: api/plant.md
+      - hysfuzz.reference: api/reference.md
+      - hysfuzz.controllers: api/controllers.md
+      - hysfuzz.scenario: api/scenario.md
+      - hysfuzz.examples: api/examples.md
+      - hysfuzz.scenario_loader: api/scenario_loader.md
+      - hysfuzz.design_report: api/design_report.md
+      - hysfuzz.interop: api/interop.md
+      - hysfuzz.simulation: api/simulation.md
+      - hysfuzz.reproduction: api/reproduction.md
+      - hysfuzz.plots: api/plots.md
+      - hysfuzz.codegen: api/codegen.md
+      - hysfuzz.sweeps: api/sweeps.md
+      - hysfuzz.study: api/study.md
+      - hysfuzz.identification: api/identification.md
+      - hysfuzz.excitation: api/excitation.md
+      - hysfuzz.errors: api/errors.md

@@ -48,11 +48,16 @@ def test_docs_build_strict(site):
                  "notebooks/05_codegen/index.html", "notebooks/06_hysteresis_models/index.html",
                  "guide/cli/index.html", "results/index.html", "codegen/index.html"):
         assert (site / page).is_file(), f"{page} missing from the built site"
-    api = (site / "api" / "index.html").read_text(encoding="utf-8")
+    api = _api_pages(site)
     for name in ("hysfuzz.simulation.run.simulate", "hysfuzz.controllers.iafc.IAFC",
                  "hysfuzz.hysteresis.backlash.BacklashLike", "hysfuzz.controllers.backstepping.AdaptiveBackstepping",
                  "hysfuzz.reproduction.runs.reproduce", "hysfuzz.codegen.export", "hysfuzz.sweeps.core.sweep"):
         assert f'id="{name}"' in api, f"{name} missing from the API reference"
+
+
+def _api_pages(site: Path) -> str:
+    """The HTML of every page of the API reference (docs/api.md and docs/api/*.md), concatenated."""
+    return "".join(p.read_text(encoding="utf-8") for p in sorted((site / "api").rglob("index.html")))
 
 
 IMAGE = re.compile(r'<img\b[^>]*\bsrc="data:image/png;base64,')
@@ -120,13 +125,16 @@ def test_no_raw_rest_markup_or_unresolved_reference_in_the_site(site):
 
 
 def test_api_reference_typesets_maths_and_links_names(site):
-    api = (site / "api" / "index.html").read_text(encoding="utf-8")
+    api = _api_pages(site)
     assert "mathjax" in api.lower(), "the API page does not load MathJax"
     # (2) of the paper, the backlash-like model, as a display block; a :math: role as an inline span
     assert '<div class="arithmatex">\\[\n\\dot\\omega = \\alpha\\,|\\dot u|' in api
     assert '<span class="arithmatex">\\(c &gt; B &gt; 0\\)</span>' in api
     # :func:`rk4_in_u` in hysfuzz.hysteresis.base links to the function's heading
     assert 'href="#hysfuzz.hysteresis.base.rk4_in_u"><code>rk4_in_u</code></a>' in api
+    # a name documented on another API page links there (one page per package, issue #28)
+    simulation = (site / "api" / "simulation" / "index.html").read_text(encoding="utf-8")
+    assert 'href="../scenario/#hysfuzz.scenario.Scenario"' in simulation
     # a name outside the package stays code: numpy has no page here (no network for its inventory)
     assert "<code>numpy.poly</code>" in api and 'href="#numpy.poly"' not in api
 
@@ -359,3 +367,41 @@ def test_every_default_the_api_reference_shows_is_the_signatures(site):
             found += wrong_defaults(html)
     assert checked > 300, f"only {checked} parameters found in the API reference: the parser no longer reads it"
     assert not found, "defaults that differ from the signature:\n" + "\n".join(found)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# One API page per package or top-level module (issue #28, python-control's layout): docs/api/<name>.md, each
+# in the nav and in the index docs/api.md, with a summary table of its public names (mkdocstrings' summary).
+def _api_modules() -> list[str]:
+    import pkgutil
+
+    import hysfuzz
+
+    return sorted(m.name for m in pkgutil.iter_modules(hysfuzz.__path__)
+                  if not m.name.startswith("_") and m.name != "cli")  # the CLI has its page, docs/guide/cli.md
+
+
+def test_every_package_and_module_has_its_api_page():
+    import yaml
+
+    nav = yaml.load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"), Loader=yaml.BaseLoader)["nav"]
+    api_nav = next(entry["API reference"] for entry in nav if "API reference" in entry)
+    assert isinstance(api_nav, list), "the API reference is one page, not a section of pages"
+    in_nav = {page for entry in api_nav for page in entry.values()}
+    index = (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
+    pages = {p.stem for p in (ROOT / "docs" / "api").glob("*.md")}
+    assert "api.md" in in_nav
+    for name in ["hysfuzz", *_api_modules()]:
+        page = (ROOT / "docs" / "api" / f"{name}.md")
+        ident = "hysfuzz" if name == "hysfuzz" else f"hysfuzz.{name}"
+        assert page.is_file(), f"{ident} has no API page docs/api/{name}.md"
+        assert f"api/{name}.md" in in_nav, f"docs/api/{name}.md is not in the nav"
+        assert f"(api/{name}.md)" in index, f"docs/api.md does not list docs/api/{name}.md"
+        assert f"::: {ident}\n" in page.read_text(encoding="utf-8"), f"docs/api/{name}.md does not render {ident}"
+    assert pages <= {"hysfuzz", *_api_modules()}, f"API pages of no module: {pages - {'hysfuzz', *_api_modules()}}"
+
+
+def test_api_pages_have_summary_tables(site):
+    page = (site / "api" / "simulation" / "index.html").read_text(encoding="utf-8")
+    assert 'doc-section-title">Functions:' in page
+    assert re.search(r'<td><code><a [^>]*href="#hysfuzz\.simulation\.run\.simulate">simulate</a></code></td>', page)
