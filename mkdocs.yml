@@ -5,6 +5,7 @@ strict: true
 
 theme:
   name: material
+  font: false  # the system's fonts: no Google Fonts request, the site reads offline
   features:
     - navigation.sections
     - content.code.copy
@@ -53,7 +54,7 @@ markdown_extensions:
 
 extra_javascript:
   - javascripts/mathjax.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+  - javascripts/mathjax/tex-mml-chtml.js
 
 validation:
   omitted_files: warn

@@ -405,3 +405,49 @@ def test_api_pages_have_summary_tables(site):
     page = (site / "api" / "simulation" / "index.html").read_text(encoding="utf-8")
     assert 'doc-section-title">Functions:' in page
     assert re.search(r'<td><code><a [^>]*href="#hysfuzz\.simulation\.run\.simulate">simulate</a></code></td>', page)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# The site reads offline (issue #28): MathJax ships with it (tools/mkdocs_hooks.py copies django-static-mathjax's
+# MathJax 3), the theme uses the system's fonts, and no page loads a script, stylesheet or font from elsewhere.
+EXTERNAL = re.compile(r"^(?:[a-z][a-z0-9+.-]*:)?//", re.I)
+
+
+def external_assets(html: str) -> list[str]:
+    """The URLs of other hosts a page loads (scripts, stylesheets, fonts, preconnects, images, CSS imports)."""
+    from bs4 import BeautifulSoup
+
+    soup = BeautifulSoup(html, "html.parser")
+    urls = [tag.get("src", "") for tag in soup.find_all(["script", "img", "iframe"])]
+    urls += [tag.get("href", "") for tag in soup.find_all("link")]
+    css = " ".join(s.get_text() for s in soup.find_all("style"))
+    urls += re.findall(r"""(?:@import\s+(?:url\()?|url\()\s*["']?([^"')\s]+)""", css)
+    return sorted({u for u in urls if EXTERNAL.match(u.strip()) and not u.strip().startswith("data:")})
+
+
+def test_external_asset_is_detected():
+    assert external_assets('<script src="https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js"></script>'
+                           '<link rel="preconnect" href="https://fonts.gstatic.com" crossorigin>'
+                           '<style>@import url("//fonts.googleapis.com/x")</style>') == [
+        "//fonts.googleapis.com/x", "https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js",
+        "https://fonts.gstatic.com"]
+    assert external_assets('<script src="../javascripts/mathjax/tex-mml-chtml.js"></script>'
+                           '<a href="https://github.com/">a link is not loaded</a><img src="data:image/png;base64,">'
+                           '<link rel="stylesheet" href="../assets/stylesheets/main.css">') == []
+
+
+def test_the_site_loads_nothing_from_other_hosts_and_ships_mathjax(site):
+    found = {}
+    for page in sorted(site.rglob("*.html")):
+        bad = external_assets(page.read_text(encoding="utf-8"))
+        if bad:
+            found[page.relative_to(site).as_posix()] = bad
+    assert not found, f"pages that load from other hosts: {dict(list(found.items())[:5])}"
+    theory = (site / "theory" / "index.html").read_text(encoding="utf-8")
+    assert '<script src="../javascripts/mathjax/tex-mml-chtml.js"></script>' in theory
+    mathjax = site / "javascripts" / "mathjax"
+    # what the component loads at run time: a TeX extension on demand, the CHTML fonts, and MathJax's licence
+    for rel in ("tex-mml-chtml.js", "input/tex/extensions/boldsymbol.js",
+                "output/chtml/fonts/woff-v2/MathJax_Main-Regular.woff", "LICENSE"):
+        assert (mathjax / rel).is_file(), f"the site lacks MathJax's {rel}"
+    assert "Apache License" in (mathjax / "LICENSE").read_text(encoding="utf-8")

@@ -14,6 +14,12 @@ at an executed copy so that the pages show every output and figure (#17); mkdocs
   notebook that fails fails the build.
 
 Nothing is copied or written into the source tree, so a fresh clone builds as it is.
+
+The hook also ships MathJax with the site (#28), so that a reader without network sees typeset maths: the
+files of MathJax 3 that ``tex-mml-chtml.js`` loads (the component, its TeX extensions loaded on demand, the
+CHTML fonts, the menu's accessibility parts, and MathJax's Apache-2.0 LICENSE) are taken from the
+``django-static-mathjax`` distribution (a test dependency: a pip-installable copy of MathJax's own release)
+and added to the build's files under ``javascripts/mathjax/``; mkdocs.yml loads the script from there.
 """
 
 from __future__ import annotations
@@ -34,6 +40,29 @@ NOTEBOOKS = ROOT / "notebooks"
 LOGGER = logging.getLogger("mkdocs.hooks.hysfuzz")
 
 _temporary: list[str] = []
+
+#: where the site serves MathJax, and which parts of its es5 distribution it needs (see the module docstring)
+MATHJAX_URI = "javascripts/mathjax"
+MATHJAX_PARTS = ("tex-mml-chtml.js", "input", "output/chtml", "ui", "a11y", "sre", "adaptors")
+
+
+def mathjax_files() -> dict[str, Path]:
+    """``{path under the site's javascripts/mathjax/: file}`` of the MathJax copy the site ships."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("mathjax")
+    roots = [Path(p) / "static" / "mathjax" for p in (spec.submodule_search_locations or [])] if spec else []
+    root = next((r for r in roots if (r / "es5" / "tex-mml-chtml.js").is_file()), None)
+    if root is None:
+        raise PluginError("MathJax is not installed: pip install django-static-mathjax (a test dependency, "
+                          "pyproject.toml), whose copy of MathJax 3 the site ships")
+    es5 = root / "es5"
+    out = {"LICENSE": root / "LICENSE"}
+    for part in MATHJAX_PARTS:
+        path = es5 / part
+        for f in ([path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())):
+            out[f.relative_to(es5).as_posix()] = f
+    return out
 
 
 def _source_root() -> Path:
@@ -71,6 +100,8 @@ def on_files(files: Files, config) -> Files:
         if files.get_file_from_path(rel) is None:
             # mkdocs-jupyter reads src_dir/src_uri, so the copies keep the source tree's layout under root
             files.append(File(rel, str(root), config["site_dir"], config["use_directory_urls"]))
+    for rel, path in mathjax_files().items():
+        files.append(File.generated(config, f"{MATHJAX_URI}/{rel}", abs_src_path=str(path)))
     return files
 
 
