@@ -451,3 +451,111 @@ def test_the_site_loads_nothing_from_other_hosts_and_ships_mathjax(site):
                 "output/chtml/fonts/woff-v2/MathJax_Main-Regular.woff", "LICENSE"):
         assert (mathjax / rel).is_file(), f"the site lacks MathJax's {rel}"
     assert "Apache License" in (mathjax / "LICENSE").read_text(encoding="utf-8")
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Every relative link of the BUILT site resolves (issue #28): mkdocs --strict checks the Markdown pages' links,
+# not the notebook pages', which mkdocs-jupyter writes as HTML. A link resolves to a file of the site (a folder
+# to its index.html) and, with a #fragment, to an element of that page with that id (or a named anchor).
+def _ids(html: str) -> set[str]:
+    return set(re.findall(r'\b(?:id|name)="([^"]+)"', html))
+
+
+def broken_links(site: Path) -> dict[str, list[str]]:
+    """``{page: [links that resolve to nothing]}`` over every page of the built ``site``."""
+    from html import unescape
+    from urllib.parse import unquote, urlsplit
+
+    from bs4 import BeautifulSoup
+
+    ids: dict[Path, set[str]] = {}
+    out: dict[str, list[str]] = {}
+    for page in sorted(site.rglob("*.html")):
+        soup = BeautifulSoup(page.read_text(encoding="utf-8"), "html.parser")
+        for a in soup.find_all("a", href=True):
+            href = unescape(a["href"]).strip()
+            parts = urlsplit(href)
+            if parts.scheme or href.startswith("//") or not href:
+                continue
+            if not parts.path:
+                target = page
+            elif parts.path.startswith("/"):  # the 404 page's links are from the site's root
+                target = (site / unquote(parts.path).lstrip("/")).resolve()
+            else:
+                target = (page.parent / unquote(parts.path)).resolve()
+            if target.is_dir():
+                target = target / "index.html"
+            ok = target.is_file()
+            if ok and parts.fragment and target.suffix == ".html":
+                if target not in ids:
+                    ids[target] = _ids(target.read_text(encoding="utf-8"))
+                ok = unquote(parts.fragment) in ids[target]
+            if not ok:
+                out.setdefault(page.relative_to(site).as_posix(), []).append(href)
+    return out
+
+
+def test_broken_link_is_detected(tmp_path):
+    (tmp_path / "guide" / "plants").mkdir(parents=True)
+    (tmp_path / "guide" / "plants" / "index.html").write_text('<h2 id="companion-form">x</h2>', encoding="utf-8")
+    (tmp_path / "nb").mkdir()
+    (tmp_path / "nb" / "index.html").write_text(
+        '<a href="../guide/plants/">ok</a><a href="../guide/plants/#companion-form">ok</a><a href="#top">top</a>'
+        '<a id="top" href="https://example.org/x">outside</a>'
+        '<a href="../guide/plants.md">md</a><a href="../guide/plants/#no-such-anchor">anchor</a>', encoding="utf-8")
+    assert broken_links(tmp_path) == {"nb/index.html": ["../guide/plants.md", "../guide/plants/#no-such-anchor"]}
+
+
+def test_every_link_of_the_site_resolves(site):
+    found = broken_links(site)
+    assert not found, f"links that resolve to nothing: {found}"
+
+
+def test_notebooks_link_the_pages_they_name():
+    # a notebook names a page by a link to it (the site's URL), not as a file path of the repository
+    import nbformat
+
+    named = {}
+    for path in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        for cell in nbformat.read(path, as_version=4).cells:
+            if cell.cell_type == "markdown":
+                named.setdefault(path.name, []).extend(re.findall(r"`docs/[^`]*`|\]\([^)]*\.md(?:#[^)]*)?\)",
+                                                                  cell.source))
+    assert not {k: v for k, v in named.items() if v}, f"notebooks that name pages as files: {named}"
+
+
+# ------------------------------------------------------------------------------------------------------------
+# The tables of contents show a heading's maths as text (issue #28: "$\alpha$", "\(\theta_g(0) = 0\)" were shown
+# as written): tools/mkdocs_hooks.py writes it with Unicode letters and sub/superscripts.
+RAW_TEX = re.compile(r"\\[A-Za-z]+|\\[()\[\]]|\$")
+TOC_LINK = re.compile(r'<a href="[^"]*" class="md-nav__link">\s*<span class="md-ellipsis">(.*?)</span>', re.S)
+
+
+def toc_tex(html: str) -> list[str]:
+    """The entries of a page's navigation and table of contents that hold raw TeX."""
+    return [text.strip() for text in TOC_LINK.findall(html) if RAW_TEX.search(text)]
+
+
+def test_toc_title_writes_maths_as_text():
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        from mkdocs_hooks import toc_title
+    finally:
+        sys.path.remove(str(ROOT / "tools"))
+    assert toc_title(r"Example 3: projection, because \(\theta_g(0) = 0\)") == \
+        "Example 3: projection, because \u03b8<sub>g</sub>(0) = 0"
+    assert toc_title(r"Fig. 2: the loops, for $\alpha &gt; 0$ and $\alpha < 0$") == \
+        "Fig. 2: the loops, for \u03b1 &gt; 0 and \u03b1 &lt; 0"
+    assert toc_title(r"$\dot x_1 = x_2^{2}$, $d(u) = \omega - c\,u$") == \
+        "x\u0307<sub>1</sub> = x<sub>2</sub><sup>2</sup>, d(u) = \u03c9 \u2212 c u"
+    page = '<a href="#a" class="md-nav__link">\n<span class="md-ellipsis">\n What {} do\n</span>'
+    assert toc_tex(page.format("$\\alpha$")) == ["What $\\alpha$ do"]
+    assert toc_tex(page.format(r"\(\theta_g\)")) == [r"What \(\theta_g\) do"]
+    assert toc_tex(page.format(toc_title("$\\alpha$"))) == []
+
+
+def test_no_toc_entry_holds_tex(site):
+    found = {page.relative_to(site).as_posix(): toc_tex(page.read_text(encoding="utf-8"))
+             for page in sorted(site.rglob("*.html"))}
+    found = {k: v for k, v in found.items() if v}
+    assert not found, f"toc entries with raw TeX: {found}"

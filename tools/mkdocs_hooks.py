@@ -24,8 +24,10 @@ and added to the build's files under ``javascripts/mathjax/``; mkdocs.yml loads 
 
 from __future__ import annotations
 
+import html as html_lib
 import logging
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -108,3 +110,82 @@ def on_files(files: Files, config) -> Files:
 def on_post_build(config) -> None:
     while _temporary:
         shutil.rmtree(_temporary.pop(), ignore_errors=True)
+
+
+# -- the tables of contents (#28) ------------------------------------------------------------------------------
+# A heading's maths reaches the table of contents as raw TeX ("\\(\\theta_g(0) = 0\\)", "$\\alpha$"), which the
+# theme shows as written (MathJax reads only the page's maths). The entries get the maths as plain text with
+# Unicode letters and HTML sub/superscripts. mkdocs-jupyter also builds a notebook's toc from its own slugs of
+# the Markdown, which differ from the ids of the page's headings when a heading holds code: a notebook page's
+# entries take the ids of its headings, in order.
+GREEK = {name: chr(code) for name, code in (
+    ("alpha", 0x3B1), ("beta", 0x3B2), ("gamma", 0x3B3), ("delta", 0x3B4), ("epsilon", 0x3B5), ("varepsilon", 0x3B5),
+    ("zeta", 0x3B6), ("eta", 0x3B7), ("theta", 0x3B8), ("iota", 0x3B9), ("kappa", 0x3BA), ("lambda", 0x3BB),
+    ("mu", 0x3BC), ("nu", 0x3BD), ("xi", 0x3BE), ("pi", 0x3C0), ("rho", 0x3C1), ("sigma", 0x3C3), ("tau", 0x3C4),
+    ("phi", 0x3C6), ("varphi", 0x3C6), ("chi", 0x3C7), ("psi", 0x3C8), ("omega", 0x3C9), ("Gamma", 0x393),
+    ("Delta", 0x394), ("Theta", 0x398), ("Lambda", 0x39B), ("Xi", 0x39E), ("Pi", 0x3A0), ("Sigma", 0x3A3),
+    ("Phi", 0x3A6), ("Psi", 0x3A8), ("Omega", 0x3A9))}
+SYMBOLS = {"le": "\u2264", "leq": "\u2264", "ge": "\u2265", "geq": "\u2265", "ne": "\u2260", "neq": "\u2260",
+           "cdot": "\u00b7", "times": "\u00d7", "to": "\u2192", "infty": "\u221e", "pm": "\u00b1",
+           "approx": "\u2248", "in": "\u2208", "oint": "\u222e", "int": "\u222b", "sum": "\u2211", ",": " ",
+           ";": " ", ":": " ", "!": "", "quad": " ", "left": "", "right": "", "mathrm": "", "mathbf": "", "text": ""}
+ACCENTS = {"dot": "\u0307", "ddot": "\u0308", "hat": "\u0302", "tilde": "\u0303", "bar": "\u0304"}
+TEX_SPAN = re.compile(r"\\\((.+?)\\\)|\$(.+?)\$")
+TEX_COMMAND = re.compile(r"\\([A-Za-z]+|[,;:!])")
+SCRIPT = re.compile(r"([_^])(?:\{([^{}]*)\}|(\\?[^\s{}\\]))")
+GROUP = re.compile(r"\{([^{}]*)\}")
+
+
+def tex_to_text(tex: str) -> str:
+    """TeX maths as HTML text: Greek letters and symbols in Unicode, sub/superscripts as ``<sub>``/``<sup>``."""
+    tex = html_lib.escape(tex, quote=False)  # the text of an HTML title: "<" and "&" as entities
+    s = re.sub(r"\\(dot|ddot|hat|tilde|bar)\s*(?:\{(\w)\}|(?=\w))(\w?)",
+               lambda m: (m[2] or m[3]) + ACCENTS[m[1]], tex)
+
+    def command(m: re.Match) -> str:
+        name = m[1]
+        if name in GREEK:
+            return GREEK[name]
+        if name in SYMBOLS:
+            return SYMBOLS[name]
+        LOGGER.warning("the table of contents cannot write the TeX command \\%s as text (%r)", name, tex)
+        return name
+
+    s = TEX_COMMAND.sub(command, s)
+    s = SCRIPT.sub(lambda m: f"<{'sub' if m[1] == '_' else 'sup'}>{m[2] if m[2] is not None else m[3]}"
+                   f"</{'sub' if m[1] == '_' else 'sup'}>", s)
+    while GROUP.search(s):
+        s = GROUP.sub(r"\1", s)
+    return s.replace("-", "\u2212").strip()
+
+
+def toc_title(title: str) -> str:
+    """A toc entry's title with its maths (``\\(...\\)`` or ``$...$``) as text (:func:`tex_to_text`)."""
+    return TEX_SPAN.sub(lambda m: tex_to_text(html_lib.unescape(m[1] or m[2])), title)
+
+
+HEADING = re.compile(r"<h([1-6])\b[^>]*\bid=\"([^\"]+)\"[^>]*>(.*?)</h\1>", re.S)
+ANCHOR_LINK = re.compile(r"<a\b[^>]*class=\"(?:anchor-link|headerlink)\"[^>]*>.*?</a>", re.S)
+
+
+def _flatten(items) -> list:
+    out = []
+    for item in items:
+        out.append(item)
+        out += _flatten(item.children)
+    return out
+
+
+def on_page_content(html: str, page, config, files) -> str:
+    entries = _flatten(page.toc.items)
+    if page.file.src_uri.endswith(".ipynb"):
+        headings = [(m[2], ANCHOR_LINK.sub("", m[3]).strip()) for m in HEADING.finditer(html)]
+        if len(headings) != len(entries):
+            LOGGER.warning("%s: %d headings but %d toc entries: the toc's links cannot be matched",
+                           page.file.src_uri, len(headings), len(entries))
+        else:
+            for entry, (ident, title) in zip(entries, headings, strict=True):
+                entry.id, entry.title = ident, title  # the heading as the page shows it (code and all)
+    for entry in entries:
+        entry.title = toc_title(entry.title)
+    return html
