@@ -16,10 +16,12 @@ def executed_notebooks(tmp_path_factory) -> tuple[Path, dict]:
     """
     pytest.importorskip("nbformat")
     pytest.importorskip("nbclient")
-    from tools.notebook_runner import execute_all
+    from tools.notebook_runner import cache_folder, execute_all
 
     root = tmp_path_factory.mktemp("executed")
-    return root, execute_all(root / "notebooks")
+    # a copy executed for the same notebook, package and environment is reused (tools/notebook_runner.py's
+    # cache, .cache/notebooks/ by default: a fresh clone, as in CI, executes every notebook)
+    return root, execute_all(root / "notebooks", cache=cache_folder())
 
 
 @pytest.fixture(scope="session")

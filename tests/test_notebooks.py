@@ -55,3 +55,49 @@ def test_a_failing_notebook_is_reported(tmp_path):
     run = execute(tmp_path / "bad.ipynb", tmp_path / "out")
     assert "ZeroDivisionError" in run.error and run.left_files == ["left.txt"] and not run.ok
     assert (tmp_path / "out" / "bad.ipynb").is_file()
+
+
+def test_the_cache_reuses_a_run_only_for_the_same_notebook_and_package(tmp_path, monkeypatch):
+    # issue #28: repeated builds reuse executed notebooks; a changed notebook or package source is a miss
+    from tools import notebook_runner
+    from tools.notebook_runner import execute_all
+
+    package = tmp_path / "pkg"
+    package.mkdir()
+    (package / "mod.py").write_text("VALUE = 1\n", encoding="utf-8")
+    monkeypatch.setattr(notebook_runner, "PACKAGE", package)
+    cache, src = tmp_path / "cache", tmp_path / "nb.ipynb"
+
+    def run(code: str, out: str) -> tuple[bool, str]:
+        # a fixed cell id: nbformat gives a new cell a random one, which would change the file
+        nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(code, id="cell")]), src)
+        r = execute_all(tmp_path / out, [src], cache=cache)["nb.ipynb"]
+        assert r.ok, r.error
+        return r.cached, nbformat.read(r.executed, as_version=4).cells[0].outputs[0]["text"]
+
+    assert run("print(6 * 7)", "a") == (False, "42\n")
+    assert run("print(6 * 7)", "b") == (True, "42\n")  # the same notebook and package: the stored copy
+    assert run("print(6 * 8)", "c") == (False, "48\n")  # the notebook changed
+    (package / "mod.py").write_text("VALUE = 2\n", encoding="utf-8")
+    assert run("print(6 * 8)", "d") == (False, "48\n")  # a package source changed
+    (package / "new.py").write_text("", encoding="utf-8")
+    assert run("print(6 * 8)", "e") == (False, "48\n")  # a package source was added
+    assert run("print(6 * 8)", "f") == (True, "48\n")
+    # a failing run is not stored: it runs again (and fails again) next time
+    nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1 / 0")]), src)
+    for out in ("g", "h"):
+        r = execute_all(tmp_path / out, [src], cache=cache)["nb.ipynb"]
+        assert not r.ok and not r.cached and "ZeroDivisionError" in r.error
+
+
+def test_the_cache_key_covers_the_environment(tmp_path, monkeypatch):
+    from tools.notebook_runner import cache_folder, cache_key
+
+    nb = tmp_path / "nb.ipynb"
+    nb.write_text("{}", encoding="utf-8")
+    assert cache_key(nb, b"numpy==2.0") != cache_key(nb, b"numpy==2.1")
+    assert cache_key(nb, b"numpy==2.0") == cache_key(nb, b"numpy==2.0")
+    monkeypatch.setenv("HYSFUZZ_NOTEBOOK_CACHE", "off")
+    assert cache_folder() is None
+    monkeypatch.setenv("HYSFUZZ_NOTEBOOK_CACHE", str(tmp_path))
+    assert cache_folder() == tmp_path

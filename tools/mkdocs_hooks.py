@@ -10,8 +10,9 @@ at an executed copy so that the pages show every output and figure (#17); mkdocs
   run every notebook once per session, tests/conftest.py, and hand the folder to the docs build instead of
   running them twice);
 * ``HYSFUZZ_EXECUTE_NOTEBOOKS=0``: the stored notebooks as they are, without outputs (a quick ``mkdocs serve``);
-* otherwise the hook executes them (tools/notebook_runner.py, about a minute) into a temporary folder, and a
-  notebook that fails fails the build.
+* otherwise the hook executes them (tools/notebook_runner.py, minutes) into a temporary folder, and a
+  notebook that fails fails the build; an executed copy stored by a previous build for the same notebook,
+  package and environment is reused (the runner's cache, ``HYSFUZZ_NOTEBOOK_CACHE``).
 
 Nothing is copied or written into the source tree, so a fresh clone builds as it is.
 
@@ -76,14 +77,14 @@ def _source_root() -> Path:
         return ROOT
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     try:
-        from notebook_runner import execute_all
+        from notebook_runner import cache_folder, execute_all
     finally:
         sys.path.pop(0)
     root = Path(tempfile.mkdtemp(prefix="hysfuzz-notebooks-"))
     _temporary.append(str(root))
-    runs = execute_all(root / "notebooks")
+    runs = execute_all(root / "notebooks", cache=cache_folder())
     for name, run in runs.items():
-        LOGGER.info("executed %s in %.1f s", name, run.seconds)
+        LOGGER.info("%s %s in %.1f s", "reused" if run.cached else "executed", name, run.seconds)
     failed = {name: run.error or f"left files {run.left_files}" for name, run in runs.items() if not run.ok}
     if failed:
         raise PluginError("notebooks failed to execute:\n" + "\n".join(f"{k}: {v}" for k, v in failed.items()))

@@ -6,12 +6,25 @@ there), with this source tree first on the kernel's path, and writes the execute
 The mkdocs hook (tools/mkdocs_hooks.py) renders those copies, so the site shows every output and figure;
 tests/conftest.py runs them once per test session and hands the folder to the docs build, so the default
 test run executes each notebook once.
+
+Repeated builds reuse executed copies (#28, :func:`execute_cached`): an executed notebook is stored under a
+cache folder by a key, the sha256 of everything its outputs depend on (:func:`cache_key`): the notebook file,
+every file of the ``hysfuzz`` package and of this runner, the Python version, every installed distribution's
+name and version, and the C compiler (notebooks 05 and 09 compile C). A run is stored only when it succeeded,
+and a hit copies the stored notebook; a changed notebook, package source, dependency or compiler is a miss.
+The folder is ``HYSFUZZ_NOTEBOOK_CACHE`` (``off`` runs every notebook), by default ``.cache/notebooks/`` of
+the source tree (ignored by git, so a fresh clone, as in CI, starts cold and executes every notebook).
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+import platform
+import shutil
 import signal
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -22,6 +35,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+
+PACKAGE = ROOT / "hysfuzz"
+DEFAULT_CACHE = ROOT / ".cache" / "notebooks"
+#: files of the package that are not its sources (bytecode, CasADi's jit temporaries): not in the key
+NOT_SOURCE = ("*.pyc", "jit_tmp*", "hysfuzz_jit*", "tmp_casadi_compiler_shell*")
 
 #: seconds allowed for one cell, and for a whole notebook
 CELL_TIMEOUT = 300
@@ -37,6 +55,7 @@ class Run:
     error: str | None
     left_files: list[str]
     seconds: float
+    cached: bool = False
 
     @property
     def ok(self) -> bool:
@@ -105,6 +124,64 @@ def execute(path: Path, out_dir: Path) -> Run:
     return Run(path, executed, error, left, time.perf_counter() - start)
 
 
-def execute_all(out_dir: Path, notebooks: list[Path] | None = None) -> dict[str, Run]:
-    """Execute every notebook (in order) into ``out_dir``: ``{file name: Run}``."""
-    return {p.name: execute(p, out_dir) for p in (NOTEBOOKS if notebooks is None else notebooks)}
+def _environment_key() -> bytes:
+    """What every notebook's outputs depend on besides its own file: the package, the runner, the environment."""
+    from importlib import metadata
+
+    h = hashlib.sha256()
+    files = sorted(p for p in PACKAGE.rglob("*") if p.is_file() and "__pycache__" not in p.parts
+                   and not any(p.match(pattern) for pattern in NOT_SOURCE))
+    for path in files:
+        h.update(path.relative_to(PACKAGE).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    h.update(b"runner\0" + Path(__file__).read_bytes())
+    h.update(f"{sys.version}|{platform.platform()}".encode())
+    for name, version in sorted({(d.metadata["Name"] or "", d.version) for d in metadata.distributions()}):
+        h.update(f"{name}=={version}\n".encode())
+    cc = os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc") or ""
+    if cc:
+        try:
+            version = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
+        except (OSError, subprocess.SubprocessError) as exc:
+            version = f"unavailable: {exc}"
+        h.update(f"{cc}|{version}".encode())
+    return h.digest()
+
+
+def cache_key(path: Path, environment: bytes | None = None) -> str:
+    """The sha256 (hex) of the notebook ``path`` and of everything else its outputs depend on (module doc)."""
+    h = hashlib.sha256(_environment_key() if environment is None else environment)
+    h.update(Path(path).read_bytes())
+    return h.hexdigest()
+
+
+def cache_folder() -> Path | None:
+    """The cache folder (``HYSFUZZ_NOTEBOOK_CACHE``, default ``.cache/notebooks/``), None when ``off``."""
+    given = os.environ.get("HYSFUZZ_NOTEBOOK_CACHE")
+    if given is not None and given.strip().lower() in ("off", "0", ""):
+        return None
+    return Path(given) if given else DEFAULT_CACHE
+
+
+def execute_cached(path: Path, out_dir: Path, cache: Path | None, environment: bytes | None = None) -> Run:
+    """:func:`execute`, or the executed copy stored under ``cache`` by :func:`cache_key` (None: no cache)."""
+    if cache is None:
+        return execute(path, out_dir)
+    stored = cache / cache_key(path, environment) / path.name
+    if stored.is_file():
+        out_dir.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(stored, out_dir / path.name)
+        return Run(path, out_dir / path.name, None, [], 0.0, cached=True)
+    run = execute(path, out_dir)
+    if run.ok:
+        from hysfuzz._io import atomic_write
+
+        data = run.executed.read_bytes()
+        atomic_write(stored, lambda fh: fh.write(data))
+    return run
+
+
+def execute_all(out_dir: Path, notebooks: list[Path] | None = None, *, cache: Path | None = None) -> dict[str, Run]:
+    """Execute every notebook (in order) into ``out_dir``: ``{file name: Run}``, reusing ``cache`` if given."""
+    environment = _environment_key() if cache is not None else None
+    return {p.name: execute_cached(p, out_dir, cache, environment)
+            for p in (NOTEBOOKS if notebooks is None else notebooks)}
