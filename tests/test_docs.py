@@ -559,3 +559,76 @@ def test_no_toc_entry_holds_tex(site):
              for page in sorted(site.rglob("*.html"))}
     found = {k: v for k, v in found.items() if v}
     assert not found, f"toc entries with raw TeX: {found}"
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Maths is typeset, not shown as code or raw TeX (issue #28). Two rules on the BUILT pages:
+# * a code block without a language (an indented Markdown block, which Pygments leaves without token spans)
+#   holds no formula line: x_{i+1}, y^(n), sum_i, V' = ..., <=, +-, ^T, ^-1 or dw/dt (a block with a language,
+#   ```python or ```console, is code);
+# * no raw TeX (\command, \( \), $...$) in a page's text outside MathJax's containers and code.
+FORMULA = re.compile(r"\w_\{|\w\^\(|\bsum_|\w' = |<= |\+-|\^T\b|\^-1\b|\bd\w+/d\w+\b")
+TEX_TEXT = re.compile(r"\\(?:[A-Za-z]{2,}|[()\[\]])|\$[^$\s](?:[^$]*[^$\s])?\$(?!\d)")
+MATH_CONTAINERS = ("arithmatex", "jp-MarkdownOutput", "MathJax", "clipboard-copy-txt")  # the last: a cell's source
+
+
+def maths_as_code(html: str) -> list[str]:
+    """The formula lines of a page's code blocks without a language (see the rules above)."""
+    from bs4 import BeautifulSoup
+
+    soup = BeautifulSoup(html, "html.parser")
+    out = []
+    for block in soup.select("article div.highlight"):
+        if block.find("span", class_=True) or block.find_parent(class_="doc"):
+            continue  # highlighted in a language (Pygments' token spans), or a docstring's example
+        out += [line.strip() for line in block.get_text().splitlines() if FORMULA.search(line)]
+    return out
+
+
+def raw_tex(html: str) -> list[str]:
+    """Raw TeX in a page's text outside MathJax's containers, code, scripts and styles."""
+    from bs4 import BeautifulSoup
+
+    soup = BeautifulSoup(html, "html.parser")
+    article = soup.find("article")
+    if article is None:
+        return []
+    # inline code that holds a TeX command is maths written as code (`\oint w du`), else code is left alone
+    found = [m[0] for code in article.find_all("code") if code.find_parent("pre") is None
+             for m in re.finditer(r"\\[A-Za-z]{2,}", code.get_text())]
+    for tag in article.find_all(["code", "pre", "script", "style"]):
+        tag.decompose()
+    for tag in article.find_all(class_=lambda c: c and any(m in c for m in MATH_CONTAINERS)):
+        tag.decompose()
+    return found + [m[0] for m in TEX_TEXT.finditer(article.get_text(" "))]
+
+
+def test_maths_as_code_and_raw_tex_are_detected():
+    page = ('<article><div class="highlight"><pre><code>z_i = x_i - y_r^(i-1) - alpha_{{i-1}}\n</code></pre></div>'
+            '<div class="highlight"><pre><span></span><code><span class="n">a</span> = x[y &lt;= 1]</code></pre></div>'
+            "<p>{}</p></article>")
+    assert maths_as_code(page.format("")) == ["z_i = x_i - y_r^(i-1) - alpha_{i-1}"]
+    assert raw_tex(page.format(r"closed (<code>\oint w du</code>) and \oint w du, $\alpha$")) == [
+        r"\oint", r"\oint", r"$\alpha$"]
+    assert raw_tex(page.format(r'<span class="arithmatex">\(\oint w\,du\)</span> costs $5 or $6')) == []
+
+
+@pytest.mark.parametrize("rule", ["maths_as_code", "raw_tex"])
+def test_no_maths_as_code_or_raw_tex_on_the_pages(site, rule):
+    check = {"maths_as_code": maths_as_code, "raw_tex": raw_tex}[rule]
+    found = {}
+    for page in sorted(site.rglob("*.html")):
+        if page.relative_to(site).parts[0] != "api":  # the API reference renders docstrings (checked above)
+            bad = check(page.read_text(encoding="utf-8"))
+            if bad:
+                found[page.relative_to(site).as_posix()] = bad[:4]
+    assert not found, f"{rule}: {found}"
+
+
+def test_the_site_loads_its_stylesheet(site):
+    # display equations scroll with their numbers instead of clipping "(1", wide tables scroll (issue #28)
+    theory = (site / "theory" / "index.html").read_text(encoding="utf-8")
+    assert '<link rel="stylesheet" href="../stylesheets/extra.css">' in theory
+    css = (site / "stylesheets" / "extra.css").read_text(encoding="utf-8")
+    assert re.search(r'div\.arithmatex > mjx-container\[display="true"\] \{[^}]*min-width: max-content', css)
+    assert re.search(r"\.md-typeset__table \{[^}]*overflow-x: auto", css)
