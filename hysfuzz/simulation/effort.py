@@ -65,8 +65,10 @@ def reversals(u: Any, *, rel_tol: float = REVERSAL_REL_TOL, abs_tol: float = 1e-
     ----------
     u : array_like
         The input on a grid (e.g. ``SimulationResult.u``), units of u.
-    rel_tol, abs_tol : float
-        The noise threshold (relative to max |u|, absolute in units of u).
+    rel_tol : float
+        The noise threshold relative to max |u|.
+    abs_tol : float
+        The absolute noise threshold, in units of u.
 
     Returns
     -------
