@@ -148,12 +148,12 @@ def test_fig4_displacement_settles_on_the_bound():
 
 
 def test_only_figure_modules_import_matplotlib():
-    """The architecture's wall: only the figure modules (plots.py, *_plots.py) and the CLI package (which picks
-    the Agg backend) import matplotlib; nothing on the floors below (models, controllers, simulation, codegen) does
+    """The architecture's wall: only the figure modules (plots.py, *_plots.py), the CLI package (which picks
+    the Agg backend) and the tuner (hysfuzz.tuning, its live figure; above the plots floor) import matplotlib; nothing on the floors below (models, controllers, simulation, codegen) does
     (python-control itself may)."""
     offenders = [
         str(p.relative_to(ROOT)) for p in (ROOT / "hysfuzz").rglob("*.py")
-        if p.name != "plots.py" and not p.name.endswith("_plots.py") and p.parent.name != "cli"
+        if p.name != "plots.py" and not p.name.endswith("_plots.py") and p.parent.name not in ("cli", "tuning")
         and re.search(r"^\s*(import|from)\s+matplotlib", p.read_text(), re.MULTILINE)
     ]
     assert offenders == []

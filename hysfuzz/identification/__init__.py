@@ -5,7 +5,8 @@
   ``x0[i]``, ``omega0``) and the scenario with the estimates (:func:`identified_scenario`);
 - :mod:`~hysfuzz.identification.core`: output-error fit by multiple shooting and IPOPT, the statistics;
 - :mod:`~hysfuzz.identification.output`: the folder ``hysfuzz identify --out`` writes (report, figures,
-  ``identified.py``), and the figures.
+  ``identified.py``);
+- :mod:`~hysfuzz.identification.fit_plots`: its figures (fit, residuals, identified loop).
 """
 
 from .core import IdentificationResult, identify, ljung_box, nrmse
