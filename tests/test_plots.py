@@ -149,7 +149,8 @@ def test_fig4_displacement_settles_on_the_bound():
 
 def test_only_figure_modules_import_matplotlib():
     """The architecture's wall: only the figure modules (plots.py, *_plots.py), the CLI package (which picks
-    the Agg backend) and the tuner (hysfuzz.tuning, its live figure; above the plots floor) import matplotlib; nothing on the floors below (models, controllers, simulation, codegen) does
+    the Agg backend) and the tuner (hysfuzz.tuning, its live figure; above the plots floor) import matplotlib;
+    nothing on the floors below (models, controllers, simulation, codegen) does
     (python-control itself may)."""
     offenders = [
         str(p.relative_to(ROOT)) for p in (ROOT / "hysfuzz").rglob("*.py")
