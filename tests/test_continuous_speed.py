@@ -116,3 +116,87 @@ def test_two_models_differing_in_one_constant_get_their_own_compiled_integrators
         np.testing.assert_allclose(runs[True, i].z, runs[False, i].z, rtol=0, atol=1e-5)
     assert np.max(np.abs(runs[False, 0].x - runs[False, 1].x)) > 1e-4  # 100 times the agreement asked above
     assert len(list((tmp_path / "cache").glob("cvodes_*.casadi"))) == 2  # one compiled integrator per model
+
+
+# -- chattering (#27): fixed-step RK4 after a chunk of more than CHATTER_STEPS CVODES steps per output step -------
+def _needs_compiler():
+    from hysfuzz.codegen import find_compiler
+
+    if find_compiler() is None:
+        pytest.skip("no C compiler: the continuous mode keeps CVODES throughout")
+
+
+@pytest.fixture(scope="module")
+def chatter_ref():
+    """Example 2's ABC at u_s = 10 (u bang-bang between the bounds, a ~500 Hz cycle), CVODES throughout: the
+    formulation before #27, the reference. 2 s: the first 1-s chunk is CVODES in both runs, the second is where
+    the default switches."""
+    return hf.simulate(hf.examples.example2(), "abc", T=2.0, integrator="cvodes")
+
+
+def _chatter(monkeypatch, step: float | None = None, check: float | None = None):
+    if step is not None:
+        monkeypatch.setattr(continuous, "RK_STEP", step)
+    if check is not None:
+        monkeypatch.setattr(continuous, "RK_CHECK", check)
+    sim.clear_cache()  # the runners keep their compiled fixed-step loops
+    try:
+        return hf.simulate(hf.examples.example2(), "abc", T=2.0)
+    finally:
+        sim.clear_cache()
+
+
+def _agrees(res, ref) -> bool:
+    """The fixed-step chunk against CVODES: the MSE (34) of the chunk to 3 digits (measured: 3e-5 relative) and
+    the output within 1e-6 (measured 4e-8; both runs start the chunk from the same CVODES state)."""
+    return (abs(res.mse(after=1.0) / ref.mse(after=1.0) - 1) < 1e-3
+            and float(np.max(np.abs(res.y - ref.y))) < 1e-6)
+
+
+def test_a_chattering_run_switches_to_fixed_step_with_the_same_mse(monkeypatch, chatter_ref):
+    _needs_compiler()
+    fast = _chatter(monkeypatch)
+    assert chatter_ref.settings["fixed_step_from"] is None
+    assert fast.settings["fixed_step_from"] == 1.0  # it did switch, after the first chunk
+    np.testing.assert_array_equal(fast.x[:1001], chatter_ref.x[:1001])  # the first chunk: CVODES in both
+    assert _agrees(fast, chatter_ref)
+    assert f"{fast.mse():.5e}" == f"{chatter_ref.mse():.5e}"
+    # the same chattering: reversals of u within 0.5 %
+    from hysfuzz.reproduction.metrics import reversals
+
+    assert abs(reversals(fast.u) / reversals(chatter_ref.u) - 1) < 5e-3
+
+
+def test_the_comparison_fails_for_a_coarse_unchecked_fixed_step(monkeypatch, chatter_ref):
+    _needs_compiler()
+    coarse = _chatter(monkeypatch, step=1e-4, check=float("inf"))  # 5 times the step, its check switched off
+    assert coarse.settings["fixed_step_from"] == 1.0
+    assert not _agrees(coarse, chatter_ref)
+
+
+def test_a_fixed_step_chunk_failing_its_check_is_redone_by_cvodes(monkeypatch, chatter_ref):
+    _needs_compiler()
+    # the same coarse step with a check it cannot pass: the chunk and the rest run with CVODES, as the reference
+    res = _chatter(monkeypatch, step=1e-4, check=1e-7)
+    assert res.settings["fixed_step_from"] is None
+    np.testing.assert_array_equal(res.x, chatter_ref.x)
+
+
+def test_a_run_that_does_not_chatter_is_cvodes_bit_for_bit():
+    sc = hf.examples.example1()
+    auto = hf.simulate(sc, T=2.0)
+    ref = hf.simulate(sc, T=2.0, integrator="cvodes")
+    assert auto.settings["fixed_step_from"] is None
+    assert np.array_equal(auto.x, ref.x)
+
+
+def test_tighter_tolerances_than_the_default_keep_cvodes():
+    _needs_compiler()
+    res = hf.simulate(hf.examples.example2(), "abc", T=1.1, rtol=5e-9, atol=5e-11)
+    assert res.settings["fixed_step_from"] is None
+
+
+@pytest.mark.parametrize("bad", ["rk4", "", None, 1])
+def test_integrator_is_checked(bad):
+    with pytest.raises(hf.ParameterError, match="integrator must be one of"):
+        hf.simulate(hf.examples.example1(), T=0.1, integrator=bad)

@@ -9,12 +9,32 @@ named by a hash of the model, the options and the CasADi version, so another pro
 instead of compiling it (~1.2 s). :func:`hysfuzz.simulation.use_compiled_loop` governs it as for the sampled
 mode: ``False`` never compiles, ``True`` always, ``None`` (default) for runs of ``>= JIT_MIN_STEPS`` steps when a
 C compiler is found.
+
+Chattering (``integrator="auto"``, the default of :func:`hysfuzz.simulate`): a loop whose command rides a bound
+bang-bang (example 2's ABC at u_s = 10: a ~500 Hz limit cycle of the actuator u_a between the clamped targets
++-u_max, through the lag tau) is a smooth fast oscillation that CVODES resolves to rtol = 1e-8 with ~200 BDF
+steps per 1-ms output step (28 s for 20 s; ``benchmarks/chattering.py``). The time goes into those steps, not into
+the corners of the clamp: smoothing the clamp, the ``|du/dt|`` of (2) or removing the detector's play state
+changes the step count by < 6 %, BDF order 2 needs 8 times more steps, Adams or looser tolerances halve it at
+best (rtol = 1e-4: 4.6 times fewer steps, the MSE off in its 4th digit). So once a chunk has taken more than
+:data:`CHATTER_STEPS` CVODES steps per output step, the remaining chunks are integrated by the classical
+fourth-order Runge-Kutta method with the fixed step :data:`RK_STEP` (explicit: no Newton systems; compiled to C
+by :func:`hysfuzz.simulation.compiled.compile_loop`), each chunk checked against the same chunk at half the steps:
+it is kept when the output y = x_1 of the two agrees within :data:`RK_CHECK` (the RK4 error is ~1/15 of that
+difference: the MSE to 4 digits or better) and every state is finite, else that chunk and the rest run with
+CVODES (an unstable or inaccurate fixed step is never kept). A run with ``rtol`` below :data:`AUTO_MIN_RTOL`
+(tighter than the default) keeps CVODES: it asks for more than that check holds. The chattering states
+(u_a, omega, du/dt) are then not the CVODES trajectory point by point (the phase of a 500 Hz cycle drifts
+between any two step sizes over seconds) but the same cycle: example 2's ABC gives the MSE (34) and the reversals
+of u of CVODES to 6-7 digits (``tests/test_continuous_speed.py``). ``integrator="cvodes"`` keeps CVODES
+throughout; the result's ``settings["fixed_step_from"]`` is the time from which RK4 ran (None: CVODES only).
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
+import math
 import os
 import tempfile
 import threading
@@ -37,6 +57,21 @@ LINEAR_SOLVER = "lapacklu"
 JIT_MIN_STEPS = 5000
 JIT_FLAGS = ("-O1",)
 _JIT_VERSION = "1"
+#: integrators of the continuous mode: ``"auto"`` (CVODES, fixed-step RK4 once chattering; module docstring) and
+#: ``"cvodes"`` (CVODES throughout)
+INTEGRATORS = ("auto", "cvodes")
+#: a chunk in which CVODES took more than this many steps per output step is chattering (a run of example 1's
+#: IAFC takes < 1 step per 1-ms output step, example 2's ABC at u_s = 10 about 200)
+CHATTER_STEPS = 50
+#: the fixed RK4 step (s) after the switch (at most; an even number of steps per output step): 20 us resolves
+#: example 2's ABC limit cycle (~3000 rad/s: h omega = 0.06) and is stable for its stiffest rate (alpha |du/dt|
+#: of (2), up to 2 u_max / tau = 2e4 1/s: h lambda = 0.4 < 2.78)
+RK_STEP = 2e-5
+#: the switch is made only at this rtol or a looser one (the default of :func:`hysfuzz.simulate`): a run asking
+#: for tighter tolerances asks for more than the fixed-step check (:data:`RK_CHECK`) holds, and keeps CVODES
+AUTO_MIN_RTOL = 1e-8
+#: a fixed-step chunk is kept when max |y_h - y_2h| <= RK_CHECK * max(1, max |y|) over it (y = x_1)
+RK_CHECK = 1e-4
 _jit_lock = threading.Lock()
 
 
@@ -91,6 +126,9 @@ class _Continuous(_Loop):
         if settings["max_step"] is not None:
             opts["max_step_size"] = settings["max_step"]
         self._dae, self._opts, self._dt = dae, opts, dt
+        self.integrator = settings.get("integrator", "cvodes")
+        self._may_switch = self.integrator == "auto" and settings["rtol"] >= AUTO_MIN_RTOL
+        self._rk: dict[int, Any] = {}
         self._integrators: dict[tuple[int, bool], ca.Function] = {}
         self._bufs: dict[tuple[int, bool], tuple] = {}
         self._gbufs: dict[tuple[int, bool], tuple] = {}
@@ -174,6 +212,45 @@ class _Continuous(_Loop):
         return _load_or_build("outputs", [base.serialize(), _options_key(jo), str(m)],
                               build)
 
+    def rk_steps(self) -> int:
+        """Fixed RK4 steps per output step after a switch: the even number making each step at most RK_STEP."""
+        return 2 * max(1, math.ceil(self._dt / (2 * RK_STEP) - 1e-9))
+
+    def _rk_loop(self, M: int):
+        """The compiled loop of M classical RK4 steps per output step (and the recorded signals); None when
+        compiled loops are off or there is no C compiler."""
+        if M not in self._rk:
+            self._rk[M] = None
+            if _sampled.compiled_loop_setting() is not False:
+                h = self._dt / M
+                Xs, ts = SX.sym("X", self.nX), SX.sym("t")
+                k1 = self.rhs(Xs, ts)
+                k2 = self.rhs(Xs + h / 2 * k1, ts + h / 2)
+                k3 = self.rhs(Xs + h / 2 * k2, ts + h / 2)
+                k4 = self.rhs(Xs + h * k3, ts + h)
+                rk4 = ca.Function("hysfuzz_rk4", [Xs, ts], [Xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)], {"cse": True})
+                Xm, tm, pm = ca.MX.sym("X", self.nX), ca.MX.sym("t"), ca.MX.sym("p", 0, 1)
+                Xn = rk4.mapaccum("hysfuzz_rk4_steps", M)(Xm, tm + h * ca.DM(np.arange(M)).T)[:, -1]
+                io = ca.Function(f"hysfuzz_rk4_io_{M}", [Xm, tm, pm], [Xn, ca.densify(self.output_map(Xm, tm))],
+                                 ["X", "t", "p"], ["X_next", "y"])
+                self._rk[M] = _compiled.compile_loop(io)
+        return self._rk[M]
+
+    def _fixed_step_chunk(self, X0: np.ndarray, t: np.ndarray):
+        """(X, Y) of one chunk by fixed-step RK4, rows 1..m, or None when it fails its check (module docstring)."""
+        M = self.rk_steps()
+        fine, coarse = self._rk_loop(M), self._rk_loop(M // 2)
+        if fine is None or coarse is None:
+            return None
+        X, Y, _ = fine.run(X0, t)
+        Xc, _, _ = coarse.run(X0, t)
+        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Y)) and np.all(np.isfinite(Xc))):
+            return None
+        y, yc = X[:, 0], Xc[:, 0]
+        if np.max(np.abs(y - yc)) > RK_CHECK * max(1.0, float(np.max(np.abs(y)))):
+            return None
+        return X[1:], Y[1:]
+
     def _use_jit(self, N: int) -> bool:
         flag = _sampled.compiled_loop_setting()
         return flag is True or (flag is None and N >= JIT_MIN_STEPS)
@@ -227,8 +304,20 @@ class _Continuous(_Loop):
         Y[0] = np.asarray(self.output_map(X0, t_grid[0])).ravel()
         k = 0
         jit = self._use_jit(N)
+        # chattering: after a chunk of more than CHATTER_STEPS CVODES steps per output step, fixed-step RK4
+        fixed = blocked = False
+        info: dict[str, Any] = {"fixed_step_from": None}
         while k < N:
             m = min(self.m, N - k)
+            if fixed:
+                got = self._fixed_step_chunk(out[k].copy(), t_grid[k : k + m + 1])
+                if got is not None:
+                    out[k + 1 : k + m + 1], Y[k + 1 : k + m + 1] = got
+                    if info["fixed_step_from"] is None:
+                        info["fixed_step_from"] = float(t_grid[k])
+                    k += m
+                    continue
+                fixed, blocked = False, True  # the check failed: this chunk and the rest with CVODES
             # only full chunks run compiled: a shorter last chunk would need a second compilation
             fb, ftrig, x0, p = self._buffers(m, jit and m == self.m)
             x0[:] = out[k]
@@ -255,15 +344,17 @@ class _Continuous(_Loop):
                     "(see the state), or stiff beyond the step limit: raise max_num_steps, loosen rtol/atol, "
                     "increase tau or the controller's direction_width, or try mode='sampled'"
                 )
-                return out[: k + 1], (k + 1, "the integrator failed", hint), None, None
+                return out[: k + 1], (k + 1, "the integrator failed", hint), None, None, info
+            if self._may_switch and not blocked:
+                fixed = fb.stats()["nsteps"] > CHATTER_STEPS * m
             Xs = out[k + 1 : k + m + 1]
             self._outputs(Xs, t_grid[k + 1 : k + m + 1], Y[k + 1 : k + m + 1], jit and m == self.m)
             if not np.all(np.isfinite(Xs)):
                 bad = int(np.argmax(~np.all(np.isfinite(Xs), axis=1)))
                 hint = "the closed loop diverged: check the gains or enable projection"
-                return out[: k + bad + 1], (k + bad + 1, "a state became non-finite", hint), None, None
+                return out[: k + bad + 1], (k + bad + 1, "a state became non-finite", hint), None, None, info
             k += m
-        return out, None, Y, None
+        return out, None, Y, None, info
 
     def _step_until_failure(self, Xk: np.ndarray, t_grid: np.ndarray, k: int, m: int):
         """Integrate output steps k+1..k+m one at a time; the finite states reached and the error (or None)."""

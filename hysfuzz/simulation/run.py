@@ -13,7 +13,7 @@ from .._validate import positive, positive_integer
 from ..controllers.base import Controller
 from ..errors import ParameterError, SimulationError
 from ..scenario import Scenario
-from .continuous import _Continuous
+from .continuous import INTEGRATORS, _Continuous
 from .loop import _Loop
 from .result import SimulationResult, _truncate
 from .sampled import _Sampled, compiled_loop_setting
@@ -98,6 +98,7 @@ def simulate(
     max_num_steps: int = 200_000,
     max_step: float | None = None,
     chunk: float = 1.0,
+    integrator: str = "auto",
     substeps: int = 4,
     state_bound: float = 1e8,
     raise_on_failure: bool = True,
@@ -134,6 +135,12 @@ def simulate(
     chunk : float
         Continuous mode: length (s) of each integrator call; failures are located to a chunk and what was
         computed before it is kept.
+    integrator : {"auto", "cvodes"}
+        Continuous mode: ``"auto"`` integrates with CVODES and, once a chunk has taken more than
+        :data:`~hysfuzz.simulation.continuous.CHATTER_STEPS` steps per output step (a chattering loop), the
+        remaining chunks by fixed-step RK4, each checked against half its steps
+        (:mod:`hysfuzz.simulation.continuous`; ``settings["fixed_step_from"]`` of the result says from when);
+        ``"cvodes"``: CVODES throughout.
     substeps : int
         Sampled mode: RK4 steps of the plant per sample.
     state_bound : float
@@ -178,10 +185,12 @@ def simulate(
     max_num_steps = positive_integer("max_num_steps", max_num_steps)
     if max_step is not None:
         positive("max_step", max_step)
+    if not isinstance(integrator, str) or integrator not in INTEGRATORS:
+        raise ParameterError(f"integrator must be one of {INTEGRATORS} (got {integrator!r})")
     substeps = positive_integer("substeps", substeps)
     if mode == "continuous":
         settings = dict(dt=dt, tau=tau, tau_s=tau_s, rtol=rtol, atol=atol,
-                        max_num_steps=max_num_steps, max_step=max_step, chunk=chunk)
+                        max_num_steps=max_num_steps, max_step=max_step, chunk=chunk, integrator=integrator)
         cls: type[_Loop] = _Continuous
     else:
         settings = dict(dt=dt, substeps=substeps)
@@ -197,7 +206,9 @@ def simulate(
     t_grid = dt * np.arange(N + 1)  # after every check: nothing is allocated for a bad call
     t0 = time.perf_counter()
     X0 = np.concatenate([x0, scenario.initial_hysteresis_state(), [scenario.u0], z0, runner.initial_aux(scenario.u0)])
-    X, failure, Y, max_abs = runner.run(X0, t_grid)
+    X, failure, Y, max_abs, *info = runner.run(X0, t_grid)
+    if info:  # the continuous mode: from when its chattering chunks ran fixed-step (hysfuzz.simulation.continuous)
+        settings.update(info[0])
     wall = time.perf_counter() - t0
     res = runner.result(X, t_grid[: X.shape[0]], settings, wall, Y)
     # controller-specific failures (e.g. g-hat reaching zero) and blow-ups, located to the first bad sample
