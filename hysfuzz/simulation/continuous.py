@@ -13,21 +13,24 @@ C compiler is found.
 Chattering (``integrator="auto"``, the default of :func:`hysfuzz.simulate`): a loop whose command rides a bound
 bang-bang (example 2's ABC at u_s = 10: a ~500 Hz limit cycle of the actuator u_a between the clamped targets
 +-u_max, through the lag tau) is a smooth fast oscillation that CVODES resolves to rtol = 1e-8 with ~200 BDF
-steps per 1-ms output step (28 s for 20 s; ``benchmarks/chattering.py``). The time goes into those steps, not into
-the corners of the clamp: smoothing the clamp, the ``|du/dt|`` of (2) or removing the detector's play state
-changes the step count by < 6 %, BDF order 2 needs 8 times more steps, Adams or looser tolerances halve it at
-best (rtol = 1e-4: 4.6 times fewer steps, the MSE off in its 4th digit). So once a chunk has taken more than
-:data:`CHATTER_STEPS` CVODES steps per output step, the remaining chunks are integrated by the classical
-fourth-order Runge-Kutta method with the fixed step :data:`RK_STEP` (explicit: no Newton systems; compiled to C
-by :func:`hysfuzz.simulation.compiled.compile_loop`), each chunk checked against the same chunk at half the steps:
-it is kept when the output y = x_1 of the two agrees within :data:`RK_CHECK` (the RK4 error is ~1/15 of that
-difference: the MSE to 4 digits or better) and every state is finite, else that chunk and the rest run with
-CVODES (an unstable or inaccurate fixed step is never kept). A run with ``rtol`` below :data:`AUTO_MIN_RTOL`
-(tighter than the default) keeps CVODES: it asks for more than that check holds. The chattering states
-(u_a, omega, du/dt) are then not the CVODES trajectory point by point (the phase of a 500 Hz cycle drifts
-between any two step sizes over seconds) but the same cycle: example 2's ABC gives the MSE (34) and the reversals
-of u of CVODES to 6-7 digits (``tests/test_continuous_speed.py``). ``integrator="cvodes"`` keeps CVODES
-throughout; the result's ``settings["fixed_step_from"]`` is the time from which RK4 ran (None: CVODES only).
+steps per 1-ms output step (25 s of CPU for 20 s, ``benchmarks/chattering.py``). The time goes into those
+steps, not into the corners of the clamp (measured on 1 s of it while choosing, #27): smoothing the clamp, the
+``|du/dt|`` of (2) or removing the detector's play state changes the step count by < 6 %, BDF order 2 needs 8
+times more steps, Adams with functional iteration halves the time, rtol = 1e-4 takes 4.6 times fewer steps (still
+~5 s) with the 20-s MSE off in its 4th digit. So once a chunk has taken more than :data:`CHATTER_STEPS`
+CVODES steps per output step, the remaining chunks are integrated by the classical fourth-order Runge-Kutta
+method with the fixed step :data:`RK_STEP` (explicit: no Newton systems; compiled to C by
+:func:`hysfuzz.simulation.compiled.compile_loop`), each chunk checked against the same chunk at half the steps:
+it is kept when the output y = x_1 of the two agrees within :data:`RK_CHECK` (the RK4 error of y is ~1/15 of
+that difference, below 1e-5 absolute) and every state is finite, else that chunk and the rest run with CVODES
+(an unstable or inaccurate fixed step is never kept). A run with ``rtol`` below :data:`AUTO_MIN_RTOL` (tighter
+than the default) keeps CVODES: it asks for more than that check holds. The chattering states (u_a, omega,
+du/dt) are then not the CVODES trajectory point by point (the phase of a 500 Hz cycle drifts between any two
+step sizes over seconds) but the same cycle: examples 2 and 3's ABC over 20 s give the MSE (34) of CVODES within
+2e-9 relative and the same reversals of u, in 1/15 of the CPU time (``benchmarks/chattering.py``;
+``tests/test_continuous_speed.py`` checks example 2 on 2 s); example 2's MSE over 1-20 s (5.6e-10, the chattering
+ripple of y alone) moves by 2e-5 relative. ``integrator="cvodes"`` keeps CVODES throughout; the result's
+``settings["fixed_step_from"]`` is the time from which RK4 ran (None: CVODES only).
 """
 
 from __future__ import annotations
