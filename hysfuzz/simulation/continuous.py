@@ -29,7 +29,10 @@ du/dt) are then not the CVODES trajectory point by point (the phase of a 500 Hz 
 step sizes over seconds) but the same cycle: examples 2 and 3's ABC over 20 s give the MSE (34) of CVODES within
 2e-9 relative and the same reversals of u, in 1/15 of the CPU time (``benchmarks/chattering.py``;
 ``tests/test_continuous_speed.py`` checks example 2 on 2 s); example 2's MSE over 1-20 s (5.6e-10, the chattering
-ripple of y alone) moves by 2e-5 relative. ``integrator="cvodes"`` keeps CVODES throughout; the result's
+ripple of y alone) moves by 2e-5 relative. The effort measures of such a run on the output grid depend on the
+trajectory: example 3's total variation of u is 8.39e4 by CVODES (rtol 1e-8 and 1e-7), 8.60e4-8.66e4 by RK4
+(10-40 us), mean u^2 21.75 against 21.93-22.05 (docs/guide/simulation.md). ``integrator="cvodes"`` keeps
+CVODES throughout; the result's
 ``settings["fixed_step_from"]`` is the time from which RK4 ran (None: CVODES only).
 """
 
