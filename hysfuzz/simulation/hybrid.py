@@ -70,7 +70,9 @@ class _Hybrid(_Loop):
             uadot = lim.clamp_rate((target - uc) / tau)
         ode = ca.vertcat(pl.rhs(xc, hy.output(uc, hc), tl + p[0]), hy.state_rate(uc, uadot, hc), uadot)
         opts: dict[str, Any] = {"abstol": settings["atol"], "reltol": settings["rtol"],
-                                "max_num_steps": settings["max_num_steps"], "show_eval_warnings": False}
+                                "max_num_steps": settings["max_num_steps"], "show_eval_warnings": False,
+                                # CVODES's own messages off, as in the continuous mode: the SimulationError says it
+                                "disable_internal_warnings": True}
         if settings["max_step"] is not None:
             opts["max_step_size"] = settings["max_step"]
         self.integrator = ca.integrator("hybrid_plant", "cvodes", {"x": xs, "p": p, "t": tl, "ode": ode}, 0.0, Ts,
