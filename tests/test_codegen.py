@@ -353,7 +353,7 @@ def test_templates_are_package_data_and_render_the_fixed_lines():
 
     shipped = {p.name for p in resources.files("hysfuzz.codegen").joinpath("templates").iterdir()}
     assert {"wrapper.c", "wrapper.h", "main.c", "Makefile", "README.md"} <= shipped
-    m = {"n": 2, "n_states": 3, "direction_band": 0.1, "direction_width": 0.1, "sample_time": 0.001,
+    m = {"n": 2, "n_states": 3, "direction_band": 0.1, "direction_width": 0.1, "sample_time": 0.001, "dt_max_ts": 4.0,
          "limits": {"u_max": 10.0, "du_max": "inf", "adaptation_when_saturated": "applied"}}
     from hysfuzz.codegen.parameters import Field
 

@@ -59,8 +59,9 @@ def test_set_params_then_step_equals_replace(libs, case):
     sc, ctrl, res, lib = libs[case]
     c = codegen.CompiledController(lib, res.name, res.manifest)
     np.testing.assert_array_equal(np.concatenate(list(c.params().values())),
-                                  np.r_[parameters.pack(ctrl, parameters.values(ctrl, TS)), np.inf, np.inf])  # the
-    # defaults: the controller's, then the limits u_max, du_max (inf: this export has none)
+                                  np.r_[parameters.pack(ctrl, parameters.values(ctrl, TS)), np.inf, np.inf,
+                                        0.5, 4 * TS])  # the defaults: the controller's, then the limits u_max,
+    # du_max (inf: this export has none), then the wrapper's dt_tol = 0.5 and dt_max = 4 Ts
     xs, rs = _inputs(ctrl, sc, 40)
     for ck, Tk in parameters.random_controllers(ctrl, TS, 3, seed=5)[1:]:
         c.init()
@@ -100,7 +101,7 @@ def test_elapsed_time_integrates_over_dt_and_flags_a_wrong_call_rate(libs):
     sc, ctrl, res, lib = libs[("example1", "iafc")]
     c = codegen.CompiledController(lib, res.name, res.manifest)
     xs, rs = _inputs(ctrl, sc, 3)
-    for dt, flagged in ((0.0, False), (TS, False), (1.2 * TS, False), (2 * TS, True), (10 * TS, True),
+    for dt, flagged in ((0.0, False), (TS, False), (1.2 * TS, False), (2 * TS, True), (3.5 * TS, True),
                         (0.3 * TS, True)):
         c.init()
         z0, m0 = c.z, c.m
@@ -109,7 +110,7 @@ def test_elapsed_time_integrates_over_dt_and_flags_a_wrong_call_rate(libs):
         assert rc == 0 and u == float(u_ref)
         np.testing.assert_array_equal(c.z, np.asarray(zn).ravel())
         assert bool(c.state.status & 1) == flagged and c.state.n_off_rate == int(flagged), dt
-    c.state.dt_tol = 1.5  # the tolerance is the caller's: 2 Ts is now within it
+    assert c.set_params({"dt_tol": 1.5}) == 0  # the tolerance is the caller's: 2 Ts is now within it
     c.step(xs[1], rs[1], 2 * TS)
     assert c.state.status == 0
     z_before = c.z

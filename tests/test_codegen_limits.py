@@ -52,7 +52,7 @@ def test_export_defaults_are_the_scenarios_limits_and_u_max_overrides(ex2_abc):
     src = (res.out_dir / f"{res.name}.c").read_text()
     assert "((double)INFINITY),  /* du_max */" in src
     assert render.c_real(math.inf, "float") == "INFINITY" and render.c_real(-math.inf) == "-((double)INFINITY)"
-    assert [f.name for f in exporter.LIMIT_FIELDS] == list(p)[-2:]
+    assert [f.name for f in exporter.LIMIT_FIELDS + exporter.RATE_FIELDS] == list(p)[-4:]
 
 
 def test_c_closed_loop_of_example2_abc_stays_within_u_max(ex2_abc):
@@ -160,5 +160,5 @@ def test_export_and_cli_refuse_bad_limits_before_writing(tmp_path):
     assert [f["default"] for f in m["runtime_parameters"] if f["name"] == "u_max"] == [[4.0]]
     # without a scenario: no limits by default
     res = codegen.export(sc.controller("abc"), tmp_path / "w", TS)
-    assert res.manifest["limits"]["u_max"] == "inf" and len(parameters.fields(sc.controller("abc"))) + 2 == len(
+    assert res.manifest["limits"]["u_max"] == "inf" and len(parameters.fields(sc.controller("abc"))) + 4 == len(
         res.manifest["runtime_parameters"])

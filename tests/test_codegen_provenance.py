@@ -88,6 +88,29 @@ def test_processor_in_the_loop_on_emulated_cortex_m4f(tmp_path):
     p = rep.details["pil"]
     assert rep.ok, "\n".join(rep.lines())
     assert p["samples"] == p["host_samples"] == 501 and p["max_rel_y"] <= 1e-5
+    assert 0 < p["u_sensitivity"] and p["max_rel_u"] <= p["u_tolerance"] < 1e-3  # u judged, the honest target passes
     assert p["code_bytes"]["text"] > 1000 and p["code_bytes"]["data"] == 0 and p["code_bytes"]["bss"] == 0
     assert 1000 < p["instructions_per_step"] < 100_000 and p["stack_step_bytes"] > 0
     assert any(line.startswith("target cortex-m4f") for line in rep.lines())
+
+
+@pytest.mark.skipif(pil.pil_missing() is not None, reason=f"processor-in-the-loop: {pil.pil_missing()}")
+def test_an_error_that_exists_only_on_the_target_fails(tmp_path):
+    # #26 item 1: u off by 1e-3 relative, compiled only into the target build (HYSFUZZ_PIL_TARGET); y alone
+    # (1e-3 tolerance) does not see it, u judged sample by sample against eps x the loop's sensitivity does
+    sc = hysfuzz.examples.example1()
+    ctrl = sc.controller("iafc")
+    res = codegen.export(ctrl, tmp_path / "g", TS, scenario=sc, precision="float")
+    src = res.out_dir / f"{res.name}.c"
+    text = src.read_text()
+    hook = "  c->u_prev = u_new;\n"
+    assert text.count(hook) == 1
+    src.write_text(text.replace(hook, "#ifdef HYSFUZZ_PIL_TARGET\n  u_new = u_new + u_new * 1e-3F;\n#endif\n" + hook))
+    rep = codegen.verify(ctrl, res, scenario=sc, n_points=20, T=0.5, target="cortex-m4f")
+    p = rep.details["pil"]
+    assert p["max_rel_y"] <= rep.closed_loop_tolerance  # the output alone passes
+    assert not rep.ok and "target u" in rep.failed_signals and rep.lines()[-1].startswith("FAILED")
+    assert p["max_rel_u"] > 10 * p["u_tolerance"]
+    assert p["u_tolerance"] == pil.U_ULPS * p["epsilon"] * max(p["u_sensitivity"], 1.0)
+    assert p["epsilon"] == float(np.finfo(np.float32).eps)
+    assert any("sensitivity" in line and line.startswith("target u") for line in rep.lines())

@@ -28,7 +28,7 @@ def instance_struct(manifest: dict[str, Any], precision: str | None = None) -> t
     class State(ctypes.Structure):
         _fields_ = [("z", real * nz), ("m", real * 2), ("u_prev", real), ("n_steps", ctypes.c_uint64),
                     ("n_rejected", ctypes.c_uint64), ("n_off_rate", ctypes.c_uint64), ("status", ctypes.c_uint),
-                    ("dt_tol", real), ("params", Params), ("p", real * npar),
+                    ("params", Params), ("p", real * npar),
                     ("arg", ctypes.c_void_p * wr["sz_arg"]), ("res", ctypes.c_void_p * wr["sz_res"]),
                     ("iw", ctypes.c_int * wr["sz_iw"]), ("w", real * wr["sz_w"]), ("z_next", real * nz),
                     ("m_next", real * 2)]

@@ -33,13 +33,22 @@ from .postprocess import fix_casadi_source
 from .provenance import provenance
 from .render import c_comment, render
 
-__all__ = ["export", "ExportResult", "LIMIT_FIELDS"]
+__all__ = ["export", "ExportResult", "LIMIT_FIELDS", "RATE_FIELDS"]
 
 #: the actuator limits (hysfuzz.controllers.limits), runtime parameters after the controller's own; rule "limit":
 #: > 0, inf (INFINITY in C) for none
 LIMIT_FIELDS = [parameters.Field("u_max", 1, "limit", "actuator saturation |u| <= u_max (units of u); INFINITY: none"),
                 parameters.Field("du_max", 1, "limit",
                                  "actuator rate limit |du/dt| <= du_max (units of u per s); INFINITY: none")]
+
+#: the call-interval guard of the wrapper (not inputs of the generated functions), after the limits: the relative
+#: tolerance of dt against Ts (STATUS_RATE) and the longest dt the step integrates over (beyond: refused, held)
+RATE_FIELDS = [parameters.Field("dt_tol", 1, "nonnegative",
+                                "relative tolerance of dt against Ts before STATUS_RATE is set", packed=False),
+               parameters.Field("dt_max", 1, "dt_max", "longest call interval dt (s) the step integrates over, "
+                                "finite, >= Ts; a longer dt is refused (ERR_DT) and u, z, m held", packed=False)]
+#: the defaults of :data:`RATE_FIELDS`: dt_tol, and dt_max in units of Ts
+DT_TOL_DEFAULT, DT_MAX_TS = 0.5, 4.0
 
 _C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if inline int long "
@@ -248,9 +257,10 @@ def export(
     x, z, r, s = (ca.SX.sym("x", n), ca.SX.sym("z", nz), ca.SX.sym("r", n + 1), ca.SX.sym("s"))
     flds = parameters.fields(controller)
     nc = int(sum(f.size for f in flds))  # the controller's own parameters, then the limits
-    flds = flds + LIMIT_FIELDS
+    flds = flds + LIMIT_FIELDS + RATE_FIELDS
     defaults = parameters.values(controller, Ts)
-    defaults.update(u_max=np.array([limits.u_max]), du_max=np.array([limits.du_max]))
+    defaults.update(u_max=np.array([limits.u_max]), du_max=np.array([limits.du_max]),
+                    dt_tol=np.array([DT_TOL_DEFAULT]), dt_max=np.array([DT_MAX_TS * Ts]))
     p = ca.SX.sym("p", nc + len(LIMIT_FIELDS))
     pc = parameters.parametric(controller, p)  # the controller's own law, its numbers made symbols
     law = ca.Function(f"{name}_cs_law", [x, z, r, s, p], [ca.densify(pc.law(x, z, r, s))],
@@ -274,7 +284,9 @@ def export(
     npar = int(p.numel())
     sizes["n_params"] = npar
     # what <name>_t holds (reals, pointers, ints, 64-bit counters); the measured sizeof is in the verify report
-    sizes["instance"] = {"reals": 2 * nz + 2 + 2 + 2 + 2 * npar + wr["sz_w"], "pointers": wr["sz_arg"] + wr["sz_res"],
+    # z, z_next, m, m_next, u_prev, params (npar packed + the RATE_FIELDS), p, w
+    sizes["instance"] = {"reals": 2 * nz + 2 + 2 + 1 + npar + len(RATE_FIELDS) + npar + wr["sz_w"],
+                         "pointers": wr["sz_arg"] + wr["sz_res"],
                          "ints": wr["sz_iw"] + 1, "uint64": 3}
 
     if invocation is None:
@@ -303,10 +315,11 @@ def export(
         "demo_plant": None if scenario is None else {"substeps": int(substeps), "x0": scenario.x0.tolist(),
                                                      "h0": scenario.initial_hysteresis_state().tolist(),
                                                      "T": scenario.T},
-        "sizes": sizes, "precision": real,
+        "sizes": sizes, "precision": real, "dt_max_ts": DT_MAX_TS,
         "limits": {"u_max": _inf_str(limits.u_max), "du_max": _inf_str(limits.du_max),
                    "adaptation_when_saturated": limits.adaptation},
         "runtime_parameters": [{"name": f.name, "size": f.size, "vector": f.vector, "rule": f.rule, "doc": f.doc,
+                                "packed": f.packed,
                                 "default": [_inf_str(v) for v in defaults[f.name].tolist()]} for f in flds],
     }
 

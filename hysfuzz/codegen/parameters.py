@@ -36,7 +36,7 @@ from ..design import lyapunov_P
 
 __all__ = ["Field", "fields", "values", "pack", "parametric", "random_controllers"]
 
-RULES = ("finite", "positive", "nonnegative", "width", "hurwitz", "last_positive")
+RULES = ("finite", "positive", "nonnegative", "width", "hurwitz", "last_positive", "limit", "dt_max")
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,7 @@ class Field:
     rule: str
     doc: str
     vector: bool = False  #: an array in the C struct (even of length 1)
+    packed: bool = True  #: an input of the generated functions (False: read by the wrapper only)
 
 
 def _iafc_fields(ctrl: IAFC) -> list[Field]:

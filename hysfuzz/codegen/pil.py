@@ -29,6 +29,12 @@ __all__ = ["TARGETS", "PIL_PACKAGES", "pil_missing", "write_pil", "run_pil"]
 TARGETS = ("cortex-m4f",)
 PIL_PACKAGES = "gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm"
 PIL_FILES = ("pil_driver.c", "pil_startup.c", "pil_mps2_an386.ld")
+#: the target's u is judged within U_ULPS * eps * S of the host build's (relative to max |u|), S the loop's measured
+#: sensitivity (:func:`run_pil`: the relative change of u when the plant is fed u (1 + eps) at every sample, per
+#: eps). A target that differs from the host only by rounding (its libm's last bit, of either sign from call to
+#: call) stays within what the same loop makes of a one-epsilon bias of one sign at every sample; measured for
+#: example 1's float IAFC: 8.1e-5 against S eps = 3.4e-4, and an error of 1e-3 relative in u gives 1.5e-3
+U_ULPS = 1.0
 
 
 def pil_missing() -> str | None:
@@ -48,7 +54,7 @@ def check_target(target: str | None) -> str | None:
 def write_pil(exported: Any, scenario: Any, folder: Path, T: float) -> list[str]:
     """Render the PIL driver, start-up and linker script for ``exported`` into ``folder``; the file names."""
     m = exported.manifest
-    ctx = {"banner": "", "name": exported.name, "N": exported.name.upper(), "real": m["precision"],
+    ctx = {"banner": "", "name": exported.name, "N": exported.name.upper(), "real": m["precision"], "m": m,
            "cflags": " ".join(CFLAGS), "x0": scenario.x0, "h0": scenario.initial_hysteresis_state(),
            "nh": scenario.plant.hysteresis.n_states, "steps": int(round(T / float(m["sample_time"])))}
     for fn in PIL_FILES:
@@ -94,10 +100,13 @@ def run_pil(exported: Any, scenario: Any, build_dir: Path, T: float, cc: str | N
           str(bdir / "pil_mps2_an386.ld"), "-o", str(elf), *map(str, objs), "-lm"])
     target = _run(["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
                    "-semihosting-config", "enable=on,target=native", "-icount", "shift=0", "-kernel", str(elf)])
-    host_prog = bdir / f"{name}_pil_host"
+    host_prog, pert_prog = bdir / f"{name}_pil_host", bdir / f"{name}_pil_perturbed"
+    eps = float(np.finfo(np.float32 if exported.manifest.get("precision") == "float" else np.float64).eps)
     _run([_compiler(cc), *CFLAGS, *inc, "-o", str(host_prog), *map(str, srcs), "-lm"])
+    _run([_compiler(cc), *CFLAGS, *inc, f"-DHYSFUZZ_PIL_PERTURB={eps!r}", "-o", str(pert_prog), *map(str, srcs),
+          "-lm"])
     host = _run([str(host_prog)])
-    a, b = _trajectory(target), _trajectory(host)
+    a, b, e = _trajectory(target), _trajectory(host), _trajectory(_run([str(pert_prog)]))
     tick = [line.split() for line in target.splitlines() if line.startswith("ticks ")]
     ipstep = None
     if tick:
@@ -113,7 +122,14 @@ def run_pil(exported: Any, scenario: Any, build_dir: Path, T: float, cc: str | N
         ym = np.asarray(scenario.reference.function(scenario.plant.n).map(ts.size)(ts.reshape(1, -1)))[0]
         mse_a, mse_b = float(np.mean((a[:, 1] - ym) ** 2)), float(np.mean((b[:, 1] - ym) ** 2))
         mse_rel = abs(mse_a - mse_b) / mse_b if mse_b > 0 else abs(mse_a - mse_b)
+    # u sample by sample relative to its scale max |u| of the host run, judged against U_ULPS * eps * S
+    u_scale = float(np.max(np.abs(b[:, 2]))) if same and b.size else float("nan")
+    rel_u = float(np.max(np.abs(a[:, 2] - b[:, 2]))) / max(u_scale, 1e-30) if same else float("inf")
+    sens = (float(np.max(np.abs(e[:, 2] - b[:, 2]))) / max(u_scale, 1e-30) / eps
+            if same and e.shape == b.shape else float("inf"))
     return {
+        "max_rel_u": rel_u, "u_scale": u_scale, "u_sensitivity": sens, "epsilon": eps,
+        "u_tolerance": U_ULPS * eps * max(sens, 1.0),
         "target": "cortex-m4f (qemu-system-arm -M mps2-an386)", "samples": int(a.shape[0]),
         "host_samples": int(b.shape[0]), "bit_equal": bool(same and diff.size == 0),
         "first_difference": int(diff[0]) if diff.size else None, "max_rel_y": rel_y, "mse_rel": mse_rel,

@@ -99,6 +99,8 @@ class VerifyReport:
         elif p is not None and not (p["samples"] == p["host_samples"]
                                     and p["max_rel_y"] <= self.closed_loop_tolerance):
             bad.append("target y")
+        if p is not None and not p.get("max_rel_u", float("inf")) <= p.get("u_tolerance", 0.0):
+            bad.append("target u")  # the controller's output, sample by sample (hysfuzz.codegen.pil.U_ULPS)
         return bad
 
     @property
@@ -182,6 +184,11 @@ class VerifyReport:
                 f"to {num(p['max_rel_y'], '.1e')} relative in y (max |u| difference {num(p['max_abs_u'], '.1e')}; "
                 f"first difference at sample {p['first_difference']}: the libm of the target and of the host differ "
                 f"in last bits)")
+            out.append(f"target u against the host build's, sample by sample: {num(p.get('max_rel_u'), '.1e')} "
+                       f"relative to max |u| = {num(p.get('u_scale'), '.4g')} (tolerance "
+                       f"{num(p.get('u_tolerance'), '.1e')} = eps {num(p.get('epsilon'), '.2e')} x the loop's "
+                       f"sensitivity {num(p.get('u_sensitivity'), '.3g')}: the relative change of u per eps of "
+                       "error in u, measured on the host with the plant fed u (1 + eps))")
             cb = p.get("code_bytes") or {}
             out.append(f"target {p['target']}: {p['samples']} samples, the host {self.precision} build's trajectory "
                        f"{same}; code {cb.get('text', 'n/a')} B text (data {cb.get('data', 'n/a')}, bss "

@@ -282,7 +282,10 @@ def _compare(ctrl: Controller, exported: ExportResult, c: CompiledController, sc
             zn_c[i] = c.z if rc == 0 else np.nan
             mn_c[i] = c.m if rc == 0 else np.nan
     c.init()
-    want = np.r_[parameters.pack(ctrl, parameters.values(ctrl, Ts)), ref_lim.u_max, ref_lim.du_max]
+    rate = {f["name"]: float(f["default"][0]) for f in exported.manifest["runtime_parameters"]
+            if not f.get("packed", True)}  # the wrapper's own (dt_tol, dt_max): the export's defaults
+    want = np.r_[parameters.pack(ctrl, parameters.values(ctrl, Ts)), ref_lim.u_max, ref_lim.du_max,
+                 list(rate.values())]
     got = np.concatenate(list(c.params().values()))
     with np.errstate(invalid="ignore"):  # inf - inf: equal limits "none" give 0 below
         pr = float(np.max(np.where(got == want, 0.0, np.abs(got - want) / np.maximum(1.0, np.abs(want)))))

@@ -40,7 +40,7 @@ static int run_demo(double T) {
   casadi_int iw[{{ name }}_plant_sample_SZ_IW + {{ name }}_reference_SZ_IW + 1];
   casadi_real wk[{{ name }}_plant_sample_SZ_W + {{ name }}_reference_SZ_W + 1];
   casadi_real rd[{{ N }}_N + 1];
-  long k, steps = (long)(T / {{ N }}_TS + 0.5), every = (long)(0.01 / {{ N }}_TS + 0.5);
+  long k, steps = (long)(T / {{ m['sample_time']|fmt('.17g') }} + 0.5), every = (long)(0.01 / {{ m['sample_time']|fmt('.17g') }} + 0.5);
   int i, rc;
   if (every < 1) every = 1;
   {{ name }}_init(&st);
@@ -48,7 +48,7 @@ static int run_demo(double T) {
   for (i = 0; i < {{ nh }}; ++i) hd[i] = (casadi_real)h0[i];
   printf("t,y,y_m,u\n");
   for (k = 0; k <= steps; ++k) {
-    t = (casadi_real)((double)k * {{ N }}_TS);
+    t = (casadi_real)((double)k * {{ m['sample_time']|fmt('.17g') }});  /* the designed Ts in double, as the simulator's t */
     arg[0] = &t; res[0] = rd;
     {{ name }}_reference(arg, res, iw, wk, 0);
     for (i = 0; i < {{ N }}_N; ++i) x[i] = ({{ name }}_real)xd[i];
@@ -138,7 +138,7 @@ static int run_bench(long calls) {
 int main(int argc, char** argv) {
   if (argc >= 2 && strcmp(argv[1], "--info") == 0) {
     printf("n = %d, n_z = %d, n_p = %d, Ts = %g s, sizeof(real) = %d, instance %lu bytes, work %lu bytes\n",
-           {{ N }}_N, {{ N }}_NZ, {{ N }}_NP, {{ N }}_TS, (int)sizeof({{ name }}_real), {{ name }}_sizeof(), {{ name }}_work_bytes());
+           {{ N }}_N, {{ N }}_NZ, {{ N }}_NP, (double){{ N }}_TS, (int)sizeof({{ name }}_real), {{ name }}_sizeof(), {{ name }}_work_bytes());
     return 0;
   }
   if (argc >= 3 && strcmp(argv[1], "--bench") == 0) return run_bench(atol(argv[2]));

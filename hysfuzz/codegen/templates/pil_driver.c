@@ -2,6 +2,8 @@
  * ("k y u", %.9g: float round-trips), the same source on the host and on the target. On the target
  * (HYSFUZZ_PIL_TARGET) it also counts the SysTick ticks of the controller's steps and of a calibration loop
  * of known length, and prints "ticks <step ticks> <calibration ticks> <calibration instructions> <steps>".
+ * With HYSFUZZ_PIL_PERTURB=e (host only) the plant is fed u (1 + e): the run that measures how much the closed
+ * loop amplifies a last-bit error in u (hysfuzz.codegen.pil).
  *
  * Host:   cc {{ cflags }} -o pil pil_driver.c {{ name }}.c {{ name }}_casadi.c {{ name }}_plant.c -lm
  * Target: see hysfuzz's docs/codegen.md (arm-none-eabi-gcc, pil_startup.c, pil_mps2_an386.ld).
@@ -54,7 +56,7 @@ int main(void) {
   for (i = 0; i < {{ N }}_N; ++i) xd[i] = x0[i];
   for (i = 0; i < {{ nh }}; ++i) hd[i] = h0[i];
   for (k = 0; k <= steps; ++k) {
-    t = (casadi_real)((double)k * {{ N }}_TS);
+    t = (casadi_real)((double)k * {{ m['sample_time']|fmt('.17g') }});  /* the designed Ts in double, as the simulator's t */
     arg[0] = &t;
     res[0] = rd;
     {{ name }}_reference(arg, res, iw, wk, 0);
@@ -71,6 +73,9 @@ int main(void) {
     printf("%ld %.9g %.9g\n", k, (double)xd[0], (double)u);
     if (k == steps) break;
     ud = u;
+#ifdef HYSFUZZ_PIL_PERTURB  /* the host's sensitivity run: the plant gets u with a relative error of one epsilon */
+    ud = ud + ud * (casadi_real)HYSFUZZ_PIL_PERTURB;
+#endif
     arg[0] = xd;
     arg[1] = hd;
     arg[2] = &up;

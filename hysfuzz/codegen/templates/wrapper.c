@@ -64,6 +64,8 @@ static int {{ name }}_bad_field(const {{ name }}_params_t* p) {
   if (!{{ name }}_all_finite({{ v }}, {{ f.size }}){% if f.rule == "positive" %}{% for i in range(f.size) %} || !({{ v }}[{{ i }}] > 0){% endfor %}{% elif f.rule == "nonnegative" %}{% for i in range(f.size) %} || !({{ v }}[{{ i }}] >= 0){% endfor %}{% elif f.rule == "hurwitz" %} || !{{ name }}_hurwitz({{ v }}, {{ f.size }}){% elif f.rule == "last_positive" %} || !({{ v }}[{{ f.size - 1 }}] > 0){% endif %}) return {{ N }}_P_{{ f.name }};
 {% elif f.rule == "width" %}
   if (!isfinite({{ v }}) || !({{ v }} >= 0) || !({{ v }} <= p->band)) return {{ N }}_P_{{ f.name }};  /* 0 <= width <= band */
+{% elif f.rule == "dt_max" %}
+  if (!isfinite({{ v }}) || !({{ v }} >= p->Ts)) return {{ N }}_P_{{ f.name }};  /* finite, >= Ts */
 {% elif f.rule == "limit" %}
   if (isnan({{ v }}) || !({{ v }} > 0)) return {{ N }}_P_{{ f.name }};  /* > 0, INFINITY for none */
 {% else %}
@@ -76,7 +78,7 @@ static int {{ name }}_bad_field(const {{ name }}_params_t* p) {
 /* p -> c->p, in the order of the generated functions' parameter input */
 static void {{ name }}_pack({{ name }}_t* c) {
 {% set ns = namespace(i=0) %}
-{% for f in fields %}
+{% for f in fields|selectattr("packed") %}
 {% if f.vector %}
 {% for j in range(f.size) %}
   c->p[{{ ns.i }}] = c->params.{{ f.name }}[{{ j }}];
@@ -98,7 +100,12 @@ void {{ name }}_init({{ name }}_t* c) {
   for (i = 0; i < {{ N }}_NZ; ++i) c->z[i] = {{ name }}_z0[i];
   for (i = 0; i < 2; ++i) c->m[i] = {{ name }}_m0[i];
   c->u_prev = {{ name }}_u0;
-  c->dt_tol = {{ 0.5|c_real }};
+}
+
+int {{ name }}_get_params(const {{ name }}_t* c, {{ name }}_params_t* p) {
+  if (!c || !p) return {{ N }}_ERR_NULL;
+  *p = c->params;
+  return {{ N }}_OK;
 }
 
 int {{ name }}_set_params({{ name }}_t* c, const {{ name }}_params_t* p) {
@@ -115,7 +122,9 @@ int {{ name }}_step({{ name }}_t* c, const {{ name }}_real x[{{ N }}_N], const {
                {{ name }}_real* u) {
   {{ name }}_real u_new = 0, h, ts;
   int rc;
-  if (!c || !x || !r || !u) return {{ N }}_ERR_NULL;
+  if (!c) return {{ N }}_ERR_NULL;
+  c->status = {{ N }}_STATUS_REJECTED;  /* until the step succeeds */
+  if (!x || !r || !u) return {{ N }}_ERR_NULL;
   *u = c->u_prev;  /* the held command, unless the step succeeds */
   if (!{{ name }}_all_finite(x, {{ N }}_N) || !{{ name }}_all_finite(r, {{ N }}_N + 1) || !isfinite(dt) || dt < 0) {
     c->n_rejected++;
@@ -123,8 +132,15 @@ int {{ name }}_step({{ name }}_t* c, const {{ name }}_real x[{{ N }}_N], const {
   }
   ts = c->params.Ts;
   h = dt > 0 ? dt : ts;
-  c->status = (h > ts * (1 + c->dt_tol) || h < ts * (1 - c->dt_tol)) ? {{ N }}_STATUS_RATE : 0u;
-  if (c->status & {{ N }}_STATUS_RATE) c->n_off_rate++;
+  if (h > c->params.dt_max) {  /* a stalled call: integrating over h would move z by many steps at once */
+    c->status |= {{ N }}_STATUS_DT_MAX;
+    c->n_rejected++;
+    return {{ N }}_ERR_DT;
+  }
+  if (h > ts * (1 + c->params.dt_tol) || h < ts * (1 - c->params.dt_tol)) {
+    c->status |= {{ N }}_STATUS_RATE;
+    c->n_off_rate++;
+  }
   c->p[0] = h;  /* the step the adaptive laws are integrated over */
   c->arg[0] = c->z;
   c->arg[1] = x;
@@ -149,6 +165,7 @@ int {{ name }}_step({{ name }}_t* c, const {{ name }}_real x[{{ N }}_N], const {
   memcpy(c->m, c->m_next, sizeof(c->m_next));
   c->u_prev = u_new;
   c->n_steps++;
+  c->status &= ~{{ N }}_STATUS_REJECTED;
   *u = u_new;
   return {{ N }}_OK;
 }

@@ -32,7 +32,7 @@ typedef {{ real }} {{ name }}_real;
 #define {{ N }}_N {{ n }}          /* plant order: x has {{ N }}_N values, r has {{ N }}_N + 1 */
 #define {{ N }}_NZ {{ nz }}        /* controller state size */
 #define {{ N }}_NP {{ np }}        /* runtime parameters, packed */
-#define {{ N }}_TS {{ m['sample_time']|fmt('.17g') }}  /* designed sample time (s), the default params.Ts */
+#define {{ N }}_TS {{ m['sample_time']|c_real }}  /* designed sample time (s), the default params.Ts */
 #define {{ N }}_SZ_ARG {{ wr['sz_arg'] }}   /* work arrays of the generated functions */
 #define {{ N }}_SZ_RES {{ wr['sz_res'] }}
 #define {{ N }}_SZ_IW {{ wr['sz_iw'] }}
@@ -44,14 +44,29 @@ typedef {{ real }} {{ name }}_real;
 #define {{ N }}_ERR_INPUT 2     /* x, r or dt not finite (or dt < 0): u and z held */
 #define {{ N }}_ERR_OUTPUT 3    /* u or z_next not finite: u and z held */
 #define {{ N }}_ERR_EVAL 4      /* the generated function reported an error: u and z held */
+#define {{ N }}_ERR_DT 5        /* dt > params.dt_max (a stalled task, a timer wrap): u, z and m held */
 /* {{ name }}_set_params returns {{ N }}_OK or {{ N }}_ERR_PARAM + the index of the first bad field below */
 #define {{ N }}_ERR_PARAM 100
 {% for f in fields %}
 #define {{ N }}_P_{{ f.name }} {{ loop.index0 }}  /* {{ f.name }}: {{ f.rule }} */
 {% endfor %}
 
-/* status bits of the last {{ name }}_step (c->status) */
-#define {{ N }}_STATUS_RATE 1u  /* the call interval dt was off the designed Ts by more than c->dt_tol (relative) */
+/* status bits of the last {{ name }}_step (c->status, set by every call that gets a non-NULL c) */
+#define {{ N }}_STATUS_RATE 1u      /* the call interval dt was off params.Ts by more than params.dt_tol (relative) */
+#define {{ N }}_STATUS_REJECTED 2u  /* the sample was rejected (an error code returned): u, z and m held */
+#define {{ N }}_STATUS_DT_MAX 4u    /* dt > params.dt_max: refused ({{ N }}_ERR_DT) */
+
+/* Call-interval watchdog. {{ name }}_step integrates the adaptive laws over dt, so a stalled task or a wrapped
+ * timer (a huge dt) would move z by many normal steps at once: a dt above params.dt_max (default
+ * {{ m['dt_max_ts']|fmt('g') }} Ts) is refused with {{ N }}_ERR_DT and z, m and u are held, like a bad measurement. The application
+ * decides what a run of refusals means, e.g.:
+ *
+ *   rc = {{ name }}_step(&c, x, r, dt, &u);
+ *   if (rc == {{ N }}_OK) bad_run = 0;
+ *   else if (++bad_run > BAD_RUN_MAX) { u = SAFE_U; {{ name }}_init(&c); }  (a safe stop, then a fresh start)
+ *   write_actuator(u);
+ *
+ * After one late call the next call with a normal dt continues from the held state. */
 
 /* Runtime parameters (units of the design; see the manifest and hysfuzz's docs/codegen.md). */
 typedef struct {
@@ -63,6 +78,11 @@ typedef struct {
 /* The design's parameters (what {{ name }}_init sets). */
 extern const {{ name }}_params_t {{ name }}_params_default;
 
+/* The instance. Public: z, m, u_prev (the state: read them; a write, e.g. restoring a saved state, is used by the
+ * next step, and a non-finite value makes it return {{ N }}_ERR_OUTPUT and hold), the counters and status (read
+ * only). Private, from params on: never write them; params and its packed copy p change only through
+ * {{ name }}_set_params (which validates them; a direct write to c->params would not be used: the step runs on
+ * p), read them with {{ name }}_get_params. */
 typedef struct {
   {{ name }}_real z[{{ N }}_NZ];   /* controller state z */
   {{ name }}_real m[2];        /* direction memory [p, s_prev] */
@@ -70,9 +90,9 @@ typedef struct {
   uint64_t n_steps;      /* successful steps */
   uint64_t n_rejected;   /* steps that returned an error and held u, z and m */
   uint64_t n_off_rate;   /* steps whose dt was off Ts (STATUS_RATE) */
-  unsigned int status;   /* status bits of the last step */
-  {{ name }}_real dt_tol;      /* relative tolerance of dt against params.Ts (default 0.5) */
-  {{ name }}_params_t params;  /* the parameters in use (change them with {{ name }}_set_params) */
+  unsigned int status;   /* status bits of the last step ({{ N }}_STATUS_...) */
+  /* private from here on */
+  {{ name }}_params_t params;  /* the parameters in use ({{ name }}_set_params, {{ name }}_get_params) */
   {{ name }}_real p[{{ N }}_NP];   /* the same, packed for the generated code */
   /* work arrays of the generated code (no static data) */
   const {{ name }}_real* arg[{{ N }}_SZ_ARG];
@@ -84,11 +104,14 @@ typedef struct {
 } {{ name }}_t;
 
 /* Parameters from {{ name }}_params_default, z = z(0) of the scenario, m = [u0, 0] (at rest, no direction yet),
- * u_prev = u0, counters and status 0, dt_tol 0.5. */
+ * u_prev = u0, counters and status 0. */
 void {{ name }}_init({{ name }}_t* c);
 
+/* *p = the parameters in use. Returns {{ N }}_OK or {{ N }}_ERR_NULL. */
+int {{ name }}_get_params(const {{ name }}_t* c, {{ name }}_params_t* p);
+
 /* Check p (every value finite except u_max and du_max, which are > 0 or INFINITY for none; Ts > 0, the sign
- * rules of the fields above, k Hurwitz) and use it from the next
+ * rules of the fields above, k Hurwitz, dt_tol >= 0, Ts <= dt_max) and use it from the next
  * step on; z, m and u_prev are kept. Returns {{ N }}_OK, {{ N }}_ERR_NULL, or {{ N }}_ERR_PARAM + the field's index
  * ({{ N }}_P_...), and then leaves the parameters unchanged. */
 int {{ name }}_set_params({{ name }}_t* c, const {{ name }}_params_t* p);
@@ -98,8 +121,9 @@ int {{ name }}_set_params({{ name }}_t* c, const {{ name }}_params_t* p);
  * by one explicit-Euler step of dt (dt = 0: params.Ts; the adaptation while clamped: "{{ m['limits']['adaptation_when_saturated'] }}")
  * and update m. On success c->z, c->m and c->u_prev are updated, *u is the new (clamped) command and
  * {{ N }}_OK is returned;
- * c->status has {{ N }}_STATUS_RATE set when dt is off params.Ts by more than c->dt_tol (relative).
- * On invalid input or a non-finite result, *u = c->u_prev (the held command), z and m are unchanged and an
+ * c->status has {{ N }}_STATUS_RATE set when dt is off params.Ts by more than params.dt_tol (relative).
+ * On invalid input, a dt above params.dt_max ({{ N }}_ERR_DT, see the watchdog above) or a non-finite result,
+ * *u = c->u_prev (the held command), z and m are unchanged, c->status has {{ N }}_STATUS_REJECTED and an
  * error code is returned. */
 int {{ name }}_step({{ name }}_t* c, const {{ name }}_real x[{{ N }}_N], const {{ name }}_real r[{{ N }}_N + 1], {{ name }}_real dt,
                {{ name }}_real* u);
