@@ -11,12 +11,12 @@ from .base import SCENARIO_METAVAR, Summary, load_scenario_arg, main
 
 
 @main.command()
-@click.argument("example", metavar=SCENARIO_METAVAR)
+@click.argument("example", metavar=SCENARIO_METAVAR, required=False)
 @click.option("--controller", "controller", default="iafc", show_default=True,
               help="Controller of the example to export (iafc, abc).")
 @click.option("--dt", "sample_time", type=float, default=1e-3, show_default=True,
               help="Sample time Ts (s) the step function is generated for.")
-@click.option("--out", "out", type=click.Path(), required=True, help="Output directory.")
+@click.option("--out", "out", type=click.Path(), default=None, help="Output directory (required unless --verify-only).")
 @click.option("--name", "name", default=None,
               help="C prefix of the API and files (default: EXAMPLE_CONTROLLER, e.g. example1_iafc).")
 @click.option("--force", is_flag=True, help="Write into an output directory that has files in it.")
@@ -32,10 +32,13 @@ from .base import SCENARIO_METAVAR, Summary, load_scenario_arg, main
                    "[default: the example's u_max]; --verify compares with the example run with this bound.")
 @click.option("--target", "target", type=click.Choice(["cortex-m4f"]), default=None,
               help="With --verify: also run the closed loop on an emulated Cortex-M4F (QEMU mps2-an386).")
+@click.option("--verify-only", "verify_only", type=click.Path(), default=None, metavar="DIR",
+              help="Re-check an existing export folder (edited by hand, say) against the scenario and parameters "
+                   "of its manifest.json, without exporting; with --target also on the emulated target.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def codegen(example: str, controller: str, sample_time: float, out: str, name: str | None, force: bool,
-            do_verify: bool, precision: str, points: int, horizon: float | None, u_max: float | None,
-            target: str | None, as_json: bool) -> None:
+def codegen(example: str | None, controller: str, sample_time: float, out: str | None, name: str | None,
+            force: bool, do_verify: bool, precision: str, points: int, horizon: float | None, u_max: float | None,
+            target: str | None, as_json: bool, verify_only: str | None) -> None:
     """Export a controller of EXAMPLE as C code (CasADi code generator plus a plain C wrapper).
 
     EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION.
@@ -45,6 +48,14 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
     from .. import codegen as _codegen
     from .._preflight import check_folder
     from .._validate import positive
+
+    if verify_only is not None:
+        if example is not None or out is not None:
+            raise click.UsageError("--verify-only DIR takes no EXAMPLE and no --out (the folder's manifest names them)")
+        _verify_only(verify_only, points, horizon, target, as_json)
+        return
+    if example is None or out is None:
+        raise click.UsageError("EXAMPLE and --out are required (or --verify-only DIR)")
 
     positive("--dt", sample_time)
     if horizon is not None:
@@ -92,6 +103,21 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
                     before_commit=finish)
     summary.echo()
     if reports[0] is not None and not reports[0].ok:  # a failed verify: the files stay, to be looked at
+        raise SystemExit(1)
+
+
+def _verify_only(folder: str, points: int, horizon: float | None, target: str | None, as_json: bool) -> None:
+    """``--verify-only DIR``: the folder's verification report; exit status 1 when it differs."""
+    from .. import codegen as _codegen
+
+    if points < 1:
+        raise click.BadParameter(f"must be a positive integer (got {points})", param_hint="--points")
+    rep = _codegen.verify_folder(folder, n_points=points, T=horizon, target=target)
+    summary = Summary(as_json)
+    summary.render(lambda: {"verify_only": str(folder), "verify": rep.to_dict()},
+                   lambda: [f"verified {folder} as it is (nothing written)", *rep.lines()])
+    summary.echo()
+    if not rep.ok:
         raise SystemExit(1)
 
 

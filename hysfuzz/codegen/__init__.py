@@ -50,10 +50,11 @@ from .build import (
 from .ctypes_wrapper import CompiledController
 from .exporter import ExportResult, export
 from .report import VerifyReport
-from .verifier import check_verify, closed_loop_difference, random_points, verify
+from .verifier import check_verify, closed_loop_difference, random_points, verify, verify_folder
 
 __all__ = [
-    "export", "verify", "check_verify", "compile_library", "compile_program", "compile_both", "find_compiler",
+    "export", "verify", "verify_folder", "check_verify", "compile_library", "compile_program", "compile_both",
+    "find_compiler",
     "find_compilers", "CORTEX_M4F",
     "closed_loop_difference", "random_points", "CompiledController", "parameters", "postprocess", "CompileError",
     "ExportResult", "VerifyReport", "CFLAGS", "PRECISIONS",

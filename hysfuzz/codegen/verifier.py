@@ -27,7 +27,7 @@ from .exporter import ExportResult
 from .measure import measure
 from .report import VerifyReport
 
-__all__ = ["verify", "check_verify", "random_points", "closed_loop_difference"]
+__all__ = ["verify", "verify_folder", "check_verify", "random_points", "closed_loop_difference"]
 
 
 def random_points(controller: Controller, n_points: int, seed: int = 0) -> dict[str, np.ndarray]:
@@ -142,6 +142,7 @@ def verify(
     target: str | None = None,
     build_dir: str | os.PathLike | None = None,
     cc: str | None = None,
+    record: bool = True,
 ) -> VerifyReport:
     """Compile the exported code, load it with ctypes and compare it with the CasADi Functions.
 
@@ -181,6 +182,8 @@ def verify(
         Where to compile (default a temporary directory, removed afterwards).
     cc : str, optional
         Compiler (default ``$CC``, ``gcc`` or ``cc``).
+    record : bool
+        Write the measured figures into the export's ``manifest.json`` (``"measured"``).
     """
     m = exported.manifest
     if precision is None:
@@ -219,11 +222,59 @@ def verify(
             assert scenario is not None
             rep.details["measured"]["pil"] = rep.details["pil"] = pil.run_pil(
                 exported, scenario, bdir, float(scenario.T if T is None else T), cc=comp)
-        _record(exported, rep.details["measured"])
+        if record:
+            _record(exported, rep.details["measured"])
         return rep
     finally:
         if own:
             shutil.rmtree(bdir, ignore_errors=True)
+
+
+def verify_folder(folder: str | os.PathLike, *, n_points: int = 1000, T: float | None = None,
+                  target: str | None = None, cc: str | None = None) -> VerifyReport:
+    """Re-check an existing export folder, possibly edited by hand, against what its ``manifest.json`` says it is.
+
+    The scenario is loaded by the name the manifest records (an example, or the ``FILE.py:FUNCTION`` /
+    ``module:FUNCTION`` it was built from) with the manifest's actuator limits, its controller by name; both must
+    have the value keys the manifest's provenance records (``scenario_sha256``, ``controller_sha256``), so that
+    the folder is compared with the design it was generated from. Then :func:`verify` compiles the folder's
+    sources as they are now (random points at the design's and random parameters, the default parameters, the
+    closed loop over ``T``, and with ``target`` the processor-in-the-loop run): any behavioural difference says
+    FAILED, an edit that leaves the behaviour (a pragma, a section attribute) passes. Nothing in the folder is
+    written.
+
+    Raises ParameterError when the folder is not an export (no manifest, a missing source) or its scenario or
+    controller cannot be rebuilt as recorded.
+    """
+    from ..scenario_loader import load_scenario
+
+    path = Path(folder)
+    mf = path / "manifest.json"
+    if not mf.is_file():
+        raise ParameterError(f"--verify-only: {path} is not an export folder (no manifest.json)")
+    try:
+        m = json.loads(mf.read_text())
+        name, spec = m["name"], m["scenario"]
+        keys = m["provenance"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ParameterError(f"--verify-only: {mf} is not an export's manifest ({exc})") from None
+    missing = [f for f in (f"{name}.c", f"{name}.h", f"{name}_casadi.c", f"{name}_casadi.h", f"{name}_plant.c")
+               if not (path / f).is_file()]
+    if spec is None or missing:
+        raise ParameterError(f"--verify-only: {path} needs an export with a scenario and its sources"
+                             + (f" (missing: {', '.join(missing)})" if missing else ""))
+    lim = m.get("limits") or {}
+    sc = load_scenario(spec)
+    sc = sc.replace(u_max=float(lim.get("u_max", sc.u_max)), du_max=float(lim.get("du_max", sc.du_max)))
+    ctrl = sc.controller(m["controller"])
+    for what, want, got in (("scenario", keys.get("scenario_sha256"), sc.key),
+                            ("controller", keys.get("controller_sha256"), ctrl.key)):
+        if want != got:
+            raise ParameterError(f"--verify-only: the {what} {spec!r}/{m['controller']!r} built here is not the one "
+                                 f"{path} was generated from (SHA-256 {got} here, {want} in its manifest)")
+    files = sorted(str(f.relative_to(path)) for f in path.iterdir() if f.is_file())
+    res = ExportResult(out_dir=path, name=name, files=files, sizes=m["sizes"], manifest=m)
+    return verify(ctrl, res, scenario=sc, n_points=n_points, T=T, target=target, cc=cc, record=False)
 
 
 def _record(exported: ExportResult, measured: dict[str, Any]) -> None:
