@@ -181,3 +181,64 @@ def test_the_header_says_which_fields_are_private(ex1):
     public, private = struct.split("/* private from here on */")
     assert "dt_tol" not in public and "params;" in private and " p[" in private  # dt_tol is a parameter now
     assert "get_params" in header
+
+
+_UNITY = r"""
+#include <stdio.h>
+#include "{d}/ctl_d.c"
+#include "{d}/ctl_d_casadi.c"
+#include "{f}/ctl_f.c"
+#include "{f}/ctl_f_casadi.c"
+int main(void) {{
+  ctl_d_t a;
+  ctl_f_t b;
+  double xa[CTL_D_N] = {{ {x} }}, ra[CTL_D_N + 1] = {{ {r} }}, ua = 0;
+  float xb[CTL_F_N] = {{ {xf} }}, rb[CTL_F_N + 1] = {{ {rf} }}, ub = 0;
+  ctl_d_init(&a);
+  ctl_f_init(&b);
+  if (ctl_d_step(&a, xa, ra, 0, &ua) != CTL_D_OK || ctl_f_step(&b, xb, rb, 0, &ub) != CTL_F_OK) return 1;
+  if (sizeof(ctl_d_casadi_real) != sizeof(double) || sizeof(ctl_f_casadi_real) != sizeof(float)) return 2;
+  printf("%.17g %.9g\n", ua, (double)ub);
+  return 0;
+}}
+"""
+
+
+def test_a_float_and_a_double_export_share_one_translation_unit(compiler, tmp_path):
+    # #26 item 7: CasADi's casadi_real / casadi_int macros and internal names carry the file's prefix
+    sc = hysfuzz.examples.example1()
+    ctrl = sc.controller("iafc")
+    dres = codegen.export(ctrl, tmp_path / "d", TS, "ctl_d", scenario=sc)
+    fres = codegen.export(ctrl, tmp_path / "f", TS, "ctl_f", scenario=sc, precision="float")
+    x, r = [0.3, -0.1], [0.2, 0.1, -0.3]
+    src = _UNITY.format(d=dres.out_dir, f=fres.out_dir, x=", ".join(map(repr, x)), r=", ".join(map(repr, r)),
+                        xf=", ".join(f"{v!r}f" for v in x), rf=", ".join(f"{v!r}f" for v in r))
+    (tmp_path / "unity.c").write_text(src)
+    prog = tmp_path / "unity"
+    build = subprocess.run([compiler, *codegen.CFLAGS, f"-I{dres.out_dir}", f"-I{fres.out_dir}", "-o", str(prog),
+                            str(tmp_path / "unity.c"), "-lm"], capture_output=True, text=True)
+    assert build.returncode == 0, build.stdout + build.stderr
+    run = subprocess.run([str(prog)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout
+    ua, ub = (float(v) for v in run.stdout.split())
+    for res, u, prec in ((dres, ua, "double"), (fres, ub, "float")):  # each as its own library gives the same u
+        lib = codegen.compile_library(res, tmp_path / f"{res.name}.so", cc=compiler)
+        c = codegen.CompiledController(lib, res.name, res.manifest)
+        rc, want = c.step(x, r)
+        assert rc == 0 and (u == want if prec == "double" else abs(u - want) <= 1e-6 * max(1.0, abs(want))), prec
+
+
+def test_every_external_function_has_a_prototype_and_the_deviations_are_recorded(ex1, compiler, tmp_path):
+    _, _, out = ex1
+    for prec, (res, _) in out.items():
+        for src in sorted(res.out_dir.glob("*.c")):
+            r = subprocess.run([compiler, *codegen.CFLAGS, "-Wmissing-prototypes", "-c", "-o",
+                                str(tmp_path / "x.o"), str(src)], capture_output=True, text=True)
+            assert r.returncode == 0, (prec, src.name, r.stdout + r.stderr)
+        casadi_c = (res.out_dir / f"{res.name}_casadi.c").read_text()
+        assert "casadi_real casadi_" not in casadi_c and "#define casadi_real" not in casadi_c
+        n_eq = len(re.findall(r"w\[\d+\](?:==|!=)(?:0\b|w\[\d+\])", casadi_c))
+        readme = (res.out_dir / "README.md").read_text()
+        assert n_eq > 0 and f"{n_eq} comparisons" in readme and "## Deviation record" in readme
+    abc = codegen.export(hysfuzz.examples.example1().controller("abc"), tmp_path / "abc", TS)
+    assert "Hurwitz" not in (abc.out_dir / f"{abc.name}.h").read_text()  # the ABC has no k

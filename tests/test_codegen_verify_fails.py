@@ -31,7 +31,7 @@ def base(tmp_path_factory):
 
 def _function_body(text: str, index: int) -> tuple[int, int]:
     """Start and end of the body of CasADi's ``casadi_f<index>`` (0: the law, 1: the step)."""
-    start = text.index(f"static int casadi_f{index}(")
+    start = re.search(rf"static int \w*casadi_f{index}\(", text).start()  # CasADi's names carry the prefix
     return start, text.index("\n}\n", start)
 
 
@@ -109,7 +109,7 @@ def test_a_wrong_law_fails(base, tmp_path):
 def test_a_float_evaluation_compared_as_double_fails(base, tmp_path):
     # every intermediate of the step rounded to float, the interface still double
     def change(t):
-        return re.sub(r"^(  w\[\d+\]=)(.*);$", r"\1(casadi_real)(float)(\2);", t, flags=re.M)
+        return re.sub(r"^(  w\[\d+\]=)(.*);$", r"\1(double)(float)(\2);", t, flags=re.M)
     rep = _verify(base, _broken(base, tmp_path, "{name}_casadi.c", change, index=1))
     assert {"step u", "step z_next"} <= set(rep.failed_signals)
     assert rep.max_rel > 1e-9

@@ -29,7 +29,7 @@ from ..scenario import Scenario
 from ..simulation import sampled_plant_step
 from . import parameters
 from .build import CFLAGS, _check_precision
-from .postprocess import fix_casadi_source
+from .postprocess import fix_casadi_source, prefix_casadi_names
 from .provenance import provenance
 from .render import c_comment, render
 
@@ -354,6 +354,7 @@ def export(
         banner = _banner(manifest)
         for fn in files:
             _prepend(tmp / fn, banner, real)
+        manifest["deviations"] = _deviations((tmp / f"{name}_casadi.c").read_text())
         texts = _texts(name, manifest, banner, z0, u0, m0, scenario, flds, defaults)
         for fn, text in texts.items():
             (tmp / fn).write_text(text)
@@ -363,12 +364,22 @@ def export(
     return ExportResult(out_dir=out, name=name, files=files, sizes=sizes, manifest=manifest)
 
 
+_REAL_EQ = re.compile(r"w\[\d+\](?:==|!=)(?:0\b|w\[\d+\])")
+
+
+def _deviations(casadi_c: str) -> dict[str, int]:
+    """What the deviation record of the generated README counts in the CasADi code: the comparisons of reals
+    with == / != (``real_equality``; the truth values CasADi stores as reals, and its equality tests)."""
+    return {"real_equality": len(_REAL_EQ.findall(casadi_c))}
+
+
 def _prepend(path: Path, banner: str, precision: str) -> None:
-    """Add the banner; .c files go through :func:`~hysfuzz.codegen.postprocess.fix_casadi_source`."""
+    """Add the banner; .c files go through :func:`~hysfuzz.codegen.postprocess.fix_casadi_source`, and CasADi's
+    own names of every file get the file's prefix (:func:`~hysfuzz.codegen.postprocess.prefix_casadi_names`)."""
     text = path.read_text()
     if path.suffix == ".c":
-        text = fix_casadi_source(text, precision)
-    path.write_text(banner + text)
+        text = fix_casadi_source(text, precision, path.with_suffix(".h").name)
+    path.write_text(banner + prefix_casadi_names(text, path.stem))
 
 
 def _banner(m: dict[str, Any]) -> str:

@@ -15,6 +15,13 @@ with clang or in single precision. :func:`fix_casadi_source` rewrites, line by l
    of the step) becomes ``((casadi_real)INFINITY)``: math.h's INFINITY is a float, which a double export
    would otherwise promote implicitly (clang's ``-Wdouble-promotion``).
 
+5. CasADi's helpers (``casadi_fabs``, ``casadi_fmax``...) are made ``static`` and the file includes its own
+   header, so that every external function has a prototype in scope (``-Wmissing-prototypes``);
+6. :func:`prefix_casadi_names`: CasADi's own names (``casadi_real``, ``casadi_int``, ``casadi_f0``,
+   ``casadi_fmax``, ``casadi_inf``..., the macro ``CASADI_PREFIX``) get the file's prefix
+   (``example1_iafc_casadi_real``...), so that a float and a double export, or two exports, can share one
+   translation unit (a unity build) without a macro of one silently redefining the other's type.
+
 Each rewrite is checked by compiling every exported file with gcc and clang under those flags (the tests).
 """
 
@@ -24,7 +31,7 @@ import re
 
 import numpy as np
 
-__all__ = ["fix_casadi_source", "LIBM"]
+__all__ = ["fix_casadi_source", "prefix_casadi_names", "LIBM"]
 
 #: libm functions CasADi may call, with a float version name + "f"
 LIBM = ("exp", "log", "sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh",
@@ -49,8 +56,15 @@ def _float_literal(m: re.Match[str]) -> str:
     return s + "F"
 
 
-def fix_casadi_source(text: str, precision: str = "double") -> str:
-    """CasADi's generated ``.c`` text with the rewrites of the module docstring (``precision`` "double"/"float")."""
+_HELPER = re.compile(r"^(casadi_real casadi_\w+\()", re.M)
+
+
+def fix_casadi_source(text: str, precision: str = "double", header: str | None = None) -> str:
+    """CasADi's generated ``.c`` text with the rewrites of the module docstring (``precision`` "double"/"float";
+    ``header`` the file's own header, included so that every external function has its prototype)."""
+    text = _HELPER.sub(r"static \1", text)  # casadi_fabs, casadi_fmax...: file-local helpers, not external
+    if header is not None:
+        text = text.replace("#include <math.h>\n", f'#include <math.h>\n\n#include "{header}"\n', 1)
     text = _SIG.sub(r"\1  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n", text)
     text = _RELEASE.sub(r"\1  (void)mem;\n", text)
     text = text.replace("#define casadi_inf INFINITY\n", "#define casadi_inf ((casadi_real)INFINITY)\n")
@@ -67,3 +81,14 @@ def fix_casadi_source(text: str, precision: str = "double") -> str:
             line = _CALL.sub(lambda m: m.group(1) + "f(", line)
         out.append(line)
     return "".join(out)
+
+
+_CASADI_NAME = re.compile(r"(?<![\w])casadi_(\w+)")
+_CASADI_PREFIX = re.compile(r"\bCASADI_PREFIX\b")
+
+
+def prefix_casadi_names(text: str, prefix: str) -> str:
+    """``text`` (a CasADi-generated ``.c`` or ``.h``) with CasADi's names ``casadi_X`` made ``<prefix>_X`` and its
+    macro ``CASADI_PREFIX`` made ``<PREFIX>_PREFIX`` (``prefix`` the file's stem, e.g. ``example1_iafc_casadi``)."""
+    text = _CASADI_NAME.sub(lambda m: f"{prefix}_{m.group(1)}", text)
+    return _CASADI_PREFIX.sub(f"{prefix.upper()}_PREFIX", text)

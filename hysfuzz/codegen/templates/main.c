@@ -34,21 +34,21 @@ static int run_demo(double T) {
   static const double h0[{{ nh }}] = { {{ h0|c_array }} };
   {{ name }}_t st;
   {{ name }}_real x[{{ N }}_N], r[{{ N }}_N + 1], u;
-  casadi_real xd[{{ N }}_N], hd[{{ nh }}], xn[{{ N }}_N], hn[{{ nh }}], w, t, up, ud;
-  const casadi_real* arg[{{ name }}_plant_sample_SZ_ARG + {{ name }}_reference_SZ_ARG];
-  casadi_real* res[{{ name }}_plant_sample_SZ_RES + {{ name }}_reference_SZ_RES];
-  casadi_int iw[{{ name }}_plant_sample_SZ_IW + {{ name }}_reference_SZ_IW + 1];
-  casadi_real wk[{{ name }}_plant_sample_SZ_W + {{ name }}_reference_SZ_W + 1];
-  casadi_real rd[{{ N }}_N + 1];
+  {{ name }}_plant_real xd[{{ N }}_N], hd[{{ nh }}], xn[{{ N }}_N], hn[{{ nh }}], w, t, up, ud;
+  const {{ name }}_plant_real* arg[{{ name }}_plant_sample_SZ_ARG + {{ name }}_reference_SZ_ARG];
+  {{ name }}_plant_real* res[{{ name }}_plant_sample_SZ_RES + {{ name }}_reference_SZ_RES];
+  {{ name }}_plant_int iw[{{ name }}_plant_sample_SZ_IW + {{ name }}_reference_SZ_IW + 1];
+  {{ name }}_plant_real wk[{{ name }}_plant_sample_SZ_W + {{ name }}_reference_SZ_W + 1];
+  {{ name }}_plant_real rd[{{ N }}_N + 1];
   long k, steps = (long)(T / {{ m['sample_time']|fmt('.17g') }} + 0.5), every = (long)(0.01 / {{ m['sample_time']|fmt('.17g') }} + 0.5);
   int i, rc;
   if (every < 1) every = 1;
   {{ name }}_init(&st);
-  for (i = 0; i < {{ N }}_N; ++i) xd[i] = (casadi_real)x0[i];
-  for (i = 0; i < {{ nh }}; ++i) hd[i] = (casadi_real)h0[i];
+  for (i = 0; i < {{ N }}_N; ++i) xd[i] = ({{ name }}_plant_real)x0[i];
+  for (i = 0; i < {{ nh }}; ++i) hd[i] = ({{ name }}_plant_real)h0[i];
   printf("t,y,y_m,u\n");
   for (k = 0; k <= steps; ++k) {
-    t = (casadi_real)((double)k * {{ m['sample_time']|fmt('.17g') }});  /* the designed Ts in double, as the simulator's t */
+    t = ({{ name }}_plant_real)((double)k * {{ m['sample_time']|fmt('.17g') }});  /* the designed Ts in double, as the simulator's t */
     arg[0] = &t; res[0] = rd;
     {{ name }}_reference(arg, res, iw, wk, 0);
     for (i = 0; i < {{ N }}_N; ++i) x[i] = ({{ name }}_real)xd[i];

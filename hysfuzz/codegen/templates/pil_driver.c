@@ -35,15 +35,15 @@ static void calibrate(uint32_t n) {  /* 2 instructions per iteration: subs, bne 
 #endif
 
 int main(void) {
-  static const casadi_real x0[{{ N }}_N] = { {{ x0|c_real_array }} };
-  static const casadi_real h0[{{ nh }}] = { {{ h0|c_real_array }} };
+  static const {{ name }}_plant_real x0[{{ N }}_N] = { {{ x0|c_real_array }} };
+  static const {{ name }}_plant_real h0[{{ nh }}] = { {{ h0|c_real_array }} };
   static {{ name }}_t ctl;
   {{ name }}_real x[{{ N }}_N], r[{{ N }}_N + 1], u = 0;
-  casadi_real xd[{{ N }}_N], hd[{{ nh }}], xn[{{ N }}_N], hn[{{ nh }}], w, t, up, ud, rd[{{ N }}_N + 1];
-  const casadi_real* arg[{{ name }}_plant_sample_SZ_ARG + {{ name }}_reference_SZ_ARG];
-  casadi_real* res[{{ name }}_plant_sample_SZ_RES + {{ name }}_reference_SZ_RES];
-  casadi_int iw[{{ name }}_plant_sample_SZ_IW + {{ name }}_reference_SZ_IW + 1];
-  casadi_real wk[{{ name }}_plant_sample_SZ_W + {{ name }}_reference_SZ_W + 1];
+  {{ name }}_plant_real xd[{{ N }}_N], hd[{{ nh }}], xn[{{ N }}_N], hn[{{ nh }}], w, t, up, ud, rd[{{ N }}_N + 1];
+  const {{ name }}_plant_real* arg[{{ name }}_plant_sample_SZ_ARG + {{ name }}_reference_SZ_ARG];
+  {{ name }}_plant_real* res[{{ name }}_plant_sample_SZ_RES + {{ name }}_reference_SZ_RES];
+  {{ name }}_plant_int iw[{{ name }}_plant_sample_SZ_IW + {{ name }}_reference_SZ_IW + 1];
+  {{ name }}_plant_real wk[{{ name }}_plant_sample_SZ_W + {{ name }}_reference_SZ_W + 1];
   long k, steps = {{ steps }};
   int i;
 #ifdef HYSFUZZ_PIL_TARGET
@@ -56,7 +56,7 @@ int main(void) {
   for (i = 0; i < {{ N }}_N; ++i) xd[i] = x0[i];
   for (i = 0; i < {{ nh }}; ++i) hd[i] = h0[i];
   for (k = 0; k <= steps; ++k) {
-    t = (casadi_real)((double)k * {{ m['sample_time']|fmt('.17g') }});  /* the designed Ts in double, as the simulator's t */
+    t = ({{ name }}_plant_real)((double)k * {{ m['sample_time']|fmt('.17g') }});  /* the designed Ts in double, as the simulator's t */
     arg[0] = &t;
     res[0] = rd;
     {{ name }}_reference(arg, res, iw, wk, 0);
@@ -74,7 +74,7 @@ int main(void) {
     if (k == steps) break;
     ud = u;
 #ifdef HYSFUZZ_PIL_PERTURB  /* the host's sensitivity run: the plant gets u with a relative error of one epsilon */
-    ud = ud + ud * (casadi_real)HYSFUZZ_PIL_PERTURB;
+    ud = ud + ud * ({{ name }}_plant_real)HYSFUZZ_PIL_PERTURB;
 #endif
     arg[0] = xd;
     arg[1] = hd;

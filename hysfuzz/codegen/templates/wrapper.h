@@ -111,7 +111,7 @@ void {{ name }}_init({{ name }}_t* c);
 int {{ name }}_get_params(const {{ name }}_t* c, {{ name }}_params_t* p);
 
 /* Check p (every value finite except u_max and du_max, which are > 0 or INFINITY for none; Ts > 0, the sign
- * rules of the fields above, k Hurwitz, dt_tol >= 0, Ts <= dt_max) and use it from the next
+ * rules of the fields above{% if fields|selectattr("rule", "equalto", "hurwitz")|list %}, k Hurwitz{% endif %}, dt_tol >= 0, Ts <= dt_max) and use it from the next
  * step on; z, m and u_prev are kept. Returns {{ N }}_OK, {{ N }}_ERR_NULL, or {{ N }}_ERR_PARAM + the field's index
  * ({{ N }}_P_...), and then leaves the parameters unchanged. */
 int {{ name }}_set_params({{ name }}_t* c, const {{ name }}_params_t* p);
