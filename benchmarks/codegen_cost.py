@@ -12,6 +12,7 @@ Run: PYTHONPATH=. python benchmarks/codegen_cost.py [--write docs/codegen.md] [-
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import subprocess
 import tempfile
@@ -29,8 +30,9 @@ except ImportError:  # imported from elsewhere
     from benchmarks._machine import cpu_model
 
 BEGIN, END = "<!-- BEGIN codegen-figures (benchmarks/codegen_cost.py) -->", "<!-- END codegen-figures -->"
-HEADER = ("| example | controller | precision | n_z | n_p | sz_w | instance (x86-64) | host code | host stack | "
-          "host time | M4F code | M4F stack | M4F instructions | tracking MSE, C | tracking MSE, Python | verify |")
+HEADER = ("| example | controller | precision | n_z | n_p | sz_w | instance (x86-64) | host code (-fPIC) | "
+          "host stack (-fPIC) | host time | M4F code | M4F stack | M4F instructions | tracking MSE, C | "
+          "tracking MSE, Python | verify |")
 
 
 def machine() -> str:
@@ -42,6 +44,12 @@ def machine() -> str:
         arm += "; " + subprocess.run(["qemu-system-arm", "--version"], capture_output=True,
                                      text=True).stdout.splitlines()[0]
     return f"{cpu_model()}, {platform.system()} {platform.machine()}, {ver}; target: {arm}"
+
+
+def load() -> str:
+    """The machine's load while the table was measured (the host times depend on it)."""
+    one, five, _ = os.getloadavg()
+    return f"load average {one:.1f} (1 min) / {five:.1f} (5 min) on {os.cpu_count()} logical CPUs"
 
 
 def _b(v: object) -> str:
@@ -100,8 +108,11 @@ def rows(sample_time: float = 1e-3, target: bool = True) -> tuple[list[str], dic
 
 def table(sample_time: float = 1e-3, target: bool = True) -> tuple[str, str | None]:
     """The figures table (between its markers on the page) and the PIL sentence (None without the target)."""
+    before = load()
     body, pil_case = rows(sample_time, target)
-    text = "\n".join([f"Measured on {machine()}, Ts = {sample_time:g} s:", "", HEADER, HEADER_RULE, *body])
+    text = "\n".join([f"Measured on {machine()}, Ts = {sample_time:g} s; a shared machine, {before} when the run "
+                      f"started and {load()} when it ended (the host times are slower under load):", "", HEADER,
+                      HEADER_RULE, *body])
     return text, (pil_sentence(**pil_case) if pil_case else None)
 
 

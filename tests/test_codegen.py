@@ -206,7 +206,13 @@ def test_example_program_recorded_and_closed_loop(built, compiler, tmp_path):
     np.testing.assert_allclose(data[:, 1], sim.y[idx], atol=1e-8)  # printed with 9 digits
     np.testing.assert_allclose(data[:, 3], sim.u[idx], rtol=1e-8, atol=1e-8)
     bench = subprocess.run([str(prog), "--bench", "2000"], capture_output=True, text=True, check=True).stdout
-    assert "2000 calls" in bench and "rejected 0" in bench
+    # timed on the inputs of its own closed loop over the scenario's T (#26 item 8): whole trajectories replayed,
+    # whose u sum to the sampled loop's (the checksum, printed with 6 digits)
+    n = int(round(sc.T / TS)) + 1
+    assert f"{n} calls of {res.name}_step on the recorded closed loop" in bench and "rejected 0" in bench
+    full = hysfuzz.simulate(sc, ctrl, mode="sampled", dt=TS)
+    checksum = float(bench.split("checksum ")[1].split(",")[0])
+    assert checksum == pytest.approx(float(np.sum(full.u)), rel=1e-5)
 
 
 # -- bad input and file handling ----------------------------------------------------------------------------------

@@ -3,7 +3,9 @@
 :func:`measure` reads them from the objects and the example program :func:`~hysfuzz.codegen.build.compile_both`
 built with ``-fstack-usage``: ``size`` of the controller's two objects (text, data, bss), the stack frames of
 the call chain ``<name>_step -> <name>_cs_step -> casadi_f1`` (the ``.su`` files; their sum bounds the stack of
-one step), ``sizeof(<name>_t)`` and its work arrays, and the time per call of ``main.c --bench``.
+one step; the objects are ``-fPIC``, as for the shared library ``verify`` loads), ``sizeof(<name>_t)`` and its
+work arrays, and the time per call of ``main.c --bench`` (on the recorded inputs of the export's own closed loop
+when it has a plant).
 """
 
 from __future__ import annotations

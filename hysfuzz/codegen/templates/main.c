@@ -22,7 +22,7 @@ static void usage(const char* prog) {
 "  %s --recorded{% else %}
           "  %s --recorded{% endif %} FILE  read rows x1..x{{ n }} r0..r{{ n }} (commas or blanks; - for stdin), "
           "print u per row\n"
-          "  %s --bench N        time N calls of {{ name }}_step\n"
+          "  %s --bench N        time at least N calls of {{ name }}_step{% if plant %} on its recorded closed loop{% endif %}\n"
           "  %s --info           sizes and memory\n",
           {% if plant %}prog, {% endif %}prog, prog, prog);
 }
@@ -104,6 +104,64 @@ static int run_recorded(const char* path) {
   return 0;
 }
 
+{% if plant %}
+/* time <name>_step on the inputs of its own closed loop (the exported plant and reference over the scenario's
+ * T): the loop is run once and its x and r recorded, then the steps are replayed from init on those inputs, the
+ * whole trajectory again and again until at least `calls` steps were timed */
+static int run_bench(long calls) {
+  {{ name }}_t st;
+  {{ name }}_real *xs, *rs, u = 0;
+  {{ name }}_plant_real xd[{{ N }}_N], hd[{{ nh }}], xn[{{ N }}_N], hn[{{ nh }}], w, t, up, ud, rd[{{ N }}_N + 1];
+  const {{ name }}_plant_real* arg[{{ name }}_plant_sample_SZ_ARG + {{ name }}_reference_SZ_ARG];
+  {{ name }}_plant_real* res[{{ name }}_plant_sample_SZ_RES + {{ name }}_reference_SZ_RES];
+  {{ name }}_plant_int iw[{{ name }}_plant_sample_SZ_IW + {{ name }}_reference_SZ_IW + 1];
+  {{ name }}_plant_real wk[{{ name }}_plant_sample_SZ_W + {{ name }}_reference_SZ_W + 1];
+  static const double x0[{{ N }}_N] = { {{ x0|c_array }} };
+  static const double h0[{{ nh }}] = { {{ h0|c_array }} };
+  long k, done = 0, samples = (long)({{ T|fmt('.17g') }} / {{ m['sample_time']|fmt('.17g') }} + 0.5) + 1;
+  int i;
+  unsigned long rejected = 0;
+  double acc = 0.0, secs;
+  clock_t c0, c1;
+  xs = ({{ name }}_real*)malloc(sizeof({{ name }}_real) * (size_t)samples * {{ N }}_N);
+  rs = ({{ name }}_real*)malloc(sizeof({{ name }}_real) * (size_t)samples * ({{ N }}_N + 1));
+  if (!xs || !rs) return 1;
+  {{ name }}_init(&st);
+  for (i = 0; i < {{ N }}_N; ++i) xd[i] = ({{ name }}_plant_real)x0[i];
+  for (i = 0; i < {{ nh }}; ++i) hd[i] = ({{ name }}_plant_real)h0[i];
+  for (k = 0; k < samples; ++k) {  /* the closed loop, recorded */
+    t = ({{ name }}_plant_real)((double)k * {{ m['sample_time']|fmt('.17g') }});
+    arg[0] = &t; res[0] = rd;
+    {{ name }}_reference(arg, res, iw, wk, 0);
+    for (i = 0; i < {{ N }}_N; ++i) xs[k * {{ N }}_N + i] = ({{ name }}_real)xd[i];
+    for (i = 0; i <= {{ N }}_N; ++i) rs[k * ({{ N }}_N + 1) + i] = ({{ name }}_real)rd[i];
+    up = st.u_prev;
+    if ({{ name }}_step(&st, xs + k * {{ N }}_N, rs + k * ({{ N }}_N + 1), 0, &u) != {{ N }}_OK) ++rejected;
+    ud = u;
+    arg[0] = xd; arg[1] = hd; arg[2] = &up; arg[3] = &ud; arg[4] = &t;
+    res[0] = xn; res[1] = hn; res[2] = &w;
+    {{ name }}_plant_sample(arg, res, iw, wk, 0);
+    for (i = 0; i < {{ N }}_N; ++i) xd[i] = xn[i];
+    for (i = 0; i < {{ nh }}; ++i) hd[i] = hn[i];
+  }
+  c0 = clock();
+  while (done < calls) {  /* the timed replay */
+    {{ name }}_init(&st);
+    for (k = 0; k < samples; ++k) {
+      if ({{ name }}_step(&st, xs + k * {{ N }}_N, rs + k * ({{ N }}_N + 1), 0, &u) != {{ N }}_OK) ++rejected;
+      acc += (double)u;
+    }
+    done += samples;
+  }
+  c1 = clock();
+  secs = (double)(c1 - c0) / CLOCKS_PER_SEC;
+  printf("%ld calls of {{ name }}_step on the recorded closed loop in %.3f s: %.1f ns per call (checksum %.6g, "
+         "rejected %lu)\n", done, secs, 1e9 * secs / (double)done, acc, rejected);
+  free(xs);
+  free(rs);
+  return 0;
+}
+{% else %}
 static int run_bench(long calls) {
   {{ name }}_t st;
   {{ name }}_real x[{{ N }}_N], r[{{ N }}_N + 1], u = 0;
@@ -134,6 +192,7 @@ static int run_bench(long calls) {
          calls, secs, 1e9 * secs / (double)calls, acc, rejected);
   return 0;
 }
+{% endif %}
 
 int main(int argc, char** argv) {
   if (argc >= 2 && strcmp(argv[1], "--info") == 0) {
