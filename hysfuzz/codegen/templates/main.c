@@ -28,18 +28,39 @@ static void usage(const char* prog) {
 }
 {% if plant %}
 
+/* rd = the reference and its derivatives at t */
+static void reference_at({{ name }}_plant_real t, {{ name }}_plant_real* rd) {
+  const {{ name }}_plant_real* arg[{{ name }}_reference_SZ_ARG + 1];
+  {{ name }}_plant_real* res[{{ name }}_reference_SZ_RES + 1];
+  {{ name }}_plant_int iw[{{ name }}_reference_SZ_IW + 1];
+  {{ name }}_plant_real wk[{{ name }}_reference_SZ_W + 1];
+  arg[0] = &t;
+  res[0] = rd;
+  {{ name }}_reference(arg, res, iw, wk, 0);
+}
+
+/* (xd, hd) <- the plant over one sample from t (RK4 per sample, exact hysteresis update), u_prev = up, u = ud */
+static void plant_advance({{ name }}_plant_real* xd, {{ name }}_plant_real* hd, {{ name }}_plant_real up, {{ name }}_plant_real ud, {{ name }}_plant_real t) {
+  {{ name }}_plant_real xn[{{ N }}_N], hn[{{ nh }}], w;
+  const {{ name }}_plant_real* arg[{{ name }}_plant_sample_SZ_ARG + 1];
+  {{ name }}_plant_real* res[{{ name }}_plant_sample_SZ_RES + 1];
+  {{ name }}_plant_int iw[{{ name }}_plant_sample_SZ_IW + 1];
+  {{ name }}_plant_real wk[{{ name }}_plant_sample_SZ_W + 1];
+  int i;
+  arg[0] = xd; arg[1] = hd; arg[2] = &up; arg[3] = &ud; arg[4] = &t;
+  res[0] = xn; res[1] = hn; res[2] = &w;
+  {{ name }}_plant_sample(arg, res, iw, wk, 0);
+  for (i = 0; i < {{ N }}_N; ++i) xd[i] = xn[i];
+  for (i = 0; i < {{ nh }}; ++i) hd[i] = hn[i];
+}
+
 /* closed loop with the exported plant (RK4 per sample, exact hysteresis update) and reference */
 static int run_demo(double T) {
   static const double x0[{{ N }}_N] = { {{ x0|c_array }} };
   static const double h0[{{ nh }}] = { {{ h0|c_array }} };
   {{ name }}_t st;
   {{ name }}_real x[{{ N }}_N], r[{{ N }}_N + 1], u;
-  {{ name }}_plant_real xd[{{ N }}_N], hd[{{ nh }}], xn[{{ N }}_N], hn[{{ nh }}], w, t, up, ud;
-  const {{ name }}_plant_real* arg[{{ name }}_plant_sample_SZ_ARG + {{ name }}_reference_SZ_ARG];
-  {{ name }}_plant_real* res[{{ name }}_plant_sample_SZ_RES + {{ name }}_reference_SZ_RES];
-  {{ name }}_plant_int iw[{{ name }}_plant_sample_SZ_IW + {{ name }}_reference_SZ_IW + 1];
-  {{ name }}_plant_real wk[{{ name }}_plant_sample_SZ_W + {{ name }}_reference_SZ_W + 1];
-  {{ name }}_plant_real rd[{{ N }}_N + 1];
+  {{ name }}_plant_real xd[{{ N }}_N], hd[{{ nh }}], t, up, rd[{{ N }}_N + 1];
   long k, steps = (long)(T / {{ m['sample_time']|fmt('.17g') }} + 0.5), every = (long)(0.01 / {{ m['sample_time']|fmt('.17g') }} + 0.5);
   int i, rc;
   if (every < 1) every = 1;
@@ -49,8 +70,7 @@ static int run_demo(double T) {
   printf("t,y,y_m,u\n");
   for (k = 0; k <= steps; ++k) {
     t = ({{ name }}_plant_real)((double)k * {{ m['sample_time']|fmt('.17g') }});  /* the designed Ts in double, as the simulator's t */
-    arg[0] = &t; res[0] = rd;
-    {{ name }}_reference(arg, res, iw, wk, 0);
+    reference_at(t, rd);
     for (i = 0; i < {{ N }}_N; ++i) x[i] = ({{ name }}_real)xd[i];
     for (i = 0; i <= {{ N }}_N; ++i) r[i] = ({{ name }}_real)rd[i];
     up = st.u_prev;
@@ -58,12 +78,7 @@ static int run_demo(double T) {
     if (rc != {{ N }}_OK) fprintf(stderr, "step %ld: error %d, u held\n", k, rc);
     if (k % every == 0) printf("%.6f,%.9g,%.9g,%.9g\n", (double)t, (double)xd[0], (double)rd[0], (double)u);
     if (k == steps) break;
-    ud = u;
-    arg[0] = xd; arg[1] = hd; arg[2] = &up; arg[3] = &ud; arg[4] = &t;
-    res[0] = xn; res[1] = hn; res[2] = &w;
-    {{ name }}_plant_sample(arg, res, iw, wk, 0);
-    for (i = 0; i < {{ N }}_N; ++i) xd[i] = xn[i];
-    for (i = 0; i < {{ nh }}; ++i) hd[i] = hn[i];
+    plant_advance(xd, hd, up, ({{ name }}_plant_real)u, t);
   }
   fprintf(stderr, "%lu steps, %lu rejected\n", (unsigned long)st.n_steps, (unsigned long)st.n_rejected);
   return 0;
@@ -111,11 +126,7 @@ static int run_recorded(const char* path) {
 static int run_bench(long calls) {
   {{ name }}_t st;
   {{ name }}_real *xs, *rs, u = 0;
-  {{ name }}_plant_real xd[{{ N }}_N], hd[{{ nh }}], xn[{{ N }}_N], hn[{{ nh }}], w, t, up, ud, rd[{{ N }}_N + 1];
-  const {{ name }}_plant_real* arg[{{ name }}_plant_sample_SZ_ARG + {{ name }}_reference_SZ_ARG];
-  {{ name }}_plant_real* res[{{ name }}_plant_sample_SZ_RES + {{ name }}_reference_SZ_RES];
-  {{ name }}_plant_int iw[{{ name }}_plant_sample_SZ_IW + {{ name }}_reference_SZ_IW + 1];
-  {{ name }}_plant_real wk[{{ name }}_plant_sample_SZ_W + {{ name }}_reference_SZ_W + 1];
+  {{ name }}_plant_real xd[{{ N }}_N], hd[{{ nh }}], t, up, rd[{{ N }}_N + 1];
   static const double x0[{{ N }}_N] = { {{ x0|c_array }} };
   static const double h0[{{ nh }}] = { {{ h0|c_array }} };
   long k, done = 0, samples = (long)({{ T|fmt('.17g') }} / {{ m['sample_time']|fmt('.17g') }} + 0.5) + 1;
@@ -131,18 +142,12 @@ static int run_bench(long calls) {
   for (i = 0; i < {{ nh }}; ++i) hd[i] = ({{ name }}_plant_real)h0[i];
   for (k = 0; k < samples; ++k) {  /* the closed loop, recorded */
     t = ({{ name }}_plant_real)((double)k * {{ m['sample_time']|fmt('.17g') }});
-    arg[0] = &t; res[0] = rd;
-    {{ name }}_reference(arg, res, iw, wk, 0);
+    reference_at(t, rd);
     for (i = 0; i < {{ N }}_N; ++i) xs[k * {{ N }}_N + i] = ({{ name }}_real)xd[i];
     for (i = 0; i <= {{ N }}_N; ++i) rs[k * ({{ N }}_N + 1) + i] = ({{ name }}_real)rd[i];
     up = st.u_prev;
     if ({{ name }}_step(&st, xs + k * {{ N }}_N, rs + k * ({{ N }}_N + 1), 0, &u) != {{ N }}_OK) ++rejected;
-    ud = u;
-    arg[0] = xd; arg[1] = hd; arg[2] = &up; arg[3] = &ud; arg[4] = &t;
-    res[0] = xn; res[1] = hn; res[2] = &w;
-    {{ name }}_plant_sample(arg, res, iw, wk, 0);
-    for (i = 0; i < {{ N }}_N; ++i) xd[i] = xn[i];
-    for (i = 0; i < {{ nh }}; ++i) hd[i] = hn[i];
+    plant_advance(xd, hd, up, ({{ name }}_plant_real)u, t);
   }
   c0 = clock();
   while (done < calls) {  /* the timed replay */
