@@ -36,6 +36,19 @@ def compiler() -> str:
 _SHARED_GROUPS = {"test_notebooks": "notebooks", "test_docs": "notebooks"}
 
 
+def pytest_configure(config):
+    """``HYSFUZZ_REQUIRE_PIL=1`` (set by .ci/run where it installed the ARM toolchain and QEMU): the
+    processor-in-the-loop tests must run, so a toolchain hysfuzz does not find is an error, not a skip."""
+    import os
+
+    if os.environ.get("HYSFUZZ_REQUIRE_PIL"):
+        from hysfuzz.codegen import pil
+
+        missing = pil.pil_missing()
+        if missing is not None:
+            raise pytest.UsageError(f"HYSFUZZ_REQUIRE_PIL is set but processor-in-the-loop cannot run: {missing}")
+
+
 def pytest_collection_modifyitems(config, items):
     """Under pytest-xdist (``-n auto --dist loadgroup``, the README's command), one worker runs each test file, so a
     module-scoped fixture (a compiled export, a reproduced folder) is built once; the notebook tests and the docs
