@@ -31,7 +31,8 @@ except ImportError:  # imported from elsewhere
 
 BEGIN, END = "<!-- BEGIN codegen-figures (benchmarks/codegen_cost.py) -->", "<!-- END codegen-figures -->"
 HEADER = ("| example | controller | precision | n_z | n_p | sz_w | instance (x86-64) | host code (-fPIC) | "
-          "host stack (-fPIC) | host time | M4F code | M4F stack | M4F instructions | tracking MSE, C | "
+          "host stack (-fPIC) | host time | M4F code | M4F stack high-water -O2 | M4F stack high-water -Os | "
+          "M4F instructions | tracking MSE, C | "
           "tracking MSE, Python | verify |")
 
 
@@ -91,6 +92,7 @@ def rows(sample_time: float = 1e-3, target: bool = True) -> tuple[list[str], dic
                                          target="cortex-m4f" if use_target else None)
                     if (ex, cname, prec) == PIL_CASE and rep.details.get("pil"):
                         pil_case = {"p": rep.details["pil"], "wall_s": time.perf_counter() - t0}
+                    hw_os = pil.stack_high_water(res, sc, Path(d) / "os", sc.T, "-Os") if use_target else None
                 me, det = rep.details["measured"], rep.details
                 p = det.get("pil") or {}
                 ips = p.get("instructions_per_step")
@@ -100,7 +102,8 @@ def rows(sample_time: float = 1e-3, target: bool = True) -> tuple[list[str], dic
                     f"| {ex} | {cname} | {prec} | {ctrl.n_states} | {res.sizes['n_params']} | "
                     f"{res.sizes['step']['sz_w']} | {me['instance_bytes']} B | {_b(me['host_object_bytes']['text'])} | "
                     f"{_b(me['host_stack_step_bytes'])} | {me['ns_per_step']:.0f} ns | "
-                    f"{_b((p.get('code_bytes') or {}).get('text'))} | {_b(p.get('stack_step_bytes'))} | "
+                    f"{_b((p.get('code_bytes') or {}).get('text'))} | {_b(p.get('stack_high_water_bytes'))} | "
+                    f"{_b(hw_os)} | "
                     f"{'n/a' if ips is None else f'{ips:.0f}'} | {det['closed_loop_mse_c']:.6e} | "
                     f"{det['closed_loop_mse_python']:.6e} | {ok} |")
     return out, pil_case

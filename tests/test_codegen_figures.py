@@ -73,6 +73,7 @@ def test_a_page_that_disagrees_is_caught(exporter_figures):
 
 
 PIL_BEGIN, PIL_END = "<!-- BEGIN pil-figures", "<!-- END pil-figures -->"
+PIL_CASE = ("example1", "iafc", "float")
 _PIL_PATTERN = (r"over 20 s \((\d+) samples[^)]*\): the target's y equals the host float build's to ([0-9.e+-]+) "
                 r"\(relative\), u to ([0-9.e+-]+) \(largest difference\).*?first difference is at sample (\d+)\)")
 
@@ -116,3 +117,18 @@ def test_a_stale_pil_sentence_is_caught(pil_run):
     stale = text.replace(f"at sample {want[3]})", f"at sample {int(want[3]) + 1})")
     assert stale != text and _pil_stated(stale) != want
     assert _pil_stated(text.replace(f"u to {want[2]}", "u to 1.0e-04")) != want or want[2] == "1.0e-04"
+
+
+def test_the_m4f_stack_high_water_marks_are_a_fresh_runs(pil_run, tmp_path):
+    # #26 item 5: the page's M4F stack of example 1's float IAFC is the high-water mark measured on the target
+    # (the stack painted before each step of the 20-s closed loop), at -O2 (verify's run) and at -Os
+    from hysfuzz.codegen import pil
+
+    sc = hysfuzz.examples.example1()
+    res = codegen.export(sc.controller("iafc"), tmp_path / "g", 1e-3, scenario=sc, precision="float")
+    hw_o2, hw_os = pil_run["stack_high_water_bytes"], pil.stack_high_water(res, sc, tmp_path / "b", sc.T, "-Os")
+    assert hw_o2 is not None and hw_os is not None
+    # the step's own frames (wrapper and CasADi entry, from -fstack-usage) are on the stack together: a lower bound
+    assert hw_o2 >= pil_run["stack_frames_step_min"] > 0
+    row = _table(PAGE.read_text())[PIL_CASE]
+    assert row[11:13] == [f"{hw_o2} B", f"{hw_os} B"], row

@@ -24,7 +24,7 @@ from .build import CFLAGS, CORTEX_M4F, _compiler
 from .measure import object_sizes, stack_frames, step_stack
 from .render import render
 
-__all__ = ["TARGETS", "PIL_PACKAGES", "pil_missing", "write_pil", "run_pil"]
+__all__ = ["TARGETS", "PIL_PACKAGES", "pil_missing", "write_pil", "run_pil", "stack_high_water"]
 
 TARGETS = ("cortex-m4f",)
 PIL_PACKAGES = "gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm"
@@ -75,6 +75,44 @@ def _trajectory(text: str) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(-1, 3)
 
 
+def _target_run(exported: Any, bdir: Path, opt: str) -> str:
+    """Cross-compile the driver, the controller, the plant and the start-up in ``bdir`` (rendered there by
+    :func:`write_pil`) with ``opt`` (``-O2``, ``-Os``), link for mps2-an386 and run it on QEMU; its output."""
+    name, out = exported.name, exported.out_dir
+    srcs = [bdir / "pil_driver.c", out / f"{name}.c", out / f"{name}_casadi.c", out / f"{name}_plant.c",
+            bdir / "pil_startup.c"]
+    objs = []
+    for src in srcs:
+        obj = bdir / (src.stem + ".arm.o")
+        _run(["arm-none-eabi-gcc", *CFLAGS, opt, *CORTEX_M4F, "-fstack-usage", "-DHYSFUZZ_PIL_TARGET", f"-I{out}",
+              "-c", "-o", str(obj), str(src)])
+        objs.append(obj)
+    elf = bdir / f"{name}_pil.elf"
+    _run(["arm-none-eabi-gcc", *CORTEX_M4F, "--specs=rdimon.specs", "-nostartfiles", "-T",
+          str(bdir / "pil_mps2_an386.ld"), "-o", str(elf), *map(str, objs), "-lm"])
+    return _run(["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
+                 "-semihosting-config", "enable=on,target=native", "-icount", "shift=0", "-kernel", str(elf)])
+
+
+def _high_water(text: str) -> int | None:
+    """The steps' stack high-water mark (bytes) the target printed, None if it filled the painted area."""
+    row = [line.split() for line in text.splitlines() if line.startswith("stack ")]
+    if not row:
+        return None
+    used, painted = int(row[0][1]), int(row[0][2])
+    return used if used < painted else None
+
+
+def stack_high_water(exported: Any, scenario: Any, build_dir: Path, T: float, opt: str = "-Os") -> int | None:
+    """The stack high-water mark (bytes) of the steps of the closed loop over ``T`` on the emulated target, the
+    firmware built with ``opt`` (``run_pil`` measures it at ``-O2``): before each step the driver paints the 4 KiB
+    below the stack pointer, after it finds the deepest word the step changed."""
+    bdir = Path(build_dir) / f"pil{opt}"
+    bdir.mkdir(parents=True, exist_ok=True)
+    write_pil(exported, scenario, bdir, T)
+    return _high_water(_target_run(exported, bdir, opt))
+
+
 def run_pil(exported: Any, scenario: Any, build_dir: Path, T: float, cc: str | None = None) -> dict[str, Any]:
     """Build and run the closed loop on the emulated Cortex-M4F and on the host; the comparison and figures."""
     why = pil_missing()
@@ -86,20 +124,9 @@ def run_pil(exported: Any, scenario: Any, build_dir: Path, T: float, cc: str | N
     bdir.mkdir(parents=True, exist_ok=True)
     write_pil(exported, scenario, bdir, T)
     name, out = exported.name, exported.out_dir
-    ctrl_src = [out / f"{name}.c", out / f"{name}_casadi.c"]
-    srcs = [bdir / "pil_driver.c", *ctrl_src, out / f"{name}_plant.c"]
+    srcs = [bdir / "pil_driver.c", out / f"{name}.c", out / f"{name}_casadi.c", out / f"{name}_plant.c"]
     inc = [f"-I{out}"]
-    objs = []
-    for src in [*srcs, bdir / "pil_startup.c"]:
-        obj = bdir / (src.stem + ".arm.o")
-        _run(["arm-none-eabi-gcc", *CFLAGS, *CORTEX_M4F, "-fstack-usage", "-DHYSFUZZ_PIL_TARGET", *inc, "-c",
-              "-o", str(obj), str(src)])
-        objs.append(obj)
-    elf = bdir / f"{name}_pil.elf"
-    _run(["arm-none-eabi-gcc", *CORTEX_M4F, "--specs=rdimon.specs", "-nostartfiles", "-T",
-          str(bdir / "pil_mps2_an386.ld"), "-o", str(elf), *map(str, objs), "-lm"])
-    target = _run(["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
-                   "-semihosting-config", "enable=on,target=native", "-icount", "shift=0", "-kernel", str(elf)])
+    target = _target_run(exported, bdir, "-O2")
     host_prog, pert_prog = bdir / f"{name}_pil_host", bdir / f"{name}_pil_perturbed"
     eps = float(np.finfo(np.float32 if exported.manifest.get("precision") == "float" else np.float64).eps)
     _run([_compiler(cc), *CFLAGS, *inc, "-o", str(host_prog), *map(str, srcs), "-lm"])
@@ -137,5 +164,8 @@ def run_pil(exported: Any, scenario: Any, build_dir: Path, T: float, cc: str | N
         "max_abs_u": float(np.max(np.abs(a[:, 2] - b[:, 2]))) if same else None,
         "code_bytes": object_sizes([bdir / f"{name}.arm.o", bdir / f"{name}_casadi.arm.o"], "arm-none-eabi-size"),
         "instructions_per_step": ipstep,
+        "stack_high_water_bytes": _high_water(target),
+        "stack_frames_step_min": sum(stack_frames([bdir / f"{name}.arm.su", bdir / f"{name}_casadi.arm.su"]).get(f, 0)
+                                     for f in (f"{name}_step", f"{name}_cs_step")),
         "stack_step_bytes": step_stack(stack_frames([bdir / f"{name}.arm.su", bdir / f"{name}_casadi.arm.su"]), name),
     }

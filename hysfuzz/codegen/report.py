@@ -192,7 +192,9 @@ class VerifyReport:
             cb = p.get("code_bytes") or {}
             out.append(f"target {p['target']}: {p['samples']} samples, the host {self.precision} build's trajectory "
                        f"{same}; code {cb.get('text', 'n/a')} B text (data {cb.get('data', 'n/a')}, bss "
-                       f"{cb.get('bss', 'n/a')}), stack of one step {p.get('stack_step_bytes') or 'n/a'} B, "
+                       f"{cb.get('bss', 'n/a')}), stack high-water mark of the steps "
+                       f"{p.get('stack_high_water_bytes') or 'n/a'} B "
+                       f"(measured on the target, -O2; -fstack-usage sum {p.get('stack_step_bytes') or 'n/a'} B), "
                        f"{num(p.get('instructions_per_step') or None, '.0f')} instructions per step")
         out.append(f"invalid measurement (NaN) held u, z and m: {'yes' if self.invalid_input_ok else 'NO'}")
         out.append(f"max difference: {num(max(self.max_abs, self.closed_loop_max_abs or 0.0), '.3e')}")

@@ -29,6 +29,26 @@ static uint64_t ticks(void) {  /* SysTick counts down from 2^24 - 1; the handler
   } while (w != hysfuzz_systick_wraps);
   return ((uint64_t)w << 24) + (0xFFFFFFu - v);
 }
+/* the stack high-water mark of the steps: before each step the 4 KiB below the current SP are painted with a
+ * pattern, after it the deepest word no longer holding it gives the bytes the step used (its frames, libm's and
+ * an interrupt frame if SysTick wrapped during it) */
+#define PAINT_WORDS 1024u
+#define PAINT 0xC5A5C5A5u
+/* paints below main's own stack pointer (main's locals are above it; ARM has no red zone), read into top */
+#define PAINT_BELOW_SP(top)                                                       \
+  do {                                                                            \
+    uint32_t j_;                                                                  \
+    volatile uint32_t* lo_;                                                       \
+    __asm__ volatile("mov %0, sp" : "=r"(top));                                   \
+    lo_ = (volatile uint32_t*)(uintptr_t)((top) - 4u * PAINT_WORDS);              \
+    for (j_ = 0; j_ < PAINT_WORDS; ++j_) lo_[j_] = PAINT;                         \
+  } while (0)
+static uint32_t stack_used(uint32_t top) {
+  volatile uint32_t* lo = (volatile uint32_t*)(uintptr_t)(top - 4u * PAINT_WORDS);
+  uint32_t j = 0;
+  while (j < PAINT_WORDS && lo[j] == PAINT) ++j;
+  return 4u * (PAINT_WORDS - j);
+}
 static void calibrate(uint32_t n) {  /* 2 instructions per iteration: subs, bne */
   __asm__ volatile("1: subs %0, %0, #1\n bne 1b" : "+r"(n) : : "cc");
 }
@@ -48,6 +68,7 @@ int main(void) {
   int i;
 #ifdef HYSFUZZ_PIL_TARGET
   uint64_t t0, step_ticks = 0, c0, cal;
+  uint32_t top, used, stack_max = 0;
   SYST_RVR = 0xFFFFFFu;
   SYST_CVR = 0u;
   SYST_CSR = 7u;  /* processor clock, interrupt on wrap, enable */
@@ -64,11 +85,14 @@ int main(void) {
     for (i = 0; i <= {{ N }}_N; ++i) r[i] = rd[i];
     up = ctl.u_prev;
 #ifdef HYSFUZZ_PIL_TARGET
+    PAINT_BELOW_SP(top);
     t0 = ticks();
 #endif
     if ({{ name }}_step(&ctl, x, r, 0, &u) != {{ N }}_OK) printf("step %ld rejected\n", k);
 #ifdef HYSFUZZ_PIL_TARGET
     step_ticks += ticks() - t0;
+    used = stack_used(top);
+    if (used > stack_max) stack_max = used;
 #endif
     printf("%ld %.9g %.9g\n", k, (double)xd[0], (double)u);
     if (k == steps) break;
@@ -93,6 +117,7 @@ int main(void) {
   calibrate(1000000u);
   cal = ticks() - c0;
   printf("ticks %lu %lu %lu %ld\n", (unsigned long)step_ticks, (unsigned long)cal, 2000000ul, steps + 1);
+  printf("stack %lu %lu\n", (unsigned long)stack_max, (unsigned long)(4u * PAINT_WORDS));
 #endif
   return 0;
 }
