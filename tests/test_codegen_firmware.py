@@ -242,3 +242,27 @@ def test_every_external_function_has_a_prototype_and_the_deviations_are_recorded
         assert n_eq > 0 and f"{n_eq} comparisons" in readme and "## Deviation record" in readme
     abc = codegen.export(hysfuzz.examples.example1().controller("abc"), tmp_path / "abc", TS)
     assert "Hurwitz" not in (abc.out_dir / f"{abc.name}.h").read_text()  # the ABC has no k
+
+
+def test_the_recorded_real_comparisons_test_truth_values_or_the_limits_only(ex1):
+    # the deviation record's claim: every w[i]!=0 / w[i]==0 tests a comparison's or a logic operation's result
+    # (0 or 1 exactly), every w[i]==w[j] a limit parameter (u_max, du_max: the branch without limits)
+    _, ctrl, out = ex1
+    res, _ = out["double"]
+    packed = [f for f in res.manifest["runtime_parameters"] if f.get("packed", True)]
+    n_lim = sum(f["size"] for f in packed[: [f["name"] for f in packed].index("u_max")])  # u_max's element of p
+    limit_inputs = {f"arg[5][{n_lim}]", f"arg[5][{n_lim + 1}]"}
+    last: dict[str, str] = {}
+    seen = 0
+    for line in (res.out_dir / f"{res.name}_casadi.c").read_text().splitlines():
+        for m in re.finditer(r"w\[(\d+)\](==|!=)(0\b|w\[(\d+)\])", line):
+            seen += 1
+            src = last.get(m.group(1), "")
+            if m.group(3) == "0":
+                assert re.search(r"<=|>=|<|>|==|!=|&&|\|\|", src) and "?" not in src, (line, src)
+            else:
+                assert any(k in src or k in last.get(m.group(4), "") for k in limit_inputs), (line, src)
+        a = re.match(r"\s*w\[(\d+)\]=(.*);", line)
+        if a:
+            last[a.group(1)] = a.group(2)
+    assert seen == res.manifest["deviations"]["real_equality"] > 0
