@@ -22,11 +22,37 @@ static void usage(const char* prog) {
 "  %s --recorded{% else %}
           "  %s --recorded{% endif %} FILE  read rows x1..x{{ n }} r0..r{{ n }} (commas or blanks; - for stdin), "
           "print u per row\n"
-          "  %s --bench N        time N calls of {{ name }}_step\n"
+          "  %s --bench N        time at least N calls of {{ name }}_step{% if plant %} on its recorded closed loop{% endif %}\n"
           "  %s --info           sizes and memory\n",
           {% if plant %}prog, {% endif %}prog, prog, prog);
 }
 {% if plant %}
+
+/* rd = the reference and its derivatives at t */
+static void reference_at({{ name }}_plant_real t, {{ name }}_plant_real* rd) {
+  const {{ name }}_plant_real* arg[{{ name }}_reference_SZ_ARG + 1];
+  {{ name }}_plant_real* res[{{ name }}_reference_SZ_RES + 1];
+  {{ name }}_plant_int iw[{{ name }}_reference_SZ_IW + 1];
+  {{ name }}_plant_real wk[{{ name }}_reference_SZ_W + 1];
+  arg[0] = &t;
+  res[0] = rd;
+  {{ name }}_reference(arg, res, iw, wk, 0);
+}
+
+/* (xd, hd) <- the plant over one sample from t (RK4 per sample, exact hysteresis update), u_prev = up, u = ud */
+static void plant_advance({{ name }}_plant_real* xd, {{ name }}_plant_real* hd, {{ name }}_plant_real up, {{ name }}_plant_real ud, {{ name }}_plant_real t) {
+  {{ name }}_plant_real xn[{{ N }}_N], hn[{{ nh }}], w;
+  const {{ name }}_plant_real* arg[{{ name }}_plant_sample_SZ_ARG + 1];
+  {{ name }}_plant_real* res[{{ name }}_plant_sample_SZ_RES + 1];
+  {{ name }}_plant_int iw[{{ name }}_plant_sample_SZ_IW + 1];
+  {{ name }}_plant_real wk[{{ name }}_plant_sample_SZ_W + 1];
+  int i;
+  arg[0] = xd; arg[1] = hd; arg[2] = &up; arg[3] = &ud; arg[4] = &t;
+  res[0] = xn; res[1] = hn; res[2] = &w;
+  {{ name }}_plant_sample(arg, res, iw, wk, 0);
+  for (i = 0; i < {{ N }}_N; ++i) xd[i] = xn[i];
+  for (i = 0; i < {{ nh }}; ++i) hd[i] = hn[i];
+}
 
 /* closed loop with the exported plant (RK4 per sample, exact hysteresis update) and reference */
 static int run_demo(double T) {
@@ -34,23 +60,17 @@ static int run_demo(double T) {
   static const double h0[{{ nh }}] = { {{ h0|c_array }} };
   {{ name }}_t st;
   {{ name }}_real x[{{ N }}_N], r[{{ N }}_N + 1], u;
-  casadi_real xd[{{ N }}_N], hd[{{ nh }}], xn[{{ N }}_N], hn[{{ nh }}], w, t, up, ud;
-  const casadi_real* arg[{{ name }}_plant_sample_SZ_ARG + {{ name }}_reference_SZ_ARG];
-  casadi_real* res[{{ name }}_plant_sample_SZ_RES + {{ name }}_reference_SZ_RES];
-  casadi_int iw[{{ name }}_plant_sample_SZ_IW + {{ name }}_reference_SZ_IW + 1];
-  casadi_real wk[{{ name }}_plant_sample_SZ_W + {{ name }}_reference_SZ_W + 1];
-  casadi_real rd[{{ N }}_N + 1];
-  long k, steps = (long)(T / {{ N }}_TS + 0.5), every = (long)(0.01 / {{ N }}_TS + 0.5);
+  {{ name }}_plant_real xd[{{ N }}_N], hd[{{ nh }}], t, up, rd[{{ N }}_N + 1];
+  long k, steps = (long)(T / {{ m['sample_time']|fmt('.17g') }} + 0.5), every = (long)(0.01 / {{ m['sample_time']|fmt('.17g') }} + 0.5);
   int i, rc;
   if (every < 1) every = 1;
   {{ name }}_init(&st);
-  for (i = 0; i < {{ N }}_N; ++i) xd[i] = (casadi_real)x0[i];
-  for (i = 0; i < {{ nh }}; ++i) hd[i] = (casadi_real)h0[i];
+  for (i = 0; i < {{ N }}_N; ++i) xd[i] = ({{ name }}_plant_real)x0[i];
+  for (i = 0; i < {{ nh }}; ++i) hd[i] = ({{ name }}_plant_real)h0[i];
   printf("t,y,y_m,u\n");
   for (k = 0; k <= steps; ++k) {
-    t = (casadi_real)((double)k * {{ N }}_TS);
-    arg[0] = &t; res[0] = rd;
-    {{ name }}_reference(arg, res, iw, wk, 0);
+    t = ({{ name }}_plant_real)((double)k * {{ m['sample_time']|fmt('.17g') }});  /* the designed Ts in double, as the simulator's t */
+    reference_at(t, rd);
     for (i = 0; i < {{ N }}_N; ++i) x[i] = ({{ name }}_real)xd[i];
     for (i = 0; i <= {{ N }}_N; ++i) r[i] = ({{ name }}_real)rd[i];
     up = st.u_prev;
@@ -58,12 +78,7 @@ static int run_demo(double T) {
     if (rc != {{ N }}_OK) fprintf(stderr, "step %ld: error %d, u held\n", k, rc);
     if (k % every == 0) printf("%.6f,%.9g,%.9g,%.9g\n", (double)t, (double)xd[0], (double)rd[0], (double)u);
     if (k == steps) break;
-    ud = u;
-    arg[0] = xd; arg[1] = hd; arg[2] = &up; arg[3] = &ud; arg[4] = &t;
-    res[0] = xn; res[1] = hn; res[2] = &w;
-    {{ name }}_plant_sample(arg, res, iw, wk, 0);
-    for (i = 0; i < {{ N }}_N; ++i) xd[i] = xn[i];
-    for (i = 0; i < {{ nh }}; ++i) hd[i] = hn[i];
+    plant_advance(xd, hd, up, ({{ name }}_plant_real)u, t);
   }
   fprintf(stderr, "%lu steps, %lu rejected\n", (unsigned long)st.n_steps, (unsigned long)st.n_rejected);
   return 0;
@@ -104,6 +119,54 @@ static int run_recorded(const char* path) {
   return 0;
 }
 
+{% if plant %}
+/* time <name>_step on the inputs of its own closed loop (the exported plant and reference over the scenario's
+ * T): the loop is run once and its x and r recorded, then the steps are replayed from init on those inputs, the
+ * whole trajectory again and again until at least `calls` steps were timed */
+static int run_bench(long calls) {
+  {{ name }}_t st;
+  {{ name }}_real *xs, *rs, u = 0;
+  {{ name }}_plant_real xd[{{ N }}_N], hd[{{ nh }}], t, up, rd[{{ N }}_N + 1];
+  static const double x0[{{ N }}_N] = { {{ x0|c_array }} };
+  static const double h0[{{ nh }}] = { {{ h0|c_array }} };
+  long k, done = 0, samples = (long)({{ T|fmt('.17g') }} / {{ m['sample_time']|fmt('.17g') }} + 0.5) + 1;
+  int i;
+  unsigned long rejected = 0;
+  double acc = 0.0, secs;
+  clock_t c0, c1;
+  xs = ({{ name }}_real*)malloc(sizeof({{ name }}_real) * (size_t)samples * {{ N }}_N);
+  rs = ({{ name }}_real*)malloc(sizeof({{ name }}_real) * (size_t)samples * ({{ N }}_N + 1));
+  if (!xs || !rs) return 1;
+  {{ name }}_init(&st);
+  for (i = 0; i < {{ N }}_N; ++i) xd[i] = ({{ name }}_plant_real)x0[i];
+  for (i = 0; i < {{ nh }}; ++i) hd[i] = ({{ name }}_plant_real)h0[i];
+  for (k = 0; k < samples; ++k) {  /* the closed loop, recorded */
+    t = ({{ name }}_plant_real)((double)k * {{ m['sample_time']|fmt('.17g') }});
+    reference_at(t, rd);
+    for (i = 0; i < {{ N }}_N; ++i) xs[k * {{ N }}_N + i] = ({{ name }}_real)xd[i];
+    for (i = 0; i <= {{ N }}_N; ++i) rs[k * ({{ N }}_N + 1) + i] = ({{ name }}_real)rd[i];
+    up = st.u_prev;
+    if ({{ name }}_step(&st, xs + k * {{ N }}_N, rs + k * ({{ N }}_N + 1), 0, &u) != {{ N }}_OK) ++rejected;
+    plant_advance(xd, hd, up, ({{ name }}_plant_real)u, t);
+  }
+  c0 = clock();
+  while (done < calls) {  /* the timed replay */
+    {{ name }}_init(&st);
+    for (k = 0; k < samples; ++k) {
+      if ({{ name }}_step(&st, xs + k * {{ N }}_N, rs + k * ({{ N }}_N + 1), 0, &u) != {{ N }}_OK) ++rejected;
+      acc += (double)u;
+    }
+    done += samples;
+  }
+  c1 = clock();
+  secs = (double)(c1 - c0) / CLOCKS_PER_SEC;
+  printf("%ld calls of {{ name }}_step on the recorded closed loop in %.3f s: %.1f ns per call (checksum %.6g, "
+         "rejected %lu)\n", done, secs, 1e9 * secs / (double)done, acc, rejected);
+  free(xs);
+  free(rs);
+  return 0;
+}
+{% else %}
 static int run_bench(long calls) {
   {{ name }}_t st;
   {{ name }}_real x[{{ N }}_N], r[{{ N }}_N + 1], u = 0;
@@ -134,11 +197,12 @@ static int run_bench(long calls) {
          calls, secs, 1e9 * secs / (double)calls, acc, rejected);
   return 0;
 }
+{% endif %}
 
 int main(int argc, char** argv) {
   if (argc >= 2 && strcmp(argv[1], "--info") == 0) {
     printf("n = %d, n_z = %d, n_p = %d, Ts = %g s, sizeof(real) = %d, instance %lu bytes, work %lu bytes\n",
-           {{ N }}_N, {{ N }}_NZ, {{ N }}_NP, {{ N }}_TS, (int)sizeof({{ name }}_real), {{ name }}_sizeof(), {{ name }}_work_bytes());
+           {{ N }}_N, {{ N }}_NZ, {{ N }}_NP, (double){{ N }}_TS, (int)sizeof({{ name }}_real), {{ name }}_sizeof(), {{ name }}_work_bytes());
     return 0;
   }
   if (argc >= 3 && strcmp(argv[1], "--bench") == 0) return run_bench(atol(argv[2]));
