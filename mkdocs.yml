@@ -95,6 +95,7 @@ nav:
       - C code generation: notebooks/05_codegen.ipynb
       - Other hysteresis models: notebooks/06_hysteresis_models.ipynb
       - Your own plant: notebooks/07_own_plant.ipynb
+      - Output feedback: notebooks/08_output_feedback.ipynb
       - Identification: notebooks/09_identification.ipynb
       - Tune live: notebooks/10_tune.ipynb
   - Differences from the paper: differences.md
