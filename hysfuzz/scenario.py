@@ -286,7 +286,8 @@ class Scenario(Frozen):
 
     def output_feedback(self, measure: str = "y", *, noise: float = 0.0, quantum: float = 0.0, delay: int = 0,
                         observer: str = "high-gain", observer_eps: float | None = None,
-                        levant_L: float | None = None, observer_bounds: Any = None, seed: int = 0) -> Scenario:
+                        levant_L: float | None = None, observer_bounds: Any = None, seed: int = 0,
+                        kalman_q: float | None = None, sample_time: float = 1e-3) -> Scenario:
         r"""A copy whose controllers consume an estimate from the measured output (``docs/output-feedback.md``).
 
         The keywords are those of ``hysfuzz run --measure y --noise STD --quantum Q --delay N --observer KIND
@@ -301,7 +302,7 @@ class Scenario(Frozen):
             The sensor's noise standard deviation and quantization step (units of y), >= 0.
         delay : int
             The sensor's delay (samples), >= 0.
-        observer : {"high-gain", "levant", "luenberger"}
+        observer : {"high-gain", "levant", "luenberger", "kalman"}
             The estimator (:data:`hysfuzz.estimation.OBSERVERS`).
         observer_eps : float, optional
             eps (s) of the high-gain and Luenberger observers (poles at -1/eps); default 0.003.
@@ -313,6 +314,12 @@ class Scenario(Frozen):
             (example 2's x2 reaches 3.4 max |y_m'| in its first second).
         seed : int
             Seed of the noise sequence.
+        kalman_q : float, optional
+            The Kalman observer's process noise on the last state (its tuning knob,
+            :class:`~hysfuzz.estimation.KalmanObserver`); its measurement variance is the sensor's,
+            ``noise**2 + quantum**2 / 12``.
+        sample_time : float
+            The sample time (s) the Kalman gain is designed for: the ``dt`` of the runs (default 1e-3, simulate's).
         """
         from .estimation import make_observer
 
@@ -321,7 +328,9 @@ class Scenario(Frozen):
         if observer == "levant" and levant_L is None:
             r = np.atleast_2d(self.reference(np.linspace(0.0, self.T, 2001), n))
             levant_L = 10.0 * float(np.max(np.abs(r[n]))) or 1.0
-        est = make_observer(observer, n, eps=observer_eps, L=levant_L, bounds=observer_bounds)
+        kalman = {"R": sensor.noise_std**2 + sensor.quantum**2 / 12.0, "q": kalman_q,
+                  "sample_time": sample_time} if observer == "kalman" else {"q": kalman_q}
+        est = make_observer(observer, n, eps=observer_eps, L=levant_L, bounds=observer_bounds, **kalman)
         return self.replace(sensor=sensor, observer=est)
 
     def controller(self, name: str) -> Controller:

@@ -53,6 +53,22 @@ def test_run_refuses_bad_output_feedback_in_one_line(args, fragments):
     assert_cli_error(["run", "example1", "--mode", "sampled", "--T", "0.1", *args], *fragments)
 
 
+def test_run_with_the_kalman_observer():
+    """``--observer kalman``: its gain from the sensor's noise and quantum at the run's dt (here 2 ms)."""
+    r = invoke(["run", "example1", "--mode", "sampled", "--T", "0.2", "--dt", "2e-3", "--json", "--measure", "y",
+                "--noise", "1e-4", "--quantum", "1e-4", "--observer", "kalman"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["estimation"]["observer"]["name"] == "kalman"
+    assert d["estimation"]["observer"]["R"] == pytest.approx(1e-8 + 1e-8 / 12, rel=1e-15)
+    assert d["estimation"]["observer"]["sample_time"] == 2e-3
+    sc = hysfuzz.examples.example1().output_feedback(noise=1e-4, quantum=1e-4, observer="kalman", sample_time=2e-3)
+    np.testing.assert_allclose(d["estimation"]["rms"], hysfuzz.simulate(sc, mode="sampled", T=0.2, dt=2e-3)
+                               .estimation_rms, rtol=1e-12)
+    assert_cli_error(["run", "example1", "--mode", "sampled", "--T", "0.1", "--measure", "y", "--observer", "kalman"],
+                     "noisy or quantized sensor")
+
+
 def test_continuous_mode_runs_output_feedback():
     r = invoke(["run", "example1", "--T", "0.2", "--json", "--measure", "y", "--observer", "high-gain"])
     assert r.exit_code == 0, r.output

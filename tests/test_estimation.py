@@ -17,6 +17,7 @@ import hysfuzz
 from hysfuzz.errors import ParameterError
 from hysfuzz.estimation import (
     HighGainObserver,
+    KalmanObserver,
     LevantDifferentiator,
     LuenbergerObserver,
     Sensor,
@@ -183,6 +184,87 @@ def test_luenberger_refuses_unstable_or_unpaired_poles():
         LuenbergerObserver(2, poles=[-1.0])
 
 
+def _kalman_by_scipy(n, R, q, Ts):
+    """A-priori covariance and current-estimate gain from scipy's DARE on the same sampled chain (independent of
+    python-control's dlqe): the filter's DARE is the control DARE of the dual pair (A_d^T, C^T)."""
+    from scipy.linalg import solve_discrete_are
+
+    _, B, C = chain_of_integrators(n)
+    P = solve_discrete_are(transition(n, Ts).T, C.T, q * B @ B.T, np.array([[R]]))
+    return P, P @ C.T / ((C @ P @ C.T).item() + R)
+
+
+@pytest.mark.parametrize("n, R, q", [(2, 1e-8 + 1e-8 / 12, 1e-4), (3, 1e-6, 1e-2)])
+def test_kalman_gain_solves_the_discrete_riccati_equation(n, R, q):
+    Ts = 1e-3
+    ob = KalmanObserver(n, R=R, q=q, sample_time=Ts)
+    P, M = _kalman_by_scipy(n, R, q, Ts)
+    Ad, M_ob = ob.matrices(Ts)
+    np.testing.assert_allclose(M_ob, M, rtol=1e-8)
+    np.testing.assert_allclose(ob.covariance()[0], P, rtol=1e-8)
+    _, _, C = chain_of_integrators(n)
+    np.testing.assert_allclose(ob.covariance()[1], (np.eye(n) - M @ C) @ P, rtol=1e-6, atol=1e-6 * np.abs(P).max())
+    # its error dynamics (I - M C) A_d have the reported poles, mapped by exp
+    z = np.linalg.eigvals((np.eye(n) - M @ C) @ Ad)
+    np.testing.assert_allclose(np.sort_complex(z), ob.discrete_poles(Ts), rtol=1e-8)
+    # the check fails on another gain: the Luenberger observer's (default poles), or the Kalman gain of another q
+    assert not np.allclose(LuenbergerObserver(n).matrices(Ts)[1], M, rtol=1e-3)
+    assert not np.allclose(_kalman_by_scipy(n, R, 2 * q, Ts)[1], M, rtol=1e-3)
+
+
+def test_kalman_error_covariance_matches_monte_carlo():
+    """The a-posteriori error covariance (I - M C) P against 20000 independent runs of the observer on the sampled
+    chain driven by the modelled noises; entries within 4 standard errors of a sample covariance of Gaussian
+    errors, sqrt((S_ii S_jj + S_ij^2) / N). The runs use the observer's matrices (numpy, for speed); its CasADi
+    step is checked against them on one sample."""
+    n, R, q, Ts, N, K = 2, 1e-8, 1e-4, 1e-3, 20000, 300
+    ob = KalmanObserver(n, R=R, q=q, sample_time=Ts)
+    xh, qn = ob.step_function(Ts)([0.3, -0.2], 0.25)
+    Ad, M = ob.matrices(Ts)
+    want = np.array([0.3, -0.2]) + M.ravel() * (0.25 - 0.3)
+    np.testing.assert_allclose(np.asarray(xh).ravel(), want, rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(qn).ravel(), Ad @ want, rtol=1e-14)
+    gains = {"kalman": M, "luenberger": LuenbergerObserver(n).matrices(Ts)[1]}
+    rng = np.random.default_rng(1)
+    x = np.zeros((n, N))
+    prior_est = {k: np.zeros((n, N)) for k in gains}
+    for _ in range(K):  # |z| ~ 0.8: 300 samples are steady state to 1e-29
+        y = x[0] + np.sqrt(R) * rng.standard_normal(N)
+        est = {k: prior_est[k] + G * (y - prior_est[k][0]) for k, G in gains.items()}
+        prior_est = {k: Ad @ v for k, v in est.items()}
+        err = {k: v - x for k, v in est.items()}
+        x = Ad @ x
+        x[-1] += np.sqrt(q) * rng.standard_normal(N)
+    S = np.cov(err["kalman"])
+    prior, post = ob.covariance()
+    se = np.sqrt((np.outer(np.diag(post), np.diag(post)) + post**2) / N)
+    assert np.all(np.abs(S - post) < 4 * se), (S, post, se)
+    # the comparison discriminates: the a-priori covariance is far outside, and the Luenberger observer's error
+    # (same measurements) is larger than the optimal one
+    assert np.any(np.abs(S - prior) > 10 * se)
+    assert np.cov(err["luenberger"])[1, 1] > post[1, 1] + 3 * se[1, 1]
+
+
+def test_kalman_refusals():
+    with pytest.raises(ParameterError, match="noisy or quantized sensor"):
+        hysfuzz.examples.example1().output_feedback(observer="kalman")
+    with pytest.raises(ParameterError, match="kalman_q must be positive"):
+        hysfuzz.examples.example1().output_feedback(noise=1e-4, observer="kalman", kalman_q=0.0)
+    with pytest.raises(ParameterError, match="kalman_q applies to the kalman observer"):
+        hysfuzz.examples.example1().output_feedback(noise=1e-4, observer="luenberger", kalman_q=1e-4)
+    with pytest.raises(ParameterError, match="do not apply to the kalman"):
+        make_observer("kalman", 2, R=1e-8, eps=0.01)
+    sc = hysfuzz.examples.example1().output_feedback(noise=1e-4, observer="kalman")
+    with pytest.raises(ParameterError, match="designed for sample_time=0.001 s and the loop samples at dt=0.002"):
+        hysfuzz.simulate(sc, mode="sampled", T=0.1, dt=2e-3)
+
+
+def test_kalman_measurement_variance_is_the_sensors():
+    sc = hysfuzz.examples.example1().output_feedback(noise=1e-4, quantum=1e-3, observer="kalman", kalman_q=1e-3)
+    assert isinstance(sc.observer, KalmanObserver)
+    assert sc.observer.R == pytest.approx(1e-8 + 1e-6 / 12, rel=1e-15) and sc.observer.q == 1e-3
+
+
 def test_levant_exact_trajectory_of_a_polynomial_is_a_fixed_point():
     # degree n - 1 = 1 for n = 2: at z = [y, y'] the innovations vanish, v = [z1, 0], and the Euler step is exact
     # (dyadic numbers: every sum is exact, so the sign of a zero innovation is not the sign of a rounding error)
@@ -234,6 +316,7 @@ def test_make_observer_by_name():
     assert isinstance(make_observer("high-gain", 2, eps=0.05), HighGainObserver)
     assert isinstance(make_observer("levant", 2, L=4.0), LevantDifferentiator)
     assert isinstance(make_observer("luenberger", 3), LuenbergerObserver)
+    assert isinstance(make_observer("kalman", 3, R=1e-8), KalmanObserver)
     assert make_observer("high-gain", 2, eps=0.05).eps == 0.05
 
 

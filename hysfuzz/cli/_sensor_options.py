@@ -14,7 +14,7 @@ from typing import Any
 import click
 
 #: the estimators' CLI names (hysfuzz.estimation.OBSERVERS; spelled here so that --help does not import CasADi)
-OBSERVER_NAMES = ("high-gain", "levant", "luenberger")
+OBSERVER_NAMES = ("high-gain", "levant", "luenberger", "kalman")
 
 _OPTIONS = (
     click.option("--measure", type=click.Choice(["y"]), default=None,

@@ -190,7 +190,8 @@ def run_example(
         raise ParameterError(f"data must name 'npz' and/or 'csv' (got {sorted(bad)})")
     sc = _with_bound(_scenario(example, seed, notes), u_max)
     sc = _with_feedback(sc, measure=measure, noise=noise, quantum=quantum, delay=delay, observer=observer,
-                        observer_eps=observer_eps, levant_L=levant_L, seed=noise_seed)
+                        observer_eps=observer_eps, levant_L=levant_L, seed=noise_seed,
+                        **({"sample_time": dt} if observer == "kalman" else {}))  # the Kalman gain is for dt
     sc.controller(controller)  # unknown controller: ParameterError before any work
     T, dt = _check_grid(sc.T if T is None else T, dt)
     check_size(sc, controller, T, dt)
@@ -239,7 +240,7 @@ def _with_feedback(sc: Scenario, *, measure: str | None, observer: str | None, *
             raise ParameterError(f"{sorted(given)[0]} is an output-feedback option and needs measure='y' (--measure y)")
         return sc
     if observer is None:
-        raise ParameterError("measure='y' needs an observer (--observer high-gain, levant or luenberger): the "
+        raise ParameterError("measure='y' needs an observer (--observer high-gain, levant, luenberger or kalman): the "
                              "controllers use the whole state")
     return sc.output_feedback(measure, observer=observer, **kw)
 
