@@ -112,3 +112,20 @@ def test_the_stated_long_runs():
         assert bare.status == "failed" and 90.0 < bare.t[-1] < 150.0 and "g-hat" in bare.message
         held = hysfuzz.simulate(proj.output_feedback(**kw), mode="sampled", T=200.0, raise_on_failure=False)
         assert held.status == "ok" and held.t[-1] == 200.0
+
+
+def test_the_kalman_sub_table_is_recomputed_and_gives_its_sentence():
+    """The Kalman sub-table (#24): a row recomputed, the table read back, its sentence recomputed from it; a
+    changed row gives another sentence."""
+    from hysfuzz.reproduction.output_feedback import KALMAN_Q, KALMAN_SENSOR, kalman_claims
+
+    table = _block("kalman table")
+    row = run_row("example1", "iafc", "kalman", *KALMAN_SENSOR, kalman_q=1e-4)
+    assert feedback_markdown([row]).splitlines()[2] in table.splitlines()
+    rows = parse_markdown(table)
+    assert [r.observer for r in rows] == ["full state", "luenberger"] + ["kalman"] * len(KALMAN_Q)
+    assert [r.kalman_q for r in rows[2:]] == list(KALMAN_Q)
+    assert feedback_markdown(rows).strip() == table
+    assert kalman_claims(rows).strip() == _block("kalman claims")
+    worse = [dataclasses.replace(r, mse=r.mse * 10) if r.kalman_q == 1e-4 else r for r in rows]
+    assert kalman_claims(worse).strip() != _block("kalman claims")

@@ -3,14 +3,17 @@
 :func:`feedback_runs` runs examples 1 and 2 with the IAFC and the ABC in the sampled mode (1 kHz, 0-20 s), with
 the whole state and with y only through each observer at its default (:meth:`hysfuzz.Scenario.output_feedback`),
 over a grid of sensor noise, quantization and delay; :func:`eps_runs` varies the high-gain observer's eps against
-the noise (the design rule). Each row keeps the MSE (34) over 1-20 s, the RMS estimation error of each state
-and the reversals of u (:func:`hysfuzz.reproduction.metrics.reversals`, the noise reaching the actuator); a run
-that fails keeps the time it failed at. :func:`feedback_markdown` formats rows; :func:`parse_markdown` reads them
-back from the page, so that the page's claims (:func:`claims`) are recomputed from its own table in the tests.
+the noise (the design rule); :func:`kalman_runs` the Kalman observer's process noise q on example 1's IAFC with
+the goal's sensor (:func:`kalman_claims` its sentence). Each row keeps the MSE (34) over 1-20 s, the RMS
+estimation error of each state and the reversals of u (:func:`hysfuzz.reproduction.metrics.reversals`, the noise
+reaching the actuator); a run that fails keeps the time it failed at. :func:`feedback_markdown` formats rows;
+:func:`parse_markdown` reads them back from the page, so that the page's claims (:func:`claims`) are recomputed
+from its own table in the tests.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import re
 from collections.abc import Iterable, Sequence
@@ -21,7 +24,8 @@ from ..simulation import simulate
 from .metrics import reversals
 
 __all__ = ["FeedbackRow", "feedback_runs", "eps_runs", "feedback_markdown", "parse_markdown", "claims",
-           "run_row", "NOISES", "QUANTA", "DELAYS", "OBSERVERS", "EPS_GRID"]
+           "run_row", "NOISES", "QUANTA", "DELAYS", "OBSERVERS", "EPS_GRID", "KALMAN_Q", "KALMAN_SENSOR", "kalman_runs",
+           "kalman_claims"]
 
 NOISES = (0.0, 1e-4, 1e-3)
 QUANTA = (0.0, 1e-4, 1e-3)
@@ -29,6 +33,9 @@ DELAYS = (0, 1)
 OBSERVERS = ("high-gain", "luenberger", "levant")
 #: the high-gain observer's eps (s) against the noise, for the design rule
 EPS_GRID = (0.001, 0.002, 0.005, 0.01)
+#: the Kalman observer's process noise q (its tuning knob) on example 1's IAFC with the sensor KALMAN_SENSOR
+KALMAN_Q = (1e-6, 1e-5, 1e-4, 1e-3)
+KALMAN_SENSOR = (1e-4, 1e-4, 1)  # noise std, quantum, delay: the goal's sensor (#24)
 T_END = 20.0
 AFTER = 1.0
 
@@ -48,21 +55,23 @@ class FeedbackRow:
     mse: float | None  #: MSE (34) over 1-20 s
     rms: tuple[float, ...] | None  #: RMS estimation error of each state
     reversals: int | None
+    kalman_q: float | None = None  #: the Kalman observer's process noise (None for the others)
 
 
 def run_row(example: str, controller: str, observer: str, noise: float = 0.0, quantum: float = 0.0,
-            delay: int = 0, eps: float | None = None, T: float = T_END) -> FeedbackRow:
+            delay: int = 0, eps: float | None = None, T: float = T_END, kalman_q: float | None = None) -> FeedbackRow:
     """One run of the table (module docstring)."""
     sc = EXAMPLES[example]()
     if observer != "full state":
-        sc = sc.output_feedback(noise=noise, quantum=quantum, delay=delay, observer=observer, observer_eps=eps)
+        sc = sc.output_feedback(noise=noise, quantum=quantum, delay=delay, observer=observer, observer_eps=eps,
+                                kalman_q=kalman_q)
     r = simulate(sc, controller, mode="sampled", T=T, raise_on_failure=False)
     failed = None if r.status == "ok" else float(r.t[-1])
     ok = failed is None
     return FeedbackRow(example, controller, observer, eps, noise, quantum, delay, failed,
                        r.mse(after=AFTER) if ok else None,
                        None if (not ok or r.estimation_rms is None) else tuple(r.estimation_rms),
-                       reversals(r.u) if ok else None)
+                       reversals(r.u) if ok else None, kalman_q)
 
 
 def feedback_runs(examples: Sequence[str] = ("example1", "example2"), controllers: Sequence[str] = ("iafc", "abc"),
@@ -98,7 +107,8 @@ def feedback_markdown(rows: Iterable[FeedbackRow]) -> str:
     for r in rows:
         mse = f"fails at t = {r.failed_at:.3g} s" if r.failed_at is not None else f"{r.mse:.3e}"
         rms = "-" if r.rms is None else ", ".join(f"{v:.2e}" for v in r.rms)
-        lines.append(f"| {r.example} | {r.controller.upper()} | {r.observer} | {_g(r.eps)} | {r.noise:g} "
+        ob = r.observer if r.kalman_q is None else f"kalman (q = {r.kalman_q:g})"
+        lines.append(f"| {r.example} | {r.controller.upper()} | {ob} | {_g(r.eps)} | {r.noise:g} "
                      f"| {r.quantum:g} | {r.delay} | {mse} | {rms} | {_g(r.reversals, 'd')} |")
     return "\n".join(lines) + "\n"
 
@@ -112,10 +122,13 @@ def parse_markdown(text: str) -> list[FeedbackRow]:
             continue
         ex, ctrl, ob, eps, nz, q, d, mse, rms, rev = cells
         m = re.match(r"fails at t = ([0-9.e+-]+) s", mse)
+        k = re.fullmatch(r"kalman \(q = ([0-9.e+-]+)\)", ob)
         rows.append(FeedbackRow(ex, ctrl.lower(), ob, None if eps == "-" else float(eps), float(nz), float(q),
                                 int(d), float(m.group(1)) if m else None, None if m else float(mse),
                                 None if rms == "-" else tuple(float(v) for v in rms.split(",")),
-                                None if rev == "-" else int(rev)))
+                                None if rev == "-" else int(rev), float(k.group(1)) if k else None))
+        if k:
+            rows[-1] = dataclasses.replace(rows[-1], observer="kalman")
     return rows
 
 
@@ -204,3 +217,32 @@ def claims_markdown(rows: Sequence[FeedbackRow], eps_rows: Sequence[FeedbackRow]
     """:func:`claims` as a Markdown list."""
     return "\n".join(f"- {c}" for c in claims(rows, eps_rows)) + "\n"
 
+
+
+def kalman_runs(q_grid: Sequence[float] = KALMAN_Q) -> list[FeedbackRow]:
+    """Example 1, IAFC, the sensor :data:`KALMAN_SENSOR`: the full state, the Luenberger observer (default poles)
+    and the Kalman observer for each process noise q of ``q_grid``."""
+    nz, qy, d = KALMAN_SENSOR
+    return ([run_row("example1", "iafc", "full state"), run_row("example1", "iafc", "luenberger", nz, qy, d)]
+            + [run_row("example1", "iafc", "kalman", nz, qy, d, kalman_q=q) for q in q_grid])
+
+
+def kalman_claims(rows: Sequence[FeedbackRow]) -> str:
+    """The Kalman sub-table's sentence, computed from its rows as printed (a Markdown list item)."""
+    f = _full(rows, "example1", "iafc")
+    lu = next(r for r in rows if r.observer == "luenberger")
+    ks = [r for r in rows if r.observer == "kalman"]
+    ok = [r for r in ks if r.failed_at is None]
+    fails = [f"{r.kalman_q:g}" for r in ks if r.failed_at is not None]
+    if not ok:
+        return "- example1, IAFC: the Kalman observer fails for every q of the grid.\n"
+    best = min(ok, key=lambda r: r.mse)
+    lu_txt = (f"fails at t = {lu.failed_at:.3g} s" if lu.failed_at is not None else
+              f"{lu.mse / f.mse:.3g}x and {lu.reversals} reversals")
+    return (f"- example1, IAFC, noise {KALMAN_SENSOR[0]:g}, quantum {KALMAN_SENSOR[1]:g}, delay {KALMAN_SENSOR[2]}: "
+            f"the Kalman observer's MSE after 1 s is {min(r.mse for r in ok) / f.mse:.3g}x to "
+            f"{max(r.mse for r in ok) / f.mse:.3g}x the full state's over q in "
+            f"{{{', '.join(f'{r.kalman_q:g}' for r in ok)}}}"
+            + (f" (q = {', '.join(fails)} fails)" if fails else "")
+            + f"; the best, q = {best.kalman_q:g}, {best.mse / f.mse:.3g}x with {best.reversals} reversals of u "
+            f"(full state {f.reversals}; the Luenberger observer's default poles: {lu_txt}).\n")
