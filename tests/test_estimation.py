@@ -96,7 +96,7 @@ def test_scenario_refuses_inconsistent_output_feedback():
     with pytest.raises(ParameterError, match="eps must be positive"):
         HighGainObserver(2, eps=-1.0)
     with pytest.raises(ParameterError, match="observer must be one of"):
-        sc.output_feedback(observer="kalman")
+        sc.output_feedback(observer="extended-kalman")
     with pytest.raises(ParameterError, match="levant_L"):
         sc.output_feedback(observer="levant", observer_eps=0.01)
 

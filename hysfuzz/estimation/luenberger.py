@@ -140,8 +140,10 @@ class KalmanObserver(LuenbergerObserver):
 
     def __init__(self, n: int, R: float, q: float = 1e-4, sample_time: float = 1e-3, bounds: Any = None) -> None:
         self.n = _order(n)
-        self.R = positive("R (the sensor's noise_std^2 + quantum^2/12; the kalman observer needs a noisy or "
-                          "quantized sensor)", R)
+        if isinstance(R, (int, float, np.floating)) and not isinstance(R, bool) and R == 0:
+            raise ParameterError("the kalman observer needs a noisy or quantized sensor: R = noise_std^2 + "
+                                 "quantum^2/12 must be positive (got R=0)")
+        self.R = positive("R", R)
         self.q = positive("kalman_q", q)
         self.sample_time = positive("sample_time", sample_time)
         self.bounds = _bounds(bounds, self.n)
