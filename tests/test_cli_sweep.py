@@ -106,19 +106,42 @@ def no_runs(monkeypatch):
 
 
 def _value_names() -> set[str]:
-    """The names a run's value can go by: every field of a Scenario, every keyword of the examples' builders,
-    the initial states, and the run's sample time dt (a builder of your own may take it)."""
-    names = {f.name for f in dataclasses.fields(h.Scenario)} | set(SP.RUNTIME) | {"dt"}
+    """The names a run's value can go by: every field of a Scenario (but the sensor and the observer, objects
+    whose arguments are named below), every keyword of the examples' builders, the initial states, and the run's
+    sample time dt (a builder of your own may take it)."""
+    names = {f.name for f in dataclasses.fields(h.Scenario)} - {"sensor", "observer"} | set(SP.RUNTIME) | {"dt"}
     for fn in h.examples.EXAMPLES.values():
         names |= set(inspect.signature(fn).parameters)
     return names
 
 
+#: the output-feedback options (their keyword of Scenario.output_feedback / run_example) -> the argument of the
+#: sensor or observer they set, which a sweep names sensor.<arg> / observer.<arg>
+_FEEDBACK_OPTIONS = {"noise": "sensor.noise_std", "quantum": "sensor.quantum", "delay": "sensor.delay",
+                     "noise_seed": "sensor.seed", "observer_eps": "observer.eps", "levant_L": "observer.L"}
+
+
 def _fixing_options() -> dict[str, str]:
     """Every option of the sweep verb named like a run's value: name -> the option."""
     cmd = main.commands["sweep"]
-    return {p.name: max(p.opts, key=len) for p in cmd.params
-            if isinstance(p, click.Option) and p.name in _value_names()}
+    opts = {p.name: max(p.opts, key=len) for p in cmd.params if isinstance(p, click.Option)}
+    return {**{k: v for k, v in opts.items() if k in _value_names()},
+            **{name: opts[k] for k, name in _FEEDBACK_OPTIONS.items() if k in opts}}
+
+
+def test_the_output_feedback_options_set_what_their_sweep_names_set():
+    """_FEEDBACK_OPTIONS is right: each option's value is the sensor's / observer's argument of that name."""
+    import hysfuzz.reproduction.runs as R
+
+    opts = R.feedback_options(measure="y", observer="high-gain", noise=1e-4, quantum=2e-4, delay=1,
+                              observer_eps=0.004, levant_L=None, noise_seed=7)
+    sc = h.examples.example1().output_feedback(opts.pop("measure"), **opts)
+    got = {"noise": 1e-4, "quantum": 2e-4, "delay": 1, "noise_seed": 7, "observer_eps": 0.004}
+    for k, v in got.items():
+        head, arg = _FEEDBACK_OPTIONS[k].split(".")
+        assert getattr(sc, head)._init_args[arg] == v, k
+    lev = h.examples.example1().output_feedback(observer="levant", levant_L=3.0)
+    assert lev.observer._init_args[_FEEDBACK_OPTIONS["levant_L"].split(".")[1]] == 3.0
 
 
 def test_the_table_of_fixing_options_is_every_option_named_like_a_value():
@@ -127,17 +150,42 @@ def test_the_table_of_fixing_options_is_every_option_named_like_a_value():
     assert _fixing_options() == sweep_cli.FIXED_BY_OPTION  # one table, derived here independently
 
 
-@pytest.mark.parametrize("spelling", ["", "plant."])
-@pytest.mark.parametrize("name,option", sorted(_fixing_options().items()))
+@pytest.mark.parametrize("name,option,spelling", [
+    (name, option, spelling) for name, option in sorted(_fixing_options().items())
+    for spelling in ([""] if name.startswith(("sensor.", "observer.")) else ["", "plant."])])
 def test_an_option_that_fixes_the_swept_parameter_is_refused(tmp_path, no_runs, name, option, spelling):
     # example 1 takes u_max; the cubic plant's build(gamma1, gamma2, T) takes T; dt is no builder keyword of
     # either (refused as such if the pair were not): the pair is refused first, naming both, before any run
     source = CUBIC if name == "T" else "example1"
-    value = {"u_max": "5", "T": "0.5", "dt": "0.002"}[name]
+    value = {"u_max": "5", "T": "0.5", "dt": "0.002", "sensor.delay": "1", "sensor.seed": "2"}.get(name, "0.004")
+    feedback = ["--measure", "y", "--observer", "levant" if name == "observer.L" else "high-gain"] \
+        if name.startswith(("sensor.", "observer.")) else []
     line = assert_cli_error(["sweep", f"{source}:build" if source == CUBIC else source, "--param",
                              f"{spelling}{name}", "--range", "0.5", "2", "--runs", "2", option, value, *FAST,
-                             "--out", str(tmp_path / "a.csv")], f"--param {spelling}{name}", option)
+                             *feedback, "--out", str(tmp_path / "a.csv")], f"--param {spelling}{name}", option)
     assert "both set" in line
+    assert sorted(os.listdir(tmp_path)) == []
+
+
+def test_a_sweep_of_the_sensor_noise_runs_output_feedback(tmp_path):
+    """--measure y --observer ... --param sensor.noise_std: each row is simulate() of example 1 measuring y with
+    that noise (and the other options given: --delay 1 reaches every run)."""
+    out = tmp_path / "a.csv"
+    r = invoke(["sweep", "example1", "--param", "sensor.noise_std", "--range", "0", "2e-4", "--runs", "2",
+                "--measure", "y", "--observer", "luenberger", "--delay", "1", "--T", "0.5", *FAST, "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    tab = pd.read_csv(out)
+    assert tab["sensor.noise_std"].tolist() == [0.0, 2e-4]
+    for noise, mse in zip(tab["sensor.noise_std"], tab["mse"], strict=True):
+        sc = h.examples.example1().output_feedback(noise=noise, delay=1, observer="luenberger")
+        assert mse == pytest.approx(h.simulate(sc, mode="sampled", T=0.5).mse(), rel=1e-12)
+
+
+def test_a_sweep_refuses_an_output_feedback_option_without_measure(tmp_path, no_runs):
+    assert_cli_error(["sweep", "example1", "--param", "plant.a", "--range", "0.5", "1", "--runs", "2", "--noise",
+                      "1e-4", *FAST, "--out", str(tmp_path / "a.csv")], "--noise", "--measure y")
+    assert_cli_error(["sweep", "example1", "--param", "sensor.quantum", "--range", "0", "1e-4", "--runs", "2",
+                      *FAST, "--out", str(tmp_path / "a.csv")], "sensor.quantum", "has no sensor")
     assert sorted(os.listdir(tmp_path)) == []
 
 

@@ -313,15 +313,17 @@ def test_result_with_an_estimate_saves_and_loads(tmp_path):
 
 def test_what_does_not_carry_the_observer_yet_refuses_it(tmp_path):
     """The C export and the python-control system are state feedback: they refuse a scenario with an observer
-    instead of silently dropping it; so do sweeps."""
+    instead of silently dropping it. Sweeps run it: each run is simulate() of the scenario (the swept x0[0] is
+    also the sensor's and the observer's y(0))."""
     sc = hysfuzz.examples.example1().output_feedback()
     with pytest.raises(ParameterError, match="C export"):
         hysfuzz.codegen.export(sc.controller("iafc"), tmp_path / "c", scenario=sc)
     assert not (tmp_path / "c").exists()  # refused before anything is written
     with pytest.raises(ParameterError, match="NonlinearIOSystem"):
         hysfuzz.interop.closed_loop_nlsys(sc, "iafc")
-    with pytest.raises(ParameterError, match="sensor"):
-        hysfuzz.sweep(sc, {"x0[0]": [0.1, 0.2]}, T=0.1, progress=False)
+    tab = hysfuzz.sweep(sc, {"x0[0]": [0.1, 0.2]}, T=0.1, progress=False).table
+    for x10, mse in zip(tab["x0[0]"], tab["mse"], strict=True):
+        assert mse == hysfuzz.simulate(sc, mode="sampled", T=0.1, x0=[x10, 0.0]).mse()
 
 
 def test_lehmer_generator_is_exact_in_double():

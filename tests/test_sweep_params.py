@@ -8,6 +8,9 @@ The reference is built here by hand, through the public API only: the example fu
 
 from __future__ import annotations
 
+import json
+import re
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -15,7 +18,7 @@ from hypothesis import strategies as st
 
 import hysfuzz as h
 import hysfuzz.sweeps as SW
-from hysfuzz.errors import HysfuzzError
+from hysfuzz.errors import HysfuzzError, ParameterError
 from hysfuzz.sweeps.params import _vector_base
 
 T = 0.5
@@ -201,3 +204,70 @@ def test_every_scalar_controller_argument_fast_path_equals_general_path(controll
     expected = {"iafc": {"c", "d", "gamma1", "gamma2", "beta", "direction_band"},
                 "abc": {"gamma", "eta", "robust_eps", "rho_hat0", "D_hat0"}}[controller]
     assert set(tpl.names) == expected
+
+
+#: every argument of an output-feedback scenario's sensor and observer a sweep names, and a value that changes
+#: the run: (observer kind, name, value)
+FEEDBACK_NAMES = [
+    ("high-gain", "sensor.noise_std", 2e-4), ("high-gain", "sensor.quantum", 1e-4), ("high-gain", "sensor.delay", 1),
+    ("high-gain", "sensor.seed", 3), ("high-gain", "observer.eps", 0.004), ("high-gain", "observer.alpha[0]", 2.5),
+    ("high-gain", "observer.bounds[1]", 0.5), ("luenberger", "observer.eps", 0.002), ("levant", "observer.L", 30.0),
+]
+
+
+def _feedback_direct(observer: str, name: str, value):
+    """simulate() of example 1 measuring y (noise 1e-4) with the sensor or observer built with ``value`` by hand."""
+    sc = h.examples.example1().output_feedback(noise=1e-4, observer=observer)
+    head, arg = name.split(".")
+    if head == "sensor":
+        sc = sc.replace(sensor=h.Sensor(**{**sc.sensor.parameters(), arg: value}))
+    else:
+        obs = sc.observer
+        kw = {k: v for k, v in obs._init_args.items()}
+        if arg.endswith("]"):
+            arg, i = arg[:-1].split("[")
+            vec = np.array(_vector(obs, arg), dtype=float)
+            vec[int(i)] = value
+            value = vec
+        kw[arg] = value
+        sc = sc.replace(observer=type(obs)(**kw))
+    return sc, h.simulate(sc, "iafc", mode="sampled", T=T)
+
+
+@pytest.mark.parametrize("observer, name, value", FEEDBACK_NAMES)
+def test_every_sensor_and_observer_name_reaches_the_run(observer, name, value):
+    """A sweep of an output-feedback scenario (example 1, y only, noise 1e-4): each sensor and observer argument,
+    as a grid value and as a draw, gives the metrics of simulate() of the scenario built with that value by hand;
+    the value changes the run, so a name that did not reach it would fail the comparison."""
+    base_sc = h.examples.example1().output_feedback(noise=1e-4, observer=observer)
+    base = h.simulate(base_sc, "iafc", mode="sampled", T=T).mse()
+    sc, ref = _feedback_direct(observer, name, value)
+    assert ref.mse() != pytest.approx(base, rel=1e-9), name  # the value changes the run
+    lo, hi = (value, value + 1) if isinstance(value, int) else (value, value * (1 + 1e-12))
+    dist = SW.integers(lo, hi) if isinstance(value, int) else SW.uniform(lo, hi)
+    for params, kw in (({name: [value]}, {}), ({name: dist}, {"runs": 1})):
+        res = SW.sweep(base_sc, params, controller="iafc", mode="sampled", T=T, progress=False, **kw)
+        row = res.table.iloc[0]
+        assert row["status"] == "ok", row["error"]
+        v = row[name]
+        _, want = (sc, ref) if v == value else _feedback_direct(observer, name, v)
+        assert row["mse"] == pytest.approx(want.mse(), rel=1e-12, abs=0), (name, v)
+        assert row["max_abs_u"] == pytest.approx(float(np.max(np.abs(want.u_cmd))), rel=1e-12), (name, v)
+        resolved = json.loads(row["resolved"])
+        head, arg = name.split(".")
+        got = resolved[head][arg.split("[")[0]]
+        assert (got[int(arg[-2])] if arg.endswith("]") else got) == pytest.approx(v), resolved[head]
+
+
+def test_sensor_and_observer_names_are_refused_where_they_cannot_be_applied():
+    """No sensor: sensor.* is refused naming why; an argument the observer does not take (levant has no eps) and
+    the observer's order are refused, listing the names that can be swept; all before any run."""
+    with pytest.raises(ParameterError, match=r"'sensor.noise_std \(example1 has no sensor"):
+        SW.sweep("example1", {"sensor.noise_std": [1e-4]}, mode="sampled", T=T, progress=False)
+    sc = h.examples.example1().output_feedback(observer="levant")
+    for bad in ("observer.eps", "observer.n", "sensor.measured", "observer.lambdas[2]"):
+        with pytest.raises(ParameterError, match=rf"cannot sweep '{re.escape(bad)}'.* observer\.L, observer\.lambdas"):
+            SW.sweep(sc, {bad: [1.0]}, mode="sampled", T=T, progress=False)
+    with pytest.raises(ParameterError, match="noise_std"):  # the constructor's own check, before any run
+        SW.sweep(h.examples.example1().output_feedback(), {"sensor.noise_std": [-1.0]}, mode="sampled", T=T,
+                 progress=False)

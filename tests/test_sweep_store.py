@@ -364,6 +364,7 @@ import socket  # noqa: E402
 import casadi as ca  # noqa: E402
 from cli_helpers import assert_cli_error  # noqa: E402
 
+from hysfuzz.estimation import HighGainObserver  # noqa: E402
 from hysfuzz.sweeps import store as store_mod  # noqa: E402
 
 SEEDS = {"seed": [0, 1, 2, 3]}
@@ -582,13 +583,18 @@ def test_a_store_refuses_a_resume_that_changes_one_field(tmp_path, monkeypatch, 
 
 
 class _Changed:
-    """``build(params)``: example 1 with one field of its Scenario replaced (the same label for every field)."""
+    """``build(params)``: example 1 with one field of its Scenario replaced (the same label for every field); for
+    the output-feedback fields, example 1 measuring y (noise 1e-4, high-gain observer) with its sensor or observer
+    replaced."""
 
-    def __init__(self, field: str | None = None) -> None:
+    def __init__(self, field: str | None = None, feedback: bool = False) -> None:
         self.field = field
+        self.feedback = feedback or field in _FEEDBACK
 
     def __call__(self, p: dict) -> h.Scenario:
         sc = h.examples.example1(seed=p["seed"])
+        if self.feedback:
+            sc = sc.output_feedback(noise=1e-4, observer="high-gain")
         if self.field is None:
             return sc
         return sc.replace(**{self.field: _scenario_change(sc, self.field)})
@@ -610,33 +616,48 @@ def _scenario_change(sc: h.Scenario, field: str):
         "du_max": 1e3,
         "adaptation_when_saturated": "freeze",
         "check_gain_sign": not sc.check_gain_sign,
+        "sensor": h.Sensor(noise_std=2e-4),
+        "observer": HighGainObserver(2, eps=0.004),
     }[field]
 
 
-#: Scenario fields a sweep refuses outright (output feedback is not swept yet: docs/output-feedback.md)
-_REFUSED_BY_SWEEPS = {"sensor", "observer"}
+#: the output-feedback fields of the Scenario: their identity cases start from a scenario that has them
+_FEEDBACK = {"sensor", "observer"}
 
 
-@pytest.mark.parametrize("field", [f.name for f in dataclasses.fields(h.Scenario) if f.name not in _REFUSED_BY_SWEEPS])
+@pytest.mark.parametrize("field", [f.name for f in dataclasses.fields(h.Scenario)])
 def test_each_field_of_the_scenario_is_part_of_the_stores_identity(tmp_path, field):
     sc = h.examples.example1()
+    if field in _FEEDBACK:  # a store made with one sensor (observer) refuses a resume with another
+        sc = sc.output_feedback(noise=1e-4, observer="high-gain")
     new = _scenario_change(sc, field)
     if field == "x0":
         assert not np.array_equal(new, sc.x0)
-    elif isinstance(new, (str, float, bool, dict)):
+    elif isinstance(new, (str, float, bool, dict)) or field in _FEEDBACK:
         assert new != getattr(sc, field)
     kw = dict(mode="sampled", T=0.5, progress=False, store=tmp_path / "s.sqlite")
-    SW.sweep(_Changed(), {"seed": [0, 1]}, **kw)
+    SW.sweep(_Changed(feedback=field in _FEEDBACK), {"seed": [0, 1]}, **kw)
     with pytest.raises(ParameterError, match=r"holds another sweep \(differs in: (.*; )?scenario_fingerprint\b"):
         SW.sweep(_Changed(field), {"seed": [0, 1]}, **kw)
-    SW.sweep(_Changed(), {"seed": [0, 1]}, **kw)  # the same sweep again: resumed
+    SW.sweep(_Changed(feedback=field in _FEEDBACK), {"seed": [0, 1]}, **kw)  # the same sweep again: resumed
 
 
-def test_the_scenario_fields_a_sweep_refuses_are_refused_before_any_store(tmp_path):
-    """The two Scenario fields the identity test leaves out: a sweep of an output-feedback scenario is refused."""
-    assert _REFUSED_BY_SWEEPS <= {f.name for f in dataclasses.fields(h.Scenario)}
-    store = tmp_path / "s.sqlite"
-    with pytest.raises(ParameterError, match="sensor"):
-        SW.sweep(lambda p: h.examples.example1(seed=p["seed"]).output_feedback(noise=1e-4), {"seed": [0, 1]},
-                 mode="sampled", T=0.5, progress=False, store=store)
-    assert not store.exists()
+class _WithSensor:
+    """``build(params)``: example 1 measuring y through ``Sensor(noise_std=1e-4, **sensor)`` (one label for all)."""
+
+    def __init__(self, **sensor) -> None:
+        self.sensor = sensor
+
+    def __call__(self, p: dict) -> h.Scenario:
+        sc = h.examples.example1(seed=p["seed"]).output_feedback(noise=1e-4, observer="high-gain")
+        return sc.replace(sensor=h.Sensor(noise_std=1e-4, **self.sensor))
+
+
+@pytest.mark.parametrize("change", [dict(seed=1), dict(delay=1), dict(quantum=1e-4)])
+def test_a_store_made_with_one_sensor_refuses_a_resume_with_another(tmp_path, change):
+    """Each argument of the sensor alone, the noise seed too (it changes only the loop's initial state)."""
+    kw = dict(mode="sampled", T=0.5, progress=False, store=tmp_path / "s.sqlite")
+    SW.sweep(_WithSensor(), {"seed": [0]}, **kw)
+    with pytest.raises(ParameterError, match=r"holds another sweep \(differs in: scenario_fingerprint\b"):
+        SW.sweep(_WithSensor(**change), {"seed": [0]}, **kw)
+    SW.sweep(_WithSensor(), {"seed": [0]}, **kw)  # the same sweep again: resumed

@@ -3,7 +3,8 @@
 ``@sensor_options`` adds ``--measure y --noise STD --quantum Q --delay N --observer KIND --observer-eps EPS
 --levant-L L --noise-seed S``; the verb receives them as keyword arguments of the same names as the API's
 (:meth:`hysfuzz.Scenario.output_feedback`, :func:`hysfuzz.reproduction.run_example`) and passes them on.
-Applied to ``run``; ``sweep`` and ``codegen`` take them once those verbs run output feedback.
+Applied to ``run`` and ``sweep`` (whose FIXED_BY_OPTION refuses an option with the ``--param`` it fixes) and to
+``codegen`` (which refuses ``--measure`` and ``--observer``: the C export does not carry an observer yet).
 """
 
 from __future__ import annotations

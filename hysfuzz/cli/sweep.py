@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import click
-import numpy as np
 
 from .._io import atomic_write
+from .._text import num
 from ..errors import ParameterError
+from ._sensor_options import sensor_options
 from .base import DT_HELP, QUIET_HELP, SCENARIO_METAVAR, T_HELP, main
 
 #: the options of this verb that fix, for every run, a value a swept parameter would set: the parameter's name
@@ -16,7 +18,10 @@ from .base import DT_HELP, QUIET_HELP, SCENARIO_METAVAR, T_HELP, main
 #: ``T`` and ``dt`` are the horizon and step ``simulate`` is given, over whatever the scenario says (a builder
 #: of your own may take ``T``). ``--param NAME`` with its option given is refused before any run (one table:
 #: tests/test_cli_sweep.py checks every pair, and that every option named like a sweepable name is here).
-FIXED_BY_OPTION = {"u_max": "--u-max", "T": "--T", "dt": "--dt"}
+FIXED_BY_OPTION = {"u_max": "--u-max", "T": "--T", "dt": "--dt",
+                   # the output-feedback options (cli/_sensor_options.py) fix an argument of the sensor or observer
+                   "sensor.noise_std": "--noise", "sensor.quantum": "--quantum", "sensor.delay": "--delay",
+                   "sensor.seed": "--noise-seed", "observer.eps": "--observer-eps", "observer.L": "--levant-L"}
 #: the time the metric mse_after starts (s): the library's default ``after``
 _AFTER = 1.0
 
@@ -36,6 +41,8 @@ def _check_not_fixed(ctx: click.Context, param: str) -> None:
 def _integer_grid(param: str, lo: float, hi: float, runs: int, random_: bool) -> Any:
     """The values of an integer parameter (docs/sweep.md, "Integer parameters"): integer bounds; a grid of
     distinct integers (--runs at most HIGH - LOW + 1); random draws with repeats (exactly --runs runs)."""
+    import numpy as np
+
     from .. import sweeps as _sw
 
     if lo != int(lo) or hi != int(hi):
@@ -92,10 +99,11 @@ def _integer_grid(param: str, lo: float, hi: float, runs: int, random_: bool) ->
 @click.option("--u-max", "u_max", type=float, default=None,
               help="Actuator saturation of every run (units of u); inf for none [default: the scenario's; the "
                    "examples': the paper's u_s = 10]. Recorded as the builder keyword u_max of every run.")
+@sensor_options
 def sweep(ctx: click.Context, example: str, param: str, range_: tuple[float, float], runs: int, random_: bool,
           draw_seed: int, controller: str, mode: str, T: float | None, dt: float, out: str, store: str | None,
           scheduler: str | None, plot: str | None, metric: str, force: bool, quiet: bool,
-          u_max: float | None) -> None:
+          u_max: float | None, **feedback: Any) -> None:
     """Sweep one parameter of a scenario over a range and tabulate the metric of each run.
 
     EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION.
@@ -103,6 +111,8 @@ def sweep(ctx: click.Context, example: str, param: str, range_: tuple[float, flo
     Example: hysfuzz sweep example1 --param plant.a --range 0.5 1.5 --runs 21 --mode sampled --out a.csv
     """
     from pathlib import Path
+
+    import numpy as np
 
     from .. import sweeps as _sw
     from .._preflight import check_file, check_runs
@@ -135,7 +145,12 @@ def sweep(ctx: click.Context, example: str, param: str, range_: tuple[float, flo
                                  "value is NaN and there is nothing to plot; give --T >= 1 or another --metric")
     builder = load_builder(example)
     source = builder.sweep_source()
-    if _params.integer_valued(param, controller, builder.fn, builder):
+    scenario = builder
+    wrapped = _with_feedback(source, feedback)
+    if wrapped is not source:  # every run measures y: sensor.* and observer.* are names of its runs
+        source = wrapped
+        scenario = lambda: wrapped.apply(builder())  # noqa: E731
+    if _params.integer_valued(param, controller, builder.fn, scenario):
         values: Any = _integer_grid(param, lo, hi, runs, random_)
     else:
         values = _sw.uniform(lo, hi) if random_ else np.linspace(lo, hi, runs).tolist()
@@ -158,20 +173,9 @@ def sweep(ctx: click.Context, example: str, param: str, range_: tuple[float, flo
     finally:
         if client is not None:
             client.close()
-    tab = res.table
-    ok = tab[tab["status"] == "ok"]
-    click.echo(f"{len(tab)} runs ({len(ok)} ok, {len(tab) - len(ok)} failed) in {res.wall_s:.2f} s -> {out}")
-    finite = ok[np.isfinite(ok[metric].to_numpy(dtype=float))]
-    if len(finite):
-        best = finite.loc[finite[metric].idxmin()]
-        click.echo(f"{metric}: min {finite[metric].min():.6g} at {param} = {_number(best[param])}, "
-                   f"max {finite[metric].max():.6g}, median {finite[metric].median():.6g}"
-                   + (f" ({len(ok) - len(finite)} ok run(s) without a finite value)" if len(finite) < len(ok) else ""))
-    elif len(ok):
-        click.echo(f"{metric}: no run has a finite value" + (f" (the MSE over t >= {_AFTER:g} s of runs shorter "
-                                                            "than that)" if metric == "mse_after" else ""))
-    for _, row in tab[tab["status"] != "ok"].head(5).iterrows():
-        click.echo(f"run {row['run']} ({param} = {_number(row[param])}) failed: {row['error']}")
+    lines, finite = _lines(res.table, res.wall_s, param, metric, out)
+    for line in lines:
+        click.echo(line)
     if plot is not None:
         if not len(finite):
             raise ParameterError(f"--plot {plot}: no run has a finite {metric}, nothing to plot (no plot written; "
@@ -186,9 +190,41 @@ def sweep(ctx: click.Context, example: str, param: str, range_: tuple[float, flo
         click.echo(f"plot -> {plot}")
 
 
+def _with_feedback(source: Any, feedback: dict[str, Any]) -> Any:
+    """``source`` whose every run measures y (``--measure y --observer KIND ...``), or ``source`` itself without
+    ``--measure``; the refusals of ``hysfuzz run`` (an output-feedback option without ``--measure y``, ``--measure``
+    without ``--observer``), before any run."""
+    from ..reproduction.runs import feedback_options
+    from ..sweeps.params import OutputFeedback
+
+    opts = feedback_options(**feedback)
+    return source if opts is None else OutputFeedback(source, tuple(sorted(opts.items())))
+
+
+def _lines(tab: Any, wall_s: float, param: str, metric: str, out: str) -> tuple[list[str], Any]:
+    """The plain-text summary of a sweep (numbers by :mod:`hysfuzz._text`) and the ok runs with a finite metric."""
+    import numpy as np
+
+    ok = tab[tab["status"] == "ok"]
+    lines = [f"{len(tab)} runs ({len(ok)} ok, {len(tab) - len(ok)} failed) in {num(wall_s, '.2f')} s -> {out}"]
+    finite = ok[np.isfinite(ok[metric].to_numpy(dtype=float))]
+    if len(finite):
+        best = finite.loc[finite[metric].idxmin()]
+        lines.append(f"{metric}: min {num(finite[metric].min(), '.6g')} at {param} = {_number(best[param])}, "
+                     f"max {num(finite[metric].max(), '.6g')}, median {num(finite[metric].median(), '.6g')}"
+                     + (f" ({len(ok) - len(finite)} ok run(s) without a finite value)" if len(finite) < len(ok)
+                        else ""))
+    elif len(ok):
+        lines.append(f"{metric}: no run has a finite value" + (f" (the MSE over t >= {num(_AFTER, 'g')} s of runs "
+                                                               "shorter than that)" if metric == "mse_after" else ""))
+    for _, row in tab[tab["status"] != "ok"].head(5).iterrows():
+        lines.append(f"run {row['run']} ({param} = {_number(row[param])}) failed: {row['error']}")
+    return lines, finite
+
+
 def _number(v: Any) -> str:
-    """A parameter value of the summary: a number with :g (inf for an unbounded u_max), anything else as is."""
-    try:
-        return f"{float(v):g}"
-    except (TypeError, ValueError):
-        return str(v)
+    """A parameter value of the summary: a real number by :func:`hysfuzz._text.num` with ``g`` (``inf`` for an
+    unbounded u_max), anything else (a choice such as ``tanh``) as it is."""
+    if isinstance(v, numbers.Real) and not isinstance(v, bool):
+        return num(v, "g")
+    return str(v)

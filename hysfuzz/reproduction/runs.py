@@ -190,7 +190,7 @@ def run_example(
         raise ParameterError(f"data must name 'npz' and/or 'csv' (got {sorted(bad)})")
     sc = _with_bound(_scenario(example, seed, notes), u_max)
     sc = _with_feedback(sc, measure=measure, noise=noise, quantum=quantum, delay=delay, observer=observer,
-                        observer_eps=observer_eps, levant_L=levant_L, seed=noise_seed)
+                        observer_eps=observer_eps, levant_L=levant_L, noise_seed=noise_seed)
     sc.controller(controller)  # unknown controller: ParameterError before any work
     T, dt = _check_grid(sc.T if T is None else T, dt)
     check_size(sc, controller, T, dt)
@@ -231,17 +231,28 @@ def run_example(
     return rep
 
 
-def _with_feedback(sc: Scenario, *, measure: str | None, observer: str | None, **kw: Any) -> Scenario:
-    """The scenario with output feedback when ``measure`` is given (refusals: a sensor option without it)."""
+def feedback_options(*, measure: str | None, observer: str | None, noise_seed: int = 0,
+                     **kw: Any) -> dict[str, Any] | None:
+    """The keywords of :meth:`hysfuzz.Scenario.output_feedback` from those of ``run`` / ``hysfuzz run``'s options
+    (``noise_seed`` is its ``seed``), or None without ``measure``; refused: an output-feedback option without
+    ``measure``, ``measure`` without an ``observer``."""
+    kw["seed"] = noise_seed
     if measure is None:
         given = {k: v for k, v in kw.items() if v not in (None, 0, 0.0)} | ({"observer": observer} if observer else {})
         if given:
-            raise ParameterError(f"{sorted(given)[0]} is an output-feedback option and needs measure='y' (--measure y)")
-        return sc
+            name = "noise_seed" if sorted(given)[0] == "seed" else sorted(given)[0]
+            raise ParameterError(f"{name} is an output-feedback option and needs measure='y' (--measure y)")
+        return None
     if observer is None:
         raise ParameterError("measure='y' needs an observer (--observer high-gain, levant or luenberger): the "
                              "controllers use the whole state")
-    return sc.output_feedback(measure, observer=observer, **kw)
+    return {"measure": measure, "observer": observer, **kw}
+
+
+def _with_feedback(sc: Scenario, **feedback: Any) -> Scenario:
+    """The scenario with output feedback when ``measure`` is given (:func:`feedback_options`)."""
+    opts = feedback_options(**feedback)
+    return sc if opts is None else sc.output_feedback(opts.pop("measure"), **opts)
 
 
 # ------------------------------------------------------------------------------------------------ reproduce

@@ -126,13 +126,17 @@ _FINGERPRINT_BY_IO = ("plant", "reference", "controllers")
 def _fingerprint(spec: _Spec, first: P.Setup) -> str:
     """A hash of the closed loop the first run builds (plant, hysteresis, reference, controller), its start
     (x0, the hysteresis state, u0, z0), the swept controller's arguments and every other field of its Scenario
-    (name, x0, T, u0, omega0, u_max, du_max, adaptation_when_saturated, check_gain_sign, paper, description)."""
+    (name, x0, T, u0, omega0, u_max, du_max, adaptation_when_saturated, check_gain_sign, paper, description,
+    and the sensor and observer by their constructor arguments)."""
     sc = first.scenario
     io = _Sampled(sc, first.controller, {"dt": 1e-3, "substeps": 1}).io  # settings: own fields
     h = hashlib.sha256(io.serialize().encode())
     h.update(np.asarray(first.X0, dtype=float).tobytes())
     fields = {f.name: P.jsonable(getattr(sc, f.name)) for f in dataclasses.fields(sc)
               if f.name not in _FINGERPRINT_BY_IO}
+    for nm in P.FEEDBACK:  # the sensor and the observer by their constructor arguments (None without them)
+        obj = getattr(sc, nm)
+        fields[nm] = None if obj is None else {"type": type(obj).__name__, **obj.parameters()}
     fields["controller"] = P.jsonable(dict(first.controller._init_args))
     h.update(json.dumps(fields, sort_keys=True, default=repr).encode())
     return h.hexdigest()[:32]
@@ -146,7 +150,8 @@ def _specification(scenario: Any, controller: str, mode: str, after: float, sim:
                 if p.default is not inspect.Parameter.empty and k not in ("controller", "mode", "x0", "z0",
                                                                           "raise_on_failure", "T")}
     opts = {**defaults, **{k: v for k, v in sim.items() if k != "T"}}
-    kind = "example" if isinstance(scenario, str) else "Scenario" if isinstance(scenario, Scenario) else "build"
+    inner = P.unwrap(scenario)  # an output-feedback source: its kind is that of the source it wraps
+    kind = "example" if isinstance(inner, str) else "Scenario" if isinstance(inner, Scenario) else "build"
     spec: dict[str, Any] = {
         "scenario": P.source_label(scenario), "scenario_kind": kind, "scenario_fingerprint": fingerprint,
         "controller": controller, "mode": mode, "T": float(T), **P.jsonable(opts), "after": float(after),
@@ -281,9 +286,10 @@ def sweep(
     # -- every check before any run --------------------------------------------------------------------------
     if mode not in MODES:
         raise ParameterError(f"mode must be one of {MODES} (got {mode!r})")
-    if not (isinstance(scenario, (str, Scenario)) or callable(scenario)):
+    inner = P.unwrap(scenario)
+    if not (isinstance(inner, (str, Scenario)) or callable(inner)):
         raise ParameterError(f"scenario must be an example name, a Scenario or a callable (got {scenario!r})")
-    if isinstance(scenario, str) and scenario not in examples.EXAMPLES:
+    if isinstance(inner, str) and inner not in examples.EXAMPLES:
         raise ParameterError(f"scenario must be one of {sorted(examples.EXAMPLES)} (got {scenario!r})")
     if executor is not None and not isinstance(executor, Executor):
         raise ParameterError(f"executor must be a concurrent.futures.Executor (got {type(executor).__name__})")

@@ -8,8 +8,15 @@ A run's parameters reach the closed loop only through the objects' construction 
 * ``<controller>.<arg>`` and ``<controller>.<arg>[i]`` for every constructor argument of the swept controller
   (``abc.c``, ``abc.gamma``, ``iafc.k[0]``, ``iafc.gamma1``, ``iafc.theta_f0[3]``, ...):
   :meth:`hysfuzz.Controller.replace`, so every derived quantity is derived again;
+* ``sensor.<arg>`` (``sensor.noise_std``, ``sensor.quantum``, ``sensor.delay``, ``sensor.seed``) and
+  ``observer.<arg>`` (every constructor argument of the scenario's observer but its order ``n``:
+  ``observer.eps``, ``observer.L``, ``observer.alpha[i]``, ...) of an output-feedback scenario:
+  :meth:`hysfuzz.Scenario.replace` with the sensor or observer rebuilt by its ``replace`` (its constructor);
 * anything else is a keyword of the scenario's builder: the example function's parameters (``seed``, ``a``;
   ``plant.a`` is the same as ``a``) or a key your ``build(params)`` reads.
+
+:class:`OutputFeedback` wraps a source so that every run's scenario gets the same sensor and observer
+(:meth:`hysfuzz.Scenario.output_feedback`): what ``hysfuzz sweep --measure y --observer ...`` sweeps.
 
 :func:`check_names` refuses a name that cannot be applied, listing the names that can, before any run.
 """
@@ -30,9 +37,12 @@ from ..controllers.base import Controller
 from ..errors import ParameterError
 from ..scenario import Scenario
 
-__all__ = ["RUNTIME", "Setup", "check_names", "sweepable_names", "setup", "split", "integer_valued"]
+__all__ = ["RUNTIME", "FEEDBACK", "OutputFeedback", "Setup", "check_names", "sweepable_names", "setup", "split",
+           "split_feedback", "integer_valued"]
 
 RUNTIME = ("x0", "z0", "u0", "omega0")
+#: the prefixes of the names that set an argument of the scenario's sensor or observer (output feedback)
+FEEDBACK = ("sensor", "observer")
 _NAME = re.compile(r"^([A-Za-z_][A-Za-z_0-9]*)(?:\[(\d+)\])?$")
 
 
@@ -96,6 +106,59 @@ def split(params: Mapping[str, Any], ctrl_name: str) -> tuple[dict, dict, dict]:
     return runtime, ctrl, build
 
 
+def split_feedback(params: Mapping[str, Any]) -> tuple[dict, dict]:
+    """(feedback, rest): the ``sensor.<arg>`` / ``observer.<arg>`` names as {"sensor": {arg: v}, "observer": {...}}
+    and the other names."""
+    feedback: dict[str, dict[str, Any]] = {}
+    rest: dict[str, Any] = {}
+    for k, v in params.items():
+        head, dot, arg = k.partition(".")
+        if dot and head in FEEDBACK:
+            feedback.setdefault(head, {})[arg] = v
+        else:
+            rest[k] = v
+    return feedback, rest
+
+
+@dataclasses.dataclass(frozen=True)
+class OutputFeedback:
+    """A sweep source whose every run's scenario measures y and estimates the state: ``source`` (an example name,
+    a Scenario or a ``build(params)``) with :meth:`hysfuzz.Scenario.output_feedback` of ``options`` applied."""
+
+    source: Any
+    options: tuple[tuple[str, Any], ...]
+
+    def apply(self, sc: Scenario) -> Scenario:
+        """``sc`` with the sensor and observer of :attr:`options`."""
+        opts = dict(self.options)
+        return sc.output_feedback(opts.pop("measure", "y"), **opts)
+
+
+def unwrap(source: Any) -> Any:
+    """The scenario source inside an :class:`OutputFeedback` (``source`` itself otherwise)."""
+    return source.source if isinstance(source, OutputFeedback) else source
+
+
+def _feedback_objects(sc: Scenario) -> dict[str, Any]:
+    return {"sensor": sc.sensor, "observer": sc.observer}
+
+
+def _feedback_args(obj: Any, head: str) -> list[str]:
+    """The constructor arguments ``sensor.<arg>`` / ``observer.<arg>`` can set (not the observer's order n, nor
+    what the sensor measures)."""
+    return [a for a in obj._init_args if a not in ("n", "measured")]
+
+
+def apply_feedback(sc: Scenario, feedback: Mapping[str, Mapping[str, Any]]) -> Scenario:
+    """``sc`` with its sensor and observer rebuilt with the run's ``sensor.<arg>`` / ``observer.<arg>`` values
+    (their ``replace``: the constructor's checks, then :meth:`hysfuzz.Scenario.replace`'s)."""
+    if not feedback:
+        return sc
+    objs = _feedback_objects(sc)
+    new = {head: objs[head].replace(**controller_changes(objs[head], args)) for head, args in feedback.items()}
+    return sc.replace(**new)
+
+
 def _vector_base(ctrl: Controller, arg: str) -> np.ndarray | None:
     """The current value of constructor argument ``arg`` as a 1-D float vector, or None if it is not one."""
     for v in (ctrl._init_args.get(arg), getattr(ctrl, arg, None)):
@@ -131,7 +194,10 @@ def controller_changes(ctrl: Controller, cparams: Mapping[str, Any]) -> dict[str
 
 
 def build(source: Any, build_kw: Mapping[str, Any], ctrl_name: str) -> Scenario:
-    """The scenario of a run: the example builder, the fixed Scenario, or ``build(params)``."""
+    """The scenario of a run: the example builder, the fixed Scenario, or ``build(params)`` (with the sensor and
+    observer of an :class:`OutputFeedback` source)."""
+    if isinstance(source, OutputFeedback):
+        return source.apply(build(source.source, build_kw, ctrl_name))
     if isinstance(source, str):
         return examples.get(source, **build_kw)
     if isinstance(source, Scenario):
@@ -140,18 +206,10 @@ def build(source: Any, build_kw: Mapping[str, Any], ctrl_name: str) -> Scenario:
                 f"a fixed Scenario takes only x0[i], z0[i], u0, omega0 and {ctrl_name}.<arg> parameters "
                 f"(got {sorted(build_kw)}); pass an example name or a build(params) -> Scenario callable"
             )
-        return _no_sensor(source)
+        return source
     sc = source(dict(build_kw))
     if not isinstance(sc, Scenario):
         raise ParameterError(f"build(params) must return a Scenario (got {type(sc).__name__})")
-    return _no_sensor(sc)
-
-
-def _no_sensor(sc: Scenario) -> Scenario:
-    """Refuse output feedback (a scenario with a sensor): sweeps do not run it yet (docs/output-feedback.md)."""
-    if sc.sensor is not None:
-        raise ParameterError(f"{sc.name} has a sensor and an observer (output feedback), which sweeps do not run "
-                             "yet: simulate each run with hysfuzz.simulate(..., mode='sampled')")
     return sc
 
 
@@ -173,18 +231,24 @@ class Setup:
         return np.concatenate([self.x0, sc.initial_hysteresis_state(), [sc.u0], self.z0])
 
     def resolved(self, source: Any) -> dict[str, Any]:
-        """The full parameter set of the run (JSON-ready): builder arguments, controller arguments, initial state."""
+        """The full parameter set of the run (JSON-ready): builder arguments, controller arguments, initial state,
+        and the sensor and observer of an output-feedback scenario."""
+        source = unwrap(source)
         if isinstance(source, str):
             bkw = dict(_defaults(examples.EXAMPLES[source]))
             bkw.update(self.build_kw)
         else:
             bkw = dict(self.build_kw)
-        return {
+        out = {
             "scenario": self.scenario.name, "build": jsonable(bkw),
             "controller": {"name": self.controller.name, **jsonable(dict(self.controller._init_args))},
             "x0": self.x0.tolist(), "z0": self.z0.tolist(), "u0": self.scenario.u0,
             "omega0": self.scenario.omega0,
         }
+        if self.scenario.observer is not None:
+            out["sensor"] = self.scenario.sensor.parameters()
+            out["observer"] = self.scenario.observer.parameters()
+        return out
 
 
 @functools.cache
@@ -241,8 +305,9 @@ def _initial(sc: Scenario, ctrl: Controller, runtime: Mapping[str, Any]) -> tupl
 
 def setup(source: Any, ctrl_name: str, params: Mapping[str, Any]) -> Setup:
     """Build one run's scenario, controller and initial state from its parameters (the construction path)."""
+    feedback, params = split_feedback(params)
     runtime, cparams, build_kw = split(params, ctrl_name)
-    sc = build(source, build_kw, ctrl_name)
+    sc = apply_feedback(build(source, build_kw, ctrl_name), feedback)
     ctrl = sc.controller(ctrl_name)
     changes = controller_changes(ctrl, cparams)
     if changes:
@@ -262,6 +327,15 @@ def sweepable_names(sc: Scenario, ctrl_name: str, source: Any) -> list[str]:
         base = _vector_base(ctrl, arg)
         if base is not None and base.size:
             out.append(f"{ctrl_name}.{arg}[i] (i < {base.size})")
+    for head, obj in _feedback_objects(sc).items():
+        if obj is None:
+            continue
+        for arg in _feedback_args(obj, head):
+            out.append(f"{head}.{arg}")
+            base = _vector_base(obj, arg)
+            if base is not None and base.size:
+                out.append(f"{head}.{arg}[i] (i < {base.size})")
+    source = unwrap(source)
     if isinstance(source, str):
         for k in inspect.signature(examples.EXAMPLES[source]).parameters:
             out.append(f"{k} (or plant.{k})")
@@ -278,7 +352,9 @@ def check_names(source: Any, ctrl_name: str, first: Mapping[str, Any]) -> None:
     ParameterError
         One message naming every name that cannot be applied and listing those that can.
     """
-    runtime, cparams, build_kw = split(first, ctrl_name)
+    feedback, rest = split_feedback(first)
+    runtime, cparams, build_kw = split(rest, ctrl_name)
+    wrapped, source = source, unwrap(source)
     bad: list[str] = []
     if isinstance(source, str):
         known = set(inspect.signature(examples.EXAMPLES[source]).parameters)
@@ -293,6 +369,21 @@ def check_names(source: Any, ctrl_name: str, first: Mapping[str, Any]) -> None:
         if not isinstance(sc, Scenario):
             raise ParameterError(f"build(params) must return a Scenario (got {type(sc).__name__})")
         bad += [k if k in first else f"plant.{k}" for k in build_kw if k not in tracked.read]
+    if isinstance(wrapped, OutputFeedback):
+        sc = wrapped.apply(sc)
+    for head, args in feedback.items():
+        obj = _feedback_objects(sc)[head]
+        for k in args:
+            m = _NAME.match(k)
+            if obj is None:
+                bad.append(f"{head}.{k} ({sc.name} has no {head}: output feedback, Scenario.output_feedback or "
+                           "--measure y --observer KIND)")
+            elif m is None or m.group(1) not in _feedback_args(obj, head):
+                bad.append(f"{head}.{k}")
+            elif m.group(2) is not None:
+                base = _vector_base(obj, m.group(1))
+                if base is None or int(m.group(2)) >= base.size:
+                    bad.append(f"{head}.{k}")
     ctrl = sc.controller(ctrl_name)
     others = [nm for nm in sc.controllers if nm != ctrl_name]
     for k in list(bad):
@@ -317,12 +408,14 @@ def check_names(source: Any, ctrl_name: str, first: Mapping[str, Any]) -> None:
     if bad:
         raise ParameterError(
             f"cannot sweep {', '.join(map(repr, bad))}: the names a sweep of {sc.name} with {ctrl_name} accepts "
-            f"are {', '.join(sweepable_names(sc, ctrl_name, source))}"
+            f"are {', '.join(sweepable_names(sc, ctrl_name, wrapped))}"
         )
 
 
 def source_label(source: Any) -> str:
     """A short label of a sweep's scenario source."""
+    if isinstance(source, OutputFeedback):
+        return source_label(source.source)
     if isinstance(source, str):
         return source
     if isinstance(source, Scenario):
@@ -332,6 +425,7 @@ def source_label(source: Any) -> str:
 
 def is_builder(source: Any) -> bool:
     """True for a ``build(params)`` callable (neither an example name nor a Scenario)."""
+    source = unwrap(source)
     return not isinstance(source, (str, Scenario)) and isinstance(source, Callable)
 
 
@@ -348,6 +442,12 @@ def integer_valued(name: str, ctrl_name: str, builder: Callable[..., Any] | None
     (the scenario built with its defaults, called only for a controller argument) is an integer (the ABC's
     ``n``); an initial state or an element ``[i]`` of a vector never is.
     """
+    feedback, _ = split_feedback({name: 0})
+    if feedback:  # an argument of the sensor (delay, seed) or the observer, by its value in the scenario
+        (head, args), = feedback.items()
+        m = _NAME.match(next(iter(args)))
+        obj = _feedback_objects(scenario())[head]
+        return m is not None and m.group(2) is None and obj is not None and _is_int(obj._init_args.get(m.group(1)))
     runtime, cparams, build_kw = split({name: 0}, ctrl_name)
     if runtime:
         return False

@@ -23,6 +23,10 @@ by trial builds through the same construction path, once per sweep:
   states) only changes the run's initial state, which comes from the run's numeric build;
 * every other name gives one compiled loop per distinct value (cached on disk).
 
+A scenario with a sensor and an observer (output feedback) does not take the fast path: each of its runs is a
+:func:`hysfuzz.simulate` (whose sampled mode compiles the loop with the sensor's and the observer's states, one
+loop per distinct closed loop, cached on disk).
+
 ``tests/test_sweep_params.py`` checks, for every sweepable name of the examples, that the fast path and the
 general path (:func:`hysfuzz.simulate` of the objects built with the value) agree.
 """
@@ -299,7 +303,11 @@ def _slow_run(spec: _Spec, s: P.Setup) -> tuple[dict[str, Any], SimulationResult
 
 
 def _fast_setup(spec: _Spec, s: P.Setup) -> tuple[_Template, list[float], np.ndarray, int] | None:
-    """(template, loop inputs, initial state, steps N) of one run on the fast path, or None where it does not apply."""
+    """(template, loop inputs, initial state, steps N) of one run on the fast path, or None where it does not apply:
+    a scenario with a sensor and an observer (output feedback) runs through simulate() (the general path), whose
+    sampled loop carries the sensor's and the observer's states; the parametric templates do not."""
+    if s.scenario.observer is not None:
+        return None
     got = _template_for(spec, s.build_kw, s.changes)
     if got is None:
         return None
