@@ -85,3 +85,17 @@ def test_design_verb_reports_the_observer(tmp_path):
     assert r.exit_code == 0, r.output
     assert "observer high-gain: poles -333.333, -333.333" in r.stdout
     assert "observer faster than the error dynamics" in r.stdout
+
+
+@pytest.mark.parametrize("options", [["--observer", "high-gain"], ["--measure", "y", "--observer", "levant"],
+                                     ["--noise", "1e-4"], ["--delay", "0"]])
+def test_codegen_takes_the_options_and_refuses_them_before_writing(tmp_path, options):
+    """codegen has the output-feedback options (the same decorator as run and sweep) and refuses any one given,
+    in one line naming the reason, before anything is written."""
+    out = tmp_path / "g"
+    line = assert_cli_error(["codegen", "example1", "--out", str(out), *options],
+                            "the C export does not carry an observer yet: docs/output-feedback.md")
+    assert line.startswith(f"hysfuzz codegen: error: {options[0]} (output feedback)")
+    assert not out.exists()
+    r = invoke(["codegen", "--help"])
+    assert all(opt in r.stdout for opt in ("--measure", "--observer", "--noise-seed"))

@@ -87,7 +87,7 @@ def _seed_misuses(commands) -> list[str]:
 def test_seed_means_the_same_everywhere():
     assert not _seed_misuses(COMMANDS)
     where = {o: [" ".join(path) for path, cmd in COMMANDS for p in cmd.params if o in p.opts] for o in SEEDS}
-    assert where == {"--seed": ["run"], "--draw-seed": ["sweep"], "--noise-seed": ["run"]}
+    assert where == {"--seed": ["run"], "--draw-seed": ["sweep"], "--noise-seed": ["codegen", "run", "sweep"]}
 
 
 def test_the_seed_check_can_fail():

@@ -7,7 +7,11 @@ from typing import Any
 
 import click
 
+from ._sensor_options import sensor_options
 from .base import SCENARIO_METAVAR, Summary, load_scenario_arg, main
+
+#: why codegen refuses the output-feedback options (they exist so that the three verbs take the same ones)
+NO_OBSERVER = "the C export does not carry an observer yet: docs/output-feedback.md"
 
 
 @main.command()
@@ -33,9 +37,11 @@ from .base import SCENARIO_METAVAR, Summary, load_scenario_arg, main
 @click.option("--target", "target", type=click.Choice(["cortex-m4f"]), default=None,
               help="With --verify: also run the closed loop on an emulated Cortex-M4F (QEMU mps2-an386).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def codegen(example: str, controller: str, sample_time: float, out: str, name: str | None, force: bool,
-            do_verify: bool, precision: str, points: int, horizon: float | None, u_max: float | None,
-            target: str | None, as_json: bool) -> None:
+@sensor_options
+@click.pass_context
+def codegen(ctx: click.Context, example: str, controller: str, sample_time: float, out: str, name: str | None,
+            force: bool, do_verify: bool, precision: str, points: int, horizon: float | None, u_max: float | None,
+            target: str | None, as_json: bool, **feedback: Any) -> None:
     """Export a controller of EXAMPLE as C code (CasADi code generator plus a plain C wrapper).
 
     EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION.
@@ -45,7 +51,12 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
     from .. import codegen as _codegen
     from .._preflight import check_folder
     from .._validate import positive
+    from ..errors import ParameterError
 
+    given = [p for p in ctx.command.params if p.name in feedback
+             and ctx.get_parameter_source(p.name) not in (None, click.core.ParameterSource.DEFAULT)]
+    if given:  # before anything else, nothing written
+        raise ParameterError(f"{max(given[0].opts, key=len)} (output feedback): {NO_OBSERVER}")
     positive("--dt", sample_time)
     if horizon is not None:
         positive("--T", horizon)
@@ -54,8 +65,6 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
         raise click.BadParameter(f"must be a positive integer (got {points})", param_hint="--points")
     sc = load_scenario_arg(example)
     if u_max is not None:  # the example with this bound: the export's default and verify's reference
-        from ..errors import ParameterError
-
         try:
             sc = sc.replace(u_max=u_max)
         except ParameterError as e:
@@ -65,8 +74,6 @@ def codegen(example: str, controller: str, sample_time: float, out: str, name: s
         raise click.BadParameter("needs --verify", param_hint="--target")
     T_cl = sc.T if horizon is None else horizon
     if do_verify and T_cl < sample_time:
-        from ..errors import ParameterError
-
         raise ParameterError(f"--T must be at least one --dt for --verify (got --T {T_cl:g}, --dt {sample_time:g})")
     if do_verify:  # every check of --verify before anything is written
         _codegen.check_verify(ctrl, sample_time, scenario=sc, n_points=points, T=horizon, precision=precision,
