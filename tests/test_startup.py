@@ -69,3 +69,13 @@ def test_every_subpackage_is_an_attribute_as_before():
     code = (f"import importlib, hysfuzz; print(all(getattr(hysfuzz, s) is importlib.import_module('hysfuzz.' + s) "
             f"for s in {subs!r}) and hysfuzz.hysteresis.BacklashLike is hysfuzz.BacklashLike)")
     assert _python(code) == "True"
+
+
+@pytest.mark.parametrize("verb", [[], ["run"], ["sweep"], ["codegen"], ["design"], ["identify"], ["reproduce"]])
+def test_help_does_not_import_numpy(verb):
+    """``hysfuzz --help`` imports every verb's module (cli/sweep.py imported numpy at module level): none of them
+    imports numpy on import, so the help of the group and of each verb starts without it."""
+    code = (f"import sys, runpy; sys.argv = ['hysfuzz', *{verb!r}, '--help']\n"
+            "try:\n    runpy.run_module('hysfuzz', run_name='__main__')\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'numpy')[:3])")
+    assert _python(code) == "[]"
