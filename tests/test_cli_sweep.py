@@ -181,6 +181,24 @@ def test_a_sweep_of_the_sensor_noise_runs_output_feedback(tmp_path):
         assert mse == pytest.approx(h.simulate(sc, mode="sampled", T=0.5).mse(), rel=1e-12)
 
 
+def test_the_sensors_integer_arguments_are_integer_parameters(tmp_path):
+    """sensor.seed and sensor.delay take integers (the sensor's own are ints): a grid of distinct integers, each
+    run the scenario measuring y with that noise seed; a fractional range is refused."""
+    out = tmp_path / "a.csv"
+    r = invoke(["sweep", "example1", "--param", "sensor.seed", "--range", "0", "2", "--runs", "3", "--measure", "y",
+                "--noise", "1e-4", "--observer", "high-gain", "--T", "0.3", *FAST, "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    tab = pd.read_csv(out)
+    assert tab["sensor.seed"].tolist() == [0, 1, 2]
+    for seed, mse in zip(tab["sensor.seed"], tab["mse"], strict=True):
+        sc = h.examples.example1().output_feedback(noise=1e-4, observer="high-gain", seed=int(seed))
+        assert mse == pytest.approx(h.simulate(sc, mode="sampled", T=0.3).mse(), rel=1e-12)
+    assert len(set(tab["mse"])) == 3  # each seed its own noise
+    assert_cli_error(["sweep", "example1", "--param", "sensor.delay", "--range", "0", "1.5", "--runs", "2",
+                      "--measure", "y", "--observer", "high-gain", *FAST, "--out", str(tmp_path / "b.csv")],
+                     "--param sensor.delay takes integers")
+
+
 def test_a_sweep_refuses_an_output_feedback_option_without_measure(tmp_path, no_runs):
     assert_cli_error(["sweep", "example1", "--param", "plant.a", "--range", "0.5", "1", "--runs", "2", "--noise",
                       "1e-4", *FAST, "--out", str(tmp_path / "a.csv")], "--noise", "--measure y")

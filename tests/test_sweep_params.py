@@ -268,6 +268,9 @@ def test_sensor_and_observer_names_are_refused_where_they_cannot_be_applied():
     for bad in ("observer.eps", "observer.n", "sensor.measured", "observer.lambdas[2]"):
         with pytest.raises(ParameterError, match=rf"cannot sweep '{re.escape(bad)}'.* observer\.L, observer\.lambdas"):
             SW.sweep(sc, {bad: [1.0]}, mode="sampled", T=T, progress=False)
+    with pytest.raises(ParameterError, match=r"observer\.alpha and observer\.alpha\[i\] cannot be swept together"):
+        SW.sweep(h.examples.example1().output_feedback(), {"observer.alpha": [[2.0, 1.0]], "observer.alpha[0]": [2.5]},
+                 mode="sampled", T=T, progress=False)
     with pytest.raises(ParameterError, match="noise_std"):  # the constructor's own check, before any run
         SW.sweep(h.examples.example1().output_feedback(), {"sensor.noise_std": [-1.0]}, mode="sampled", T=T,
                  progress=False)

@@ -155,7 +155,7 @@ def apply_feedback(sc: Scenario, feedback: Mapping[str, Mapping[str, Any]]) -> S
     if not feedback:
         return sc
     objs = _feedback_objects(sc)
-    new = {head: objs[head].replace(**controller_changes(objs[head], args)) for head, args in feedback.items()}
+    new = {head: objs[head].replace(**controller_changes(objs[head], args, head)) for head, args in feedback.items()}
     return sc.replace(**new)
 
 
@@ -173,8 +173,10 @@ def _vector_base(ctrl: Controller, arg: str) -> np.ndarray | None:
     return None
 
 
-def controller_changes(ctrl: Controller, cparams: Mapping[str, Any]) -> dict[str, Any]:
-    """The keyword arguments of ``ctrl.replace`` for a run's ``<controller>.<arg>[i]`` parameters."""
+def controller_changes(ctrl: Controller, cparams: Mapping[str, Any], prefix: str | None = None) -> dict[str, Any]:
+    """The keyword arguments of ``ctrl.replace`` for a run's ``<controller>.<arg>[i]`` parameters (also of a
+    sensor's or an observer's, named ``<prefix>.<arg>[i]``)."""
+    prefix = ctrl.name if prefix is None else prefix
     out: dict[str, Any] = {}
     vec: dict[str, np.ndarray] = {}
     for k, v in cparams.items():
@@ -188,7 +190,7 @@ def controller_changes(ctrl: Controller, cparams: Mapping[str, Any]) -> dict[str
         vec[arg][int(idx)] = float(v)
     for arg, a in vec.items():
         if arg in out:
-            raise ParameterError(f"{ctrl.name}.{arg} and {ctrl.name}.{arg}[i] cannot be swept together")
+            raise ParameterError(f"{prefix}.{arg} and {prefix}.{arg}[i] cannot be swept together")
         out[arg] = a
     return out
 
