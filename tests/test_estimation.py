@@ -313,8 +313,8 @@ def test_result_with_an_estimate_saves_and_loads(tmp_path):
 
 def test_what_does_not_carry_the_observer_yet_refuses_it(tmp_path):
     """The C export and the python-control system are state feedback: they refuse a scenario with an observer
-    instead of silently dropping it. Sweeps run it: each run is simulate() of the scenario (the swept x0[0] is
-    also the sensor's and the observer's y(0))."""
+    instead of silently dropping it. Sweeps run it: each run's metric is simulate()'s of the scenario to rounding
+    (the compiled fast path accumulates the MSE in C; the swept x0[0] is also the sensor's and observer's y(0))."""
     sc = hysfuzz.examples.example1().output_feedback()
     with pytest.raises(ParameterError, match="C export"):
         hysfuzz.codegen.export(sc.controller("iafc"), tmp_path / "c", scenario=sc)
@@ -323,7 +323,7 @@ def test_what_does_not_carry_the_observer_yet_refuses_it(tmp_path):
         hysfuzz.interop.closed_loop_nlsys(sc, "iafc")
     tab = hysfuzz.sweep(sc, {"x0[0]": [0.1, 0.2]}, T=0.1, progress=False).table
     for x10, mse in zip(tab["x0[0]"], tab["mse"], strict=True):
-        assert mse == hysfuzz.simulate(sc, mode="sampled", T=0.1, x0=[x10, 0.0]).mse()
+        assert mse == pytest.approx(hysfuzz.simulate(sc, mode="sampled", T=0.1, x0=[x10, 0.0]).mse(), rel=1e-12)
 
 
 def test_lehmer_generator_is_exact_in_double():

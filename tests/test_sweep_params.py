@@ -274,3 +274,35 @@ def test_sensor_and_observer_names_are_refused_where_they_cannot_be_applied():
     with pytest.raises(ParameterError, match="noise_std"):  # the constructor's own check, before any run
         SW.sweep(h.examples.example1().output_feedback(), {"sensor.noise_std": [-1.0]}, mode="sampled", T=T,
                  progress=False)
+
+
+@pytest.mark.parametrize("u_max", [10.0, float("inf")])  # the limited and the unlimited controller step
+@pytest.mark.parametrize("name, values", [("plant.a", [0.8, 1.2]), ("iafc.gamma1", [30.0, 40.0]),
+                                          ("iafc.k[0]", [9.0, 11.0]), ("x0[0]", [0.2, 0.35]), ("seed", [1, 2])])
+def test_an_output_feedback_sweep_takes_the_fast_path_and_equals_simulate(monkeypatch, name, values, u_max):
+    """Example 1 measuring y (noise 1e-4, quantum 1e-4, one sample late, high-gain observer): a builder keyword
+    (a loop input), a controller argument (a loop input, one loop per value), an initial state (the observer's
+    y(0) too) and the builder's seed, two values in one batch, on the compiled fast path (simulate() is never
+    called), each equal to simulate() of the scenario built by hand."""
+    from hysfuzz.sweeps import runner
+    from hysfuzz.sweeps.params import OutputFeedback
+
+    fb = dict(noise=1e-4, quantum=1e-4, delay=1, observer="high-gain")
+    source = OutputFeedback("example1", tuple(sorted({"measure": "y", **fb}.items())))
+    monkeypatch.setattr(runner, "_slow_run", lambda *a: pytest.fail("the general path ran"))
+    tab = SW.sweep(source, {name: values, "u_max": [u_max]}, mode="sampled", T=T, progress=False).table
+    monkeypatch.undo()
+    for v, mse, umax in zip(values, tab["mse"], tab["max_abs_u"], strict=True):
+        bkw = {"u_max": u_max, **({name.removeprefix("plant."): v} if name in ("plant.a", "seed") else {})}
+        sc = h.examples.example1(**bkw).output_feedback(**fb)
+        ctrl, x0 = sc.controller("iafc"), None
+        if name == "iafc.gamma1":
+            ctrl = ctrl.replace(gamma1=v)
+        elif name == "iafc.k[0]":
+            ctrl = ctrl.replace(k=[v, float(ctrl.k[1])])
+        elif name == "x0[0]":
+            x0 = [v, 0.0]
+        ref = h.simulate(sc, ctrl, mode="sampled", T=T, x0=x0)
+        assert mse == pytest.approx(ref.mse(), rel=1e-9), (name, v)
+        assert umax == pytest.approx(float(np.max(np.abs(ref.u_cmd))), rel=1e-9), (name, v)
+    assert tab["mse"].iloc[0] != pytest.approx(tab["mse"].iloc[1], rel=1e-6)  # the lanes differ

@@ -106,6 +106,17 @@ def plant_sample_expressions(pl: Any, hy: Any, Ts: float, M: int, x: SX, h: SX, 
     return xk, h_new, w
 
 
+def initial_feedback(scenario: Scenario, x0: np.ndarray) -> np.ndarray:
+    """The states of ``scenario``'s sensor and estimator at the start, from the output y(0) = x0[0] (noiseless);
+    empty without output feedback. The tail of the sampled loop's initial state (also of a sweep's compiled
+    template, whose runs differ in it: the noise seed)."""
+    sensor, est = scenario.sensor, scenario.observer
+    if est is None:
+        return np.zeros(0)
+    y0 = float(sensor.quantize(float(x0[0])))
+    return np.concatenate([sensor.initial_state(y0), est.initial_state(y0)])
+
+
 class _Sampled(_Loop):
     mode = "sampled"
     n_aux = 2  # the controller's direction memory m = [p, s_prev] (then the sensor's and estimator's states)
@@ -116,20 +127,13 @@ class _Sampled(_Loop):
 
     def initial_feedback(self, x0: np.ndarray) -> np.ndarray:
         """The sensor's and the estimator's states at the start, from the output y(0) = x0[0] (noiseless)."""
-        sensor, est = self.sc.sensor, self.sc.observer
-        if est is None:
-            return np.zeros(0)
-        y0 = float(sensor.quantize(float(x0[0])))
-        return np.concatenate([sensor.initial_state(y0), est.initial_state(y0)])
+        return initial_feedback(self.sc, x0)
 
     def __init__(
         self, scenario: Scenario, ctrl: Controller, settings: dict[str, Any], params: SX | None = None
     ) -> None:
         sensor, est = scenario.sensor, scenario.observer
         if est is not None:
-            if params is not None:
-                raise ParameterError("a parametric sampled loop (hysfuzz.sweep) of a scenario with a sensor is not "
-                                     "supported yet: simulate each run (docs/output-feedback.md)")
             self.n_aux = 2 + sensor.n_states + est.n_states
         super().__init__(scenario, ctrl, settings)
         Ts = settings["dt"]
@@ -155,9 +159,9 @@ class _Sampled(_Loop):
         elif lim is None:
             # a parametric loop (hysfuzz.sweep) has free symbols, which a Function cannot hold: the same
             # expressions as Controller.step_function, inlined
-            z_next, u, mem_next = ctrl.step_expressions(z, x, r, mem, Ts)
+            z_next, u, mem_next = ctrl.step_expressions(z, xc, r, mem, Ts)
         else:
-            z_next, u, mem_next = ctrl.limited_step_expressions(z, x, r, mem, Ts, lim, u_prev)
+            z_next, u, mem_next = ctrl.limited_step_expressions(z, xc, r, mem, Ts, lim, u_prev)
         s = mem_next[1]
         xk, h_new, w = _plant_sample_expressions(scenario, Ts, M, x, h, u_prev, u, t)
         X_next = ca.densify(ca.vertcat(xk, h_new, u, z_next, mem_next, *feedback_next))

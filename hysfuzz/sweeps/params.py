@@ -225,6 +225,8 @@ class Setup:
     z0: np.ndarray
     build_kw: dict[str, Any]
     changes: dict[str, Any]  # the keyword arguments given to Controller.replace
+    #: the run's sensor.<arg> / observer.<arg> values ({"sensor": {arg: v}, ...}; empty when none is swept)
+    feedback: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def X0(self) -> np.ndarray:
@@ -317,7 +319,8 @@ def setup(source: Any, ctrl_name: str, params: Mapping[str, Any]) -> Setup:
     x0, z0, rest = _initial(sc, ctrl, runtime)
     if rest:
         sc = sc.replace(**rest)
-    return Setup(scenario=sc, controller=ctrl, x0=x0, z0=z0, build_kw=dict(build_kw), changes=changes)
+    return Setup(scenario=sc, controller=ctrl, x0=x0, z0=z0, build_kw=dict(build_kw), changes=changes,
+                 feedback=feedback)
 
 
 def sweepable_names(sc: Scenario, ctrl_name: str, source: Any) -> list[str]:

@@ -23,9 +23,10 @@ by trial builds through the same construction path, once per sweep:
   states) only changes the run's initial state, which comes from the run's numeric build;
 * every other name gives one compiled loop per distinct value (cached on disk).
 
-A scenario with a sensor and an observer (output feedback) does not take the fast path: each of its runs is a
-:func:`hysfuzz.simulate` (whose sampled mode compiles the loop with the sensor's and the observer's states, one
-loop per distinct closed loop, cached on disk).
+A scenario with a sensor and an observer (output feedback) takes the fast path like any other: the template's
+loop carries the sensor's and the observer's states (their initial values from each run's own scenario), and the
+controller reads the estimate. A run that sets an argument of the sensor or the observer (``sensor.<arg>``,
+``observer.<arg>``) is a :func:`hysfuzz.simulate` (the general path).
 
 ``tests/test_sweep_params.py`` checks, for every sweepable name of the examples, that the fast path and the
 general path (:func:`hysfuzz.simulate` of the objects built with the value) agree.
@@ -47,7 +48,7 @@ import numpy as np
 from ..errors import HysfuzzError
 from ..simulation import SimulationResult, simulate
 from ..simulation import batched as _batched
-from ..simulation.sampled import _Sampled
+from ..simulation.sampled import _Sampled, initial_feedback
 from . import params as P
 
 METRICS = ("mse", "mse_after", "max_abs_e", "max_abs_u")
@@ -304,9 +305,9 @@ def _slow_run(spec: _Spec, s: P.Setup) -> tuple[dict[str, Any], SimulationResult
 
 def _fast_setup(spec: _Spec, s: P.Setup) -> tuple[_Template, list[float], np.ndarray, int] | None:
     """(template, loop inputs, initial state, steps N) of one run on the fast path, or None where it does not apply:
-    a scenario with a sensor and an observer (output feedback) runs through simulate() (the general path), whose
-    sampled loop carries the sensor's and the observer's states; the parametric templates do not."""
-    if s.scenario.observer is not None:
+    a run that sets an argument of the sensor or the observer (``sensor.<arg>``, ``observer.<arg>``) runs through
+    simulate() (the general path); the templates are built from the source's sensor and observer."""
+    if s.feedback:
         return None
     got = _template_for(spec, s.build_kw, s.changes)
     if got is None:
@@ -315,7 +316,9 @@ def _fast_setup(spec: _Spec, s: P.Setup) -> tuple[_Template, list[float], np.nda
     sc, ctrl = s.scenario, s.controller
     X0 = s.X0
     nxh = sc.plant.n + sc.plant.hysteresis.n_states
-    X0 = np.concatenate([X0, ctrl.initial_memory(X0[nxh])])  # the sampled loop's direction memory
+    # the sampled loop's direction memory, then the sensor's and the observer's states (output feedback), from
+    # the run's own scenario and x0
+    X0 = np.concatenate([X0, ctrl.initial_memory(X0[nxh]), initial_feedback(sc, s.x0)])
     T = sc.T if spec.sim.get("T") is None else spec.sim["T"]
     N = int(round(T / spec.sim.get("dt", 1e-3)))
     return tpl, pvals, X0, N
