@@ -65,7 +65,9 @@ def _integer_grid(param: str, lo: float, hi: float, runs: int, random_: bool) ->
 @click.pass_context
 @click.argument("example", metavar=SCENARIO_METAVAR)
 @click.option("--param", "param", required=True,
-              help="Swept parameter: plant.a, seed, x0[0], z0[3], u0, omega0, iafc.gamma1, iafc.k[0], abc.c, ... "
+              help="Swept parameter: plant.a, seed, x0[0], z0[3], u0, omega0, iafc.gamma1, iafc.k[0], abc.c, ...; "
+                   "with --measure y --observer KIND also sensor.noise_std, sensor.quantum, sensor.delay, "
+                   "sensor.seed, observer.eps, observer.L, ... "
                    "(a name that cannot be applied is refused before any run, listing those that can); for your own "
                    "FILE.py:FUNCTION, plant.<name> or <name> is a keyword of the function.")
 @click.option("--range", "range_", type=float, nargs=2, required=True, metavar="LOW HIGH",
