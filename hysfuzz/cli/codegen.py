@@ -7,7 +7,11 @@ from typing import Any
 
 import click
 
+from ._sensor_options import sensor_options
 from .base import SCENARIO_METAVAR, Summary, load_scenario_arg, main
+
+#: why codegen refuses the output-feedback options (they exist so that the three verbs take the same ones)
+NO_OBSERVER = "the C export does not carry an observer yet: docs/output-feedback.md"
 
 
 @main.command()
@@ -36,9 +40,11 @@ from .base import SCENARIO_METAVAR, Summary, load_scenario_arg, main
               help="Re-check an existing export folder (edited by hand, say) against the scenario and parameters "
                    "of its manifest.json, without exporting; with --target also on the emulated target.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def codegen(example: str | None, controller: str, sample_time: float, out: str | None, name: str | None,
-            force: bool, do_verify: bool, precision: str, points: int, horizon: float | None, u_max: float | None,
-            target: str | None, as_json: bool, verify_only: str | None) -> None:
+@sensor_options
+@click.pass_context
+def codegen(ctx: click.Context, example: str | None, controller: str, sample_time: float, out: str | None,
+            name: str | None, force: bool, do_verify: bool, precision: str, points: int, horizon: float | None,
+            u_max: float | None, target: str | None, as_json: bool, verify_only: str | None, **feedback: Any) -> None:
     """Export a controller of EXAMPLE as C code (CasADi code generator plus a plain C wrapper).
 
     EXAMPLE is example1, example2, example3 or your own FILE.py:FUNCTION / package.module:FUNCTION.
@@ -48,7 +54,12 @@ def codegen(example: str | None, controller: str, sample_time: float, out: str |
     from .. import codegen as _codegen
     from .._preflight import check_folder
     from .._validate import positive
+    from ..errors import ParameterError
 
+    given = [p for p in ctx.command.params if p.name in feedback
+             and ctx.get_parameter_source(p.name) not in (None, click.core.ParameterSource.DEFAULT)]
+    if given:  # before anything else, nothing written
+        raise ParameterError(f"{max(given[0].opts, key=len)} (output feedback): {NO_OBSERVER}")
     if verify_only is not None:
         if example is not None or out is not None:
             raise click.UsageError("--verify-only DIR takes no EXAMPLE and no --out (the folder's manifest names them)")
@@ -65,8 +76,6 @@ def codegen(example: str | None, controller: str, sample_time: float, out: str |
         raise click.BadParameter(f"must be a positive integer (got {points})", param_hint="--points")
     sc = load_scenario_arg(example)
     if u_max is not None:  # the example with this bound: the export's default and verify's reference
-        from ..errors import ParameterError
-
         try:
             sc = sc.replace(u_max=u_max)
         except ParameterError as e:
@@ -76,8 +85,6 @@ def codegen(example: str | None, controller: str, sample_time: float, out: str |
         raise click.BadParameter("needs --verify", param_hint="--target")
     T_cl = sc.T if horizon is None else horizon
     if do_verify and T_cl < sample_time:
-        from ..errors import ParameterError
-
         raise ParameterError(f"--T must be at least one --dt for --verify (got --T {T_cl:g}, --dt {sample_time:g})")
     if do_verify:  # every check of --verify before anything is written
         _codegen.check_verify(ctrl, sample_time, scenario=sc, n_points=points, T=horizon, precision=precision,
