@@ -140,8 +140,10 @@ def test_the_controller_key_covers_every_constructor_argument():
                 walk(v)
 
     for build in h.examples.EXAMPLES.values():
-        sc = build()
+        # with output feedback, so that the sensor and the observer (left out of the key when None) are walked too
+        sc = build().output_feedback(noise=1e-4)
         walk(sc)
+    assert {"Sensor", "HighGainObserver"} <= {cls.__name__ for cls in seen}
     expected = {"Reference": {"fn", "derivatives"}}  # keyed by the expressions of whichever of the two is given
     for cls, obj in seen.items():
         missing = set(obj._init_args) - set(obj._key_fields()) - expected.get(cls.__name__, set())

@@ -552,7 +552,7 @@ def _spec_of(store: Path) -> dict:
 #: a change of each field of the specification alone (the others kept where the field allows): (base, changed)
 GRID = dict(scenario="example1", parameters={"iafc.gamma1": [30.0, 35.0]}, mode="sampled", T=0.5)
 SIM_CHANGES = {"tau": 2e-3, "tau_s": 5e-3, "atol": 1e-9, "max_num_steps": 1000, "max_step": 0.01, "chunk": 500,
-               "sign_eps": 1e-6}
+               "sign_eps": 1e-6, "integrator": "cvodes"}
 FIELD_CHANGES = {
     **{k: (BASE, v) for k, v in CHANGES.items()},
     **{k: (BASE, {k: v}) for k, v in SIM_CHANGES.items()},

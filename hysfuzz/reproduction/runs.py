@@ -159,10 +159,24 @@ def run_example(
     u_max : float, optional
         Actuator saturation (units of u; ``inf`` for none); default the scenario's (the examples: the
         paper's u_s = 10).
-    measure, noise, quantum, delay, observer, observer_eps, levant_L, noise_seed
+    measure : {"y"}, optional
         Output feedback (``docs/output-feedback.md``): with ``measure="y"`` and an ``observer``, the
         controller consumes the estimate from the measured output (:meth:`Scenario.output_feedback`, whose
-        keywords these are; ``noise_seed`` is its ``seed``), in both modes.
+        keywords the following are), in both modes; None: the whole state (no sensor).
+    noise : float
+        Standard deviation of the sensor's Gaussian noise (units of y).
+    quantum : float
+        The sensor's quantization step (units of y; 0: none).
+    delay : int
+        The sensor's delay in samples.
+    observer : {"high-gain", "levant", "luenberger", "kalman"}, optional
+        The state estimator (required with ``measure``).
+    observer_eps : float, optional
+        The observer's speed parameter eps (s); default the observer's.
+    levant_L : float, optional
+        Levant's Lipschitz constant L; default the observer's.
+    noise_seed : int
+        Seed of the sensor's noise (:meth:`Scenario.output_feedback`'s ``seed``).
     before_commit : callable, optional
         Called with the finished report (its ``files`` the final paths in ``out``) while the files are still
         staged: if it raises, nothing is moved into ``out`` (the CLI renders its summary here, so that a summary
