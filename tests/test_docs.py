@@ -565,7 +565,7 @@ def test_no_toc_entry_holds_tex(site):
 # Maths is typeset, not shown as code or raw TeX (issue #28). Two rules on the BUILT pages:
 # * a code block without a language (an indented Markdown block, which Pygments leaves without token spans)
 #   holds no formula line: x_{i+1}, y^(n), sum_i, V' = ..., <=, +-, ^T, ^-1 or dw/dt (a block with a language,
-#   ```python or ```console, is code, and a ```text block is a program's output as it prints);
+#   ```python or ```console, is code; a Markdown table row in a block is a program's output as it prints);
 # * no raw TeX (\command, \( \), $...$) in a page's text outside MathJax's containers and code.
 FORMULA = re.compile(r"\w_\{|\w\^\(|\bsum_|\w' = |<= |\+-|\^T\b|\^-1\b|\bd\w+/d\w+\b")
 TEX_TEXT = re.compile(r"\\(?:[A-Za-z]{2,}|[()\[\]])|\$[^$\s](?:[^$]*[^$\s])?\$(?!\d)")
@@ -579,11 +579,11 @@ def maths_as_code(html: str) -> list[str]:
     soup = BeautifulSoup(html, "html.parser")
     out = []
     for block in soup.select("article div.highlight"):
-        if (block.find("span", class_=True) or block.find_parent(class_="doc")
-                or "language-text" in block.get("class", [])):
-            continue  # highlighted in a language (Pygments' token spans), a docstring's example, or ```text: a
-            # program's output pasted as it prints (the reproduce table's column "RMS du/dt"), not a formula
-        out += [line.strip() for line in block.get_text().splitlines() if FORMULA.search(line)]
+        if block.find("span", class_=True) or block.find_parent(class_="doc"):
+            continue  # highlighted in a language (Pygments' token spans), or a docstring's example
+        # a Markdown table row is a program's output as it prints (the reproduce table's column "RMS du/dt")
+        out += [line.strip() for line in block.get_text().splitlines()
+                if FORMULA.search(line) and not line.lstrip().startswith("|")]
     return out
 
 

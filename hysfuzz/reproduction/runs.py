@@ -159,8 +159,8 @@ def run_example(
     u_max : float, optional
         Actuator saturation (units of u; ``inf`` for none); default the scenario's (the examples: the
         paper's u_s = 10).
-    measure : {"y"}, optional
-        Output feedback (``docs/output-feedback.md``): with ``measure="y"`` and an ``observer``, the
+    measure : str or None
+        ``"y"`` for output feedback (``docs/output-feedback.md``): with ``measure="y"`` and an ``observer``, the
         controller consumes the estimate from the measured output (:meth:`Scenario.output_feedback`, whose
         keywords the following are), in both modes; None: the whole state (no sensor).
     noise : float
@@ -169,8 +169,9 @@ def run_example(
         The sensor's quantization step (units of y; 0: none).
     delay : int
         The sensor's delay in samples.
-    observer : {"high-gain", "levant", "luenberger", "kalman"}, optional
-        The state estimator (required with ``measure``).
+    observer : str or None
+        The state estimator, ``"high-gain"``, ``"levant"``, ``"luenberger"`` or ``"kalman"`` (required with
+        ``measure``).
     observer_eps : float, optional
         The observer's speed parameter eps (s); default the observer's.
     levant_L : float, optional
