@@ -29,11 +29,12 @@ def test_every_page_states_the_stored_measurement():
     m = json.loads(b.DATA.read_text())
     assert m["wall_s"] > 0 and m["cpu"] and m["cores"] >= 1
     want = b.sentence(m)
-    assert f"{m['wall_s']:.1f} s" in want and m["cpu"] in want  # the figure and the machine
+    assert f"{m['wall_s']:.1f} s" in want and f"{m['cold_s']:.1f} s" in want and m["cpu"] in want  # both, machine
     for rel in b.PAGES:
         assert _block((ROOT / rel).read_text(), b.BEGIN, b.END) == want, rel
     # another figure fails the check
     assert b.sentence({**m, "wall_s": m["wall_s"] + 1.0}) != want
+    assert b.sentence({**m, "cold_s": m["cold_s"] + 1.0}) != want
 
 
 @pytest.mark.parametrize("rel", ["README.md", "docs/getting-started.md", "docs/index.md", "docs/guide/cli.md",
