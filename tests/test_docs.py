@@ -115,12 +115,22 @@ def test_raw_markup_is_detected():
                       '<details class="see-[`x`][y]"><summary>see <a href="#y">x</a></summary></details>') == []
 
 
-def test_no_raw_rest_markup_or_unresolved_reference_in_the_site(site):
+def pages_where(site: Path, check, skip: str | None = None) -> dict[str, list[str]]:
+    """``{page: what check found}`` for every built page of ``site`` where ``check(html)`` finds something (pages
+    under the top folder ``skip`` left out)."""
     found = {}
     for page in sorted(site.rglob("*.html")):
-        bad = raw_markup(page.read_text(encoding="utf-8"))
+        rel = page.relative_to(site)
+        if skip is not None and rel.parts[0] == skip:
+            continue
+        bad = check(page.read_text(encoding="utf-8"))
         if bad:
-            found[page.relative_to(site).as_posix()] = sorted(set(bad))[:5]
+            found[rel.as_posix()] = bad
+    return found
+
+
+def test_no_raw_rest_markup_or_unresolved_reference_in_the_site(site):
+    found = pages_where(site, lambda html: sorted(set(raw_markup(html)))[:5])
     assert not found, f"raw reST markup or unresolved references in the built site: {found}"
 
 
@@ -437,11 +447,7 @@ def test_external_asset_is_detected():
 
 
 def test_the_site_loads_nothing_from_other_hosts_and_ships_mathjax(site):
-    found = {}
-    for page in sorted(site.rglob("*.html")):
-        bad = external_assets(page.read_text(encoding="utf-8"))
-        if bad:
-            found[page.relative_to(site).as_posix()] = bad
+    found = pages_where(site, external_assets)
     assert not found, f"pages that load from other hosts: {dict(list(found.items())[:5])}"
     theory = (site / "theory" / "index.html").read_text(encoding="utf-8")
     assert '<script src="../javascripts/mathjax/tex-mml-chtml.js"></script>' in theory
@@ -618,12 +624,8 @@ def test_maths_as_code_and_raw_tex_are_detected():
 @pytest.mark.parametrize("rule", ["maths_as_code", "raw_tex"])
 def test_no_maths_as_code_or_raw_tex_on_the_pages(site, rule):
     check = {"maths_as_code": maths_as_code, "raw_tex": raw_tex}[rule]
-    found = {}
-    for page in sorted(site.rglob("*.html")):
-        if page.relative_to(site).parts[0] != "api":  # the API reference renders docstrings (checked above)
-            bad = check(page.read_text(encoding="utf-8"))
-            if bad:
-                found[page.relative_to(site).as_posix()] = bad[:4]
+    # the API reference renders docstrings (checked above)
+    found = pages_where(site, lambda html: check(html)[:4], skip="api")
     assert not found, f"{rule}: {found}"
 
 
